@@ -1,0 +1,51 @@
+# museum_lab — every target builds/refreshes the local virtualenv first, so a fresh clone needs
+# nothing but `make figures` and `make test`.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+EXTRAS ?= dev
+
+# `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs).
+EPISODES ?=
+STEPS    ?=
+SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
+EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange
+
+.PHONY: help venv test test-full figures bench clean-cache clean-outputs clean
+
+help:  ## list targets
+	@grep -E '^[a-z-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[$(EXTRAS)]'
+	touch $@
+
+venv: $(STAMP)  ## create/refresh .venv with the package installed editable
+
+test: $(STAMP)  ## default test suite (a few minutes on 2 cores)
+	$(BIN)/python -m pytest -q
+
+test-full: $(STAMP)  ## everything, including slow kill/resume and 1000-example property tests
+	$(BIN)/python -m pytest -q -m ''
+
+figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
+	$(BIN)/python -m museum_lab.warm
+	@for e in $(EXPERIMENTS); do \
+	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
+	done
+	$(BIN)/python -m museum_lab.figures --outputs outputs $(if $(SMALL),--select "$(SMALL)")
+
+bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)
+	$(BIN)/python -m museum_lab.bench
+
+clean-cache:  ## delete numba's on-disk caches (after edits or a killed compile)
+	find museum_lab examples -name '__pycache__' -type d -prune -exec rm -rf {} + 2>/dev/null || true
+
+clean-outputs:  ## delete all results (keeps outputs/README.md)
+	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} + 2>/dev/null || true
+
+clean: clean-cache  ## remove caches and the virtualenv
+	rm -rf $(VENV) .pytest_cache .hypothesis

@@ -1,0 +1,47 @@
+"""Fig. 1 force magnitudes and the Eq. 2 weight rule, as pure scalar functions.
+
+Plain Python on purpose: the reference model calls them directly and the kernel compiles the very
+same source (`numba.njit(inline="always")`), so the paper's rule is written down exactly once.
+"""
+
+from __future__ import annotations
+
+WEIGHT_NONE, WEIGHT_FARTHER, WEIGHT_NEARBY = 0, 1, 2
+
+
+def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float) -> float:
+    """Fig. 1a (Parker's piecewise-linear form): -1 -> 0 on [0, Ro1] (too close pushes away),
+    0 -> 1 on [Ro1, Ro2], 1 on [Ro2, Ro3], 1 -> 0 on [Ro3, sensor range], 0 beyond."""
+    if d <= ro1:
+        return d / ro1 - 1.0
+    if d <= ro2:
+        return (d - ro1) / (ro2 - ro1)
+    if d <= ro3:
+        return 1.0
+    if d <= sensor:
+        return (sensor - d) / (sensor - ro3)
+    return 0.0
+
+
+def repulsion(d: float, rr1: float, rr2: float) -> float:
+    """Fig. 1b: 1 on [0, Rr1], 1 -> 0 on [Rr1, Rr2], 0 beyond (robots, walls and obstacles)."""
+    if d <= rr1:
+        return 1.0
+    if d < rr2:
+        return (rr2 - d) / (rr2 - rr1)
+    return 0.0
+
+
+def weight(d: float, dmin: float, n_sensing: int, rule: int, ratio: float) -> float:
+    """Eq. 2 weight w_ij of robot i's attraction to target j.
+
+    d: robot i's distance to j; dmin: smallest distance to j over all robots sensing it;
+    n_sensing: how many robots sense j (i included).
+    farther (paper): reduced only if another robot is strictly closer to j (d > dmin).
+    nearby (Parker): reduced whenever another robot also senses j.
+    """
+    if rule == WEIGHT_FARTHER and d > dmin:
+        return ratio
+    if rule == WEIGHT_NEARBY and n_sensing >= 2:
+        return ratio
+    return 1.0
