@@ -175,6 +175,7 @@ def to_schema(cfg: Any) -> MuseumConfig:
     if isinstance(cfg, MuseumConfig):
         return cfg
     if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
     try:
@@ -182,7 +183,7 @@ def to_schema(cfg: Any) -> MuseumConfig:
         obj = OmegaConf.to_object(merged)
     except OmegaConfBaseException as e:
         key = getattr(e, "full_key", None)
-        raise ConfigError(f"{key or 'config'}: {e.msg if hasattr(e, 'msg') else e}") from None
+        raise ConfigError(f"{key or 'config'}: {str(getattr(e, 'msg', e)).splitlines()[0]}") from None
     validate(obj)
     return obj
 

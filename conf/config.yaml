@@ -1,0 +1,36 @@
+# museum_lab primary config. One group per paper noun; `+experiment=NAME` selects a paper sweep.
+# Every group option is merged into the dataclass schema (museum_lab/schema.py): unknown keys and
+# wrong types are rejected, values are range-checked before any simulation.
+defaults:
+  - museum_schema
+  - world: tracking
+  - targets: random
+  - search_policy: none
+  - tracker: conditional
+  - metrics: default
+  - override hydra/launcher: parallel
+  - _self_
+
+name: single          # first directory level under outputs/
+episodes: 40
+episode_offset: 0     # episodes [offset, offset + episodes); seeds depend on (seed, index) only
+steps: 45000
+seed: 0
+force: false          # true = recompute even if complete results exist
+progress: true        # progress bar over episodes on a terminal
+
+hydra:
+  job:
+    name: museum_lab
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [experiment, force, progress, name, hydra.launcher.n_jobs]
+  run:
+    dir: ${ml_outputs:}/${name}/${ml_dirname:${hydra.job.override_dirname}}
+  sweep:
+    dir: ${ml_outputs:}/${name}
+    subdir: ${ml_dirname:${hydra.job.override_dirname}}
+  callbacks:
+    preflight:
+      _target_: museum_lab.app.Preflight

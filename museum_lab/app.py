@@ -1,0 +1,104 @@
+"""The Hydra application: a thin `@hydra.main` around `run.run`, plus the callback that checks a
+whole sweep and warms the numba cache before any job starts."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, List
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from . import records, schema
+from .run import run
+
+# Absolute, so the app works from any working directory and outside `__main__`.
+CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+OUTPUTS_DIR = os.environ.get("MUSEUM_LAB_OUTPUTS") or str(Path(CONF_DIR).parent / "outputs")
+
+schema.register()
+OmegaConf.register_new_resolver("ml_outputs", lambda: OUTPUTS_DIR, replace=True)
+OmegaConf.register_new_resolver("ml_dirname", lambda s: s or "default", replace=True)
+
+
+def sweep_job_overrides(cfg: DictConfig) -> List[List[str]]:
+    """The override lists the basic sweeper will launch (grid over hydra.sweeper.params)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    params = OmegaConf.select(cfg, "hydra.sweeper.params") or {}
+    args = [f"{k}={v}" for k, v in params.items()]
+    args += list(OmegaConf.to_container(cfg.hydra.overrides.task, resolve=False))
+    parsed = OverridesParser.create().parse_overrides(args)
+    batches = BasicSweeper.split_arguments(parsed, None)
+    return [list(job) for batch in batches for job in batch]
+
+
+class Preflight(Callback):
+    """Validate every job's config and compile the kernel once, before anything runs.
+
+    Hydra turns exceptions raised in callbacks into warnings, so a bad config leaves through
+    SystemExit: non-zero exit, the message naming the key, and no job directory created yet.
+    """
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _or_exit(lambda: schema.to_schema(config))
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _or_exit(lambda: self._check_sweep(config))
+        from .warm import warm
+
+        warm()
+
+    @staticmethod
+    def _check_sweep(config: DictConfig) -> None:
+        from hydra import compose
+
+        if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
+            schema.to_schema(config)  # other sweepers choose values as they go
+            return
+        jobs = sweep_job_overrides(config)
+        for overrides in jobs:
+            try:
+                schema.to_schema(compose(config_name="config", overrides=overrides))
+            except schema.ConfigError as e:
+                raise schema.ConfigError(f"{e}  [sweep job: {' '.join(overrides)}]") from None
+        print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+
+
+def _or_exit(check) -> None:
+    try:
+        check()
+    except schema.ConfigError as e:
+        print(f"museum_lab: invalid config: {e}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
+
+
+def execute(cfg: DictConfig) -> dict:
+    """One Hydra job: skip if complete for this exact config, else run and write atomically."""
+    c = schema.to_schema(cfg)
+    job_dir = Path(HydraConfig.get().runtime.output_dir)
+    label = HydraConfig.get().job.override_dirname or "default"
+    if not c.force and records.is_complete(job_dir, c):
+        print(f"[{c.name}] {label}: complete, skipped", flush=True)
+        return records.read_summary(job_dir)["summary"]
+    records.clear_results(job_dir)
+    t0 = time.perf_counter()
+    res = run(c)
+    records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
+    print(f"[{c.name}] {label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
+    return res.summary
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
+def main(cfg: DictConfig) -> dict:
+    return execute(cfg)
+
+
+def cli() -> None:
+    main()
