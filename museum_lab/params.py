@@ -84,7 +84,8 @@ def pack(cfg) -> KernelParams:
     ip[I_CONDITIONAL] = int(tr.good_range is not None)
     ip[I_MEMORY] = memory
     ip[I_TIE] = s.tie_break.value
-    ip[I_RESELECT] = s.reselect_every
+    # 0 = re-select only on arrival (and on entering search): a step count no episode reaches.
+    ip[I_RESELECT] = s.reselect_every if s.reselect_every > 0 else 1 << 62
     ip[I_TIMEDIST] = t.time_distribution.value
     ip[I_STEPS] = c.steps
     ip[I_TRAJ_EVERY] = m.trajectory_every

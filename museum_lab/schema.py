@@ -62,7 +62,7 @@ class WorldConfig:
     dt: float = 0.032  # s per simulation step (Webots' basic time step); speeds below are per second
     robots: int = 3
     sensor_range: float = 0.5  # m, panoramic sensor radius
-    robot_speed: float = 0.2  # m/s, v_max
+    robot_speed: float = 0.3  # m/s, v_max
     robot_radius: float = 0.035  # m, used only for the "closer than a robot diameter" count
     doors: List[List[float]] = field(default_factory=_default_doors)  # [x, y] on a wall, m
     obstacles: List[List[float]] = field(default_factory=list)  # [x, y, radius], m
@@ -74,7 +74,7 @@ class TargetsConfig:
     kind: TargetKind = TargetKind.random
     count: int = 9
     speed: float = 0.1  # m/s, constant
-    turn_rate: float = 0.2  # 1/s, Poisson rate of heading changes
+    turn_rate: float = 0.1  # 1/s, Poisson rate of heading changes
     preference: float = 0.0  # probability that a leg heads to a waypoint in the preferred area
     preferred_area: List[int] = field(default_factory=lambda: [5, 7, 5, 7])  # row0,row1,col0,col1
     stay_mean: float = 1500.0  # steps inside before walking to a door
@@ -104,7 +104,7 @@ class SearchPolicyConfig:
     preference_sub: float = 0.05
     communication: bool = True  # shared memory without communication falls back to local
     tie_break: TieBreak = TieBreak.nearest
-    reselect_every: int = 25  # steps between goal re-selections while searching (also on arrival)
+    reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
 
 
@@ -250,8 +250,8 @@ def validate(c: MuseumConfig) -> None:
 
     _positive("search_policy.preference_add", s.preference_add)
     _positive("search_policy.preference_sub", s.preference_sub)
-    if s.reselect_every < 1:
-        _fail("search_policy.reselect_every", f"must be >= 1 step, got {s.reselect_every}")
+    if s.reselect_every < 0:
+        _fail("search_policy.reselect_every", f"must be >= 0 steps (0 = only on arrival), got {s.reselect_every}")
     if s.arrive_radius is not None:
         _positive("search_policy.arrive_radius", s.arrive_radius)
 

@@ -14,4 +14,4 @@ hydra:
   sweeper:
     params:
       search_policy: none,local,shared
-      targets.preference: 0.0,0.1,0.2,0.3,0.4,0.5
+      targets.preference: 0.0,0.1,0.2,0.35,0.5,0.7

@@ -2,7 +2,7 @@
 kind: doors
 count: 8
 speed: 0.1                 # m/s (same as targets=random)
-turn_rate: 0.2             # 1/s, Poisson heading changes of non-preferred legs
+turn_rate: 0.1             # 1/s, Poisson heading changes of non-preferred legs
 preference: 0.0            # P(a leg heads to a waypoint in the preferred area); the Fig. 3 knob
 preferred_area: [5, 7, 5, 7]  # rows 5-7 x cols 5-7 = the 9 grids centred on grid66
 stay_mean: 1500            # steps inside, then walk to a door

@@ -2,5 +2,5 @@
 kind: random
 count: 9
 speed: 0.1           # m/s, constant (calibrated, docs/model.md)
-turn_rate: 0.2       # 1/s, Poisson heading changes
+turn_rate: 0.1       # 1/s, Poisson heading changes (mean leg 3 m)
 preference: 0.0      # no preferred area

@@ -4,7 +4,7 @@ grid: 10             # 10 x 10 grids of 0.5 m
 dt: 0.032            # s per step
 robots: 3
 sensor_range: 0.5    # m
-robot_speed: 0.2     # m/s (calibrated, docs/model.md)
+robot_speed: 0.3     # m/s (calibrated, docs/model.md)
 robot_radius: 0.035  # m (only for the close-encounter count)
 doors:               # [x, y] m, two per wall (used by targets=doors)
   - [1.6666666666666667, 0.0]
