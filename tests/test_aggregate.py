@@ -1,0 +1,226 @@
+"""Aggregation and figures on real (tiny) sweeps: one run of each paper experiment, shared by the
+module, written to a tmp outputs root through the real CLI."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import finish_cli, start_cli
+from omegaconf import OmegaConf
+from scipy import stats
+
+from museum_lab import aggregate, figures
+from museum_lab.warm import warm
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange"]
+EPISODES, STEPS = 2, 300
+
+
+def sweep(experiment: str) -> dict:
+    """{column in the jobs table: set of swept values} from the experiment file."""
+    params = OmegaConf.load(CONF / "experiment" / f"{experiment}.yaml").hydra.sweeper.params
+    out = {}
+    for key, values in params.items():
+        values = str(values).split(",")
+        out[key if "." in key else f"{key}.name"] = {float(v) for v in values} if "." in key else set(values)
+    return out
+
+
+def n_jobs(experiment: str) -> int:
+    return math.prod(len(v) for v in sweep(experiment).values())
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("outputs")
+    warm()  # compile once here, so the three CLIs below load the cache instead of each compiling
+    # Three processes at once; the basic launcher avoids starting worker pools for 0.01 s jobs.
+    procs = [start_cli([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", "hydra/launcher=basic",
+                        "-m"], out) for e in EXPERIMENTS]
+    for p in procs:
+        done = finish_cli(p)
+        assert done.returncode == 0, done.stdout + done.stderr
+    return out
+
+
+def snapshot(root: Path) -> list:
+    return sorted((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in root.rglob("*")
+                  if aggregate.FIGURES_DIR not in p.relative_to(root).parts)
+
+
+def copy_experiments(src: Path, dst: Path, *names: str) -> Path:
+    for name in names:
+        shutil.copytree(src / name, dst / name)
+    return dst
+
+
+def job_dirs(root: Path, experiment: str) -> list:
+    return sorted(d for d in (root / experiment).iterdir() if d.is_dir())
+
+
+def test_tiny_sweeps_aggregate_to_expected_rows_and_columns(tiny):
+    before = snapshot(tiny)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", aggregate.SkippedJobWarning)  # clean outputs: nothing skipped
+        agg = aggregate.collect(tiny)
+    assert snapshot(tiny) == before, "collect must not write inside outputs"
+    for col in ["experiment", "job_dir", "config_hash", "n_episodes", "P_mean", "P_ci", "ss_mean_mean", "pf_mean",
+                "tracker.good_range", "search_policy.name", "targets.preference", "world.sensor_range", "steps"]:
+        assert col in agg.jobs.columns, col
+    for col in ["job_dir", "config_hash", "tracker.good_range", "search_policy.name", "targets.preference",
+                "episode", "episode_seed", "P", "ss_mean", "n_censored", "pf"]:
+        assert col in agg.episodes.columns, col
+    for e in EXPERIMENTS:
+        jobs = agg.jobs[agg.jobs["experiment"] == e]
+        assert len(jobs) == n_jobs(e)
+        assert jobs["config_hash"].is_unique
+        for col, values in sweep(e).items():
+            assert set(jobs[col]) == values, col
+        assert (jobs["n_episodes"] == EPISODES).all() and (jobs["steps"] == STEPS).all()
+        assert all((tiny / d / "metrics.json").is_file() for d in jobs["job_dir"])
+        assert len(agg.episodes[agg.episodes["experiment"] == e]) == EPISODES * len(jobs)
+    one = agg.jobs.iloc[0]
+    rows = agg.episodes[agg.episodes["job_dir"] == one["job_dir"]]
+    assert rows["P"].mean() == pytest.approx(one["P_mean"])
+    assert list(rows["episode"]) == list(range(EPISODES))
+
+
+def test_damaged_stale_and_foreign_dirs_are_skipped_with_a_warning_naming_them(tiny, tmp_path):
+    out = copy_experiments(tiny, tmp_path, "tracking_goodrange", "tracking_algorithms")
+    g, a = job_dirs(out, "tracking_goodrange"), job_dirs(out, "tracking_algorithms")
+    text = (g[0] / "episodes.csv").read_text()
+    (g[0] / "episodes.csv").write_text(text[: len(text) - len(text.splitlines()[-1]) // 2])  # cut mid-row
+    (g[1] / "metrics.json").write_text('{"complete": true, "config_hash": ')
+    (g[2] / "metrics.json").unlink()
+    (a[0] / "episodes.csv").write_text(text.splitlines()[0] + "\n")  # header only
+    cfg = a[1] / ".hydra" / "config.yaml"
+    cfg.write_text(cfg.read_text().replace(f"steps: {STEPS}", f"steps: {STEPS + 1}"))
+    record = json.loads((a[2] / "metrics.json").read_text())
+    (a[2] / "metrics.json").write_text(json.dumps({**record, "complete": False}))
+    notes = out / "tracking_goodrange" / "notes"
+    notes.mkdir()
+    (notes / "todo.txt").write_text("not a job")
+    other = out / "other_app" / "run1" / ".hydra"
+    other.mkdir(parents=True)
+    (other / "config.yaml").write_text("db:\n  host: localhost\n")
+    empty = out / "empty_experiment"
+    empty.mkdir()
+    (out / "README.md").write_text("a file at the top is fine")
+
+    with pytest.warns(aggregate.SkippedJobWarning) as caught:
+        agg = aggregate.collect(out)
+    messages = [str(w.message) for w in caught]
+    expect = [(g[0], "episodes.csv"), (g[1], "corrupted metrics.json"), (g[2], "incomplete"),
+              (a[0], "row count"), (a[1], "stale"), (a[2], "complete=true"), (notes, "foreign"),
+              (other.parent, "not a museum_lab config"), (empty, "foreign")]
+    for d, why in expect:
+        rel = str(d.relative_to(out))
+        assert any(m.startswith(f"skipped {rel}:") and why in m for m in messages), (rel, why, messages)
+    assert len(messages) == len(expect)
+    good = [str(d.relative_to(out)) for d in g[3:] + a[3:]]
+    assert sorted(agg.jobs["job_dir"]) == sorted(good)
+    assert sorted(set(agg.episodes["job_dir"])) == sorted(good)
+    assert sorted(d for d, _ in agg.skipped) == sorted(str(d.relative_to(out)) for d, _ in expect)
+
+
+def test_duplicates_keep_the_newest_and_one_config_may_serve_two_experiments(tiny, tmp_path):
+    out = copy_experiments(tiny, tmp_path, "tracking_algorithms")
+    original = job_dirs(out, "tracking_algorithms")[0]
+    copy = original.with_name("episodes=2,steps=300,spelled_differently")
+    shutil.copytree(original, copy)
+    record = json.loads((copy / "metrics.json").read_text())
+    record["provenance"]["finished"] = "2999-01-01T00:00:00+0000"
+    (copy / "metrics.json").write_text(json.dumps(record))
+    shutil.copytree(original, out / "another_experiment" / original.name)
+
+    with pytest.warns(aggregate.SkippedJobWarning, match="duplicate") as caught:
+        agg = aggregate.collect(out)
+    assert [str(w.message).split(":")[0] for w in caught] == [f"skipped {original.relative_to(out)}"]
+    h = record["config_hash"]
+    kept = agg.jobs[agg.jobs["config_hash"] == h]
+    assert sorted(kept["job_dir"]) == sorted([str(copy.relative_to(out)),
+                                              f"another_experiment/{original.name}"])
+    assert len(agg.jobs) == n_jobs("tracking_algorithms") + 1
+    assert not agg.episodes.duplicated(["experiment", "config_hash", "episode"]).any()
+
+
+def test_figures_write_every_file_with_the_required_columns(tiny):
+    res = figures.build(tiny, EPISODES, STEPS)
+    fig = tiny / aggregate.FIGURES_DIR
+    for key, ext in itertools.product(["fig3", "fig4", "fig5"], [".png", ".pdf", ".csv", ".md"]):
+        assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
+    t3, t4, t5 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5))
+    need = {3: ["search_policy", "preference", "pf", "ss_mean", "ss_ci95", "n_episodes", "censored", "jobs"],
+            4: ["tracker", "P_mean", "P_ci95", "n_episodes", "jobs"],
+            5: ["good_range", "P_mean", "P_ci95", "n_episodes", "jobs"]}
+    for i, t in zip((3, 4, 5), (t3, t4, t5)):
+        assert set(need[i]) <= set(t.columns), (i, t.columns)
+        assert (t["n_episodes"] == EPISODES).all()
+        assert all((tiny / j).is_dir() for jobs in t["jobs"] for j in jobs.split(";"))
+    assert len(t3) == n_jobs("search_memory")
+    assert set(t3["search_policy"]) == sweep("search_memory")["search_policy.name"]
+    assert set(t4["tracker"]) == sweep("tracking_algorithms")["tracker.name"]
+    assert set(t5["good_range"]) == sweep("tracking_goodrange")["tracker.good_range"]
+
+    # The table's numbers are the t-interval over that job's episodes.
+    row = t5.iloc[0]
+    p = pd.read_csv(tiny / row["jobs"] / "episodes.csv")["P"].to_numpy()
+    assert row["P_mean"] == pytest.approx(p.mean())
+    assert row["P_ci95"] == pytest.approx(stats.t.ppf(0.975, len(p) - 1) * p.std(ddof=1) / np.sqrt(len(p)))
+
+    claims = (fig / "claims.md").read_text()
+    for i in range(1, 5):
+        assert f"## Claim {i}:" in claims
+    assert claims.count("**Verdict: ") == 4 and "NOT TESTED" not in claims
+    assert "Quick run, not the paper's scale" in claims
+    assert len(res["verdicts"]) == 4
+
+
+def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tiny, tmp_path):
+    out = copy_experiments(tiny, tmp_path, "tracking_goodrange")
+    gone = job_dirs(out, "tracking_goodrange")[0]
+    shutil.rmtree(gone)
+    stale = out / aggregate.FIGURES_DIR / "fig4.png"
+    stale.parent.mkdir()
+    stale.write_bytes(b"an older run's figure")
+
+    figures.build(out, EPISODES, STEPS)
+    fig = out / aggregate.FIGURES_DIR
+    assert not (fig / "fig3.png").exists() and not stale.exists()
+    assert (fig / "fig5.png").exists() and len(pd.read_csv(fig / "fig5.csv")) == n_jobs("tracking_goodrange") - 1
+    assert "No complete jobs" in (fig / "fig4.md").read_text()
+    label = gone.name.split("tracker.good_range=")[1]
+    assert f"tracker.good_range={label}" in (fig / "fig5.md").read_text().split("Missing jobs")[1]
+    claims = (fig / "claims.md").read_text()
+    assert claims.count("**Verdict: NOT TESTED**") == 3  # claims 1-3 need the missing experiments
+
+
+def test_welch_interval_and_verdict_words():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 2.0, 30)
+    est, half = figures.lincomb([a, b], [1, -1])
+    lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert (est - half, est + half) == pytest.approx((lo, hi))
+    Y, N, S = figures.YES, figures.NO, figures.NOT_SHOWN
+    assert figures.overall([Y, Y]) == "REPRODUCES"
+    assert figures.overall([Y, N]).startswith("DOES NOT REPRODUCE")
+    assert figures.overall([Y, S]).startswith("PARTLY")
+    assert figures.overall([S, S]).startswith("NOT SHOWN")
+
+
+def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):
+    assert aggregate.main(["--outputs", str(tiny), "--out", str(tmp_path / "jobs.csv")]) == 0
+    assert len(pd.read_csv(tmp_path / "jobs.csv")) == sum(n_jobs(e) for e in EXPERIMENTS)
+    assert len(pd.read_csv(tmp_path / "jobs_episodes.csv")) == EPISODES * sum(n_jobs(e) for e in EXPERIMENTS)
+    with pytest.raises(SystemExit):
+        aggregate.main(["--outputs", str(tiny), "--out", str(tiny / "jobs.csv")])
+    assert not (tiny / "jobs.csv").exists()
