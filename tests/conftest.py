@@ -1,0 +1,88 @@
+"""Shared helpers for the model tests: configs come from the real YAML groups (so a test also checks
+the files users run), hand-built situations from `reference.Episode`, the CLI from a subprocess
+that writes only into a tmp outputs root."""
+
+from __future__ import annotations
+
+import copy
+import functools
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Iterable, Sequence, Tuple
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from museum_lab import app, kernel, params, reference
+
+OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")
+
+
+@functools.lru_cache(maxsize=None)
+def _composed(overrides: Tuple[str, ...]):
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def compose_cfg(*overrides: str):
+    """The composed config for `python -m museum_lab <overrides>` (a private copy)."""
+    return copy.deepcopy(_composed(tuple(overrides)))
+
+
+@functools.lru_cache(maxsize=None)
+def _packed(overrides: Tuple[str, ...]) -> params.KernelParams:
+    return params.pack(_composed(overrides))
+
+
+def make_params(*overrides: str) -> params.KernelParams:
+    """Kernel parameters for `python -m museum_lab <overrides>` (private array copies)."""
+    return params.KernelParams(*(a.copy() for a in _packed(tuple(overrides))))
+
+
+def hand_episode(*overrides: str, robots: Sequence[Tuple[float, float]],
+                 targets: Iterable[Tuple[float, float, int]] = ()) -> reference.Episode:
+    """A reference episode with robots at `robots` (searching, goal = own position, so no goal
+    pull) and targets at (x, y, state). With no targets, one is parked outside the museum."""
+    targets = list(targets) or [(0.0, 0.0, params.OUTSIDE)]
+    ep = reference.Episode(make_params(*overrides, f"world.robots={len(robots)}",
+                                       f"targets.count={len(targets)}"), seed=0)
+    ep.rx, ep.ry = [float(x) for x, _ in robots], [float(y) for _, y in robots]
+    ep.gx, ep.gy = list(ep.rx), list(ep.ry)
+    ep.mode = [params.SEARCH] * ep.R
+    ep.tx, ep.ty = [float(t[0]) for t in targets], [float(t[1]) for t in targets]
+    ep.state = [int(t[2]) for t in targets]
+    return ep
+
+
+def forces_now(ep: reference.Episode):
+    """Every robot's Eq. 2 force in the episode's current state."""
+    sensed, count, dmin = ep.sense()
+    return [ep.robot_force(i, sensed, count, dmin) for i in range(ep.R)]
+
+
+def run_kernel(p: params.KernelParams, seed: int = 0):
+    return dict(zip(OUTPUT_NAMES, kernel.run_episode(p, seed)))
+
+
+def episode_metrics(p: params.KernelParams, episodes: int, seed: int = 0) -> np.ndarray:
+    """Metrics of episodes 0..n-1 (episodes x N_METRICS), seeded as `run.run` seeds them."""
+    return np.stack([kernel.run_episode(p, params.episode_seed(seed, e))[0] for e in range(episodes)])
+
+
+def start_cli(args: Sequence[str], outputs: Path) -> subprocess.Popen:
+    """`python -m museum_lab <args>` with the outputs root in `outputs`, started in `outputs`
+    so nothing can land in the repository. Started, not waited for: the CLI tests run several
+    interpreters at once."""
+    outputs.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(outputs))
+    return subprocess.Popen([sys.executable, "-m", "museum_lab", *args], cwd=outputs, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish_cli(proc: subprocess.Popen) -> subprocess.CompletedProcess:
+    out, err = proc.communicate(timeout=180)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)

@@ -1,0 +1,75 @@
+"""Config groups: every YAML composes into the schema; a typo key, a wrong type or an impossible
+value is rejected with a message naming the key, in Python (plain dicts here, composed overrides in
+tests/test_validation.py) and on the command line, before any simulation (no result file written)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from conftest import compose_cfg, finish_cli, start_cli
+from hydra.errors import MissingConfigException
+
+from museum_lab import app, schema
+
+CONF = Path(app.CONF_DIR)
+GROUP_FILES = sorted(p.relative_to(CONF) for p in CONF.rglob("*.yaml") if p.parent != CONF)
+
+
+def override_for(rel: Path) -> str:
+    group, option = rel.parent.as_posix(), rel.stem
+    return f"+{group}={option}" if group == "experiment" else f"{group}={option}"
+
+
+@pytest.mark.parametrize("rel", GROUP_FILES, ids=str)
+def test_every_group_option_composes_into_the_schema(rel):
+    try:
+        cfg = compose_cfg(override_for(rel))
+    except MissingConfigException as e:
+        if not str(e.missing_cfg_file).startswith("hydra/"):
+            raise
+        pytest.skip(f"needs the Hydra plugin providing {e.missing_cfg_file} (an optional extra)")
+    c = schema.to_schema(cfg)
+    group = rel.parent.as_posix()
+    if group in ("tracker", "search_policy"):
+        assert getattr(c, group).name == rel.stem  # the option's own values, not the default's
+
+
+def test_primary_config_composes_into_the_schema():
+    assert isinstance(schema.to_schema(compose_cfg()), schema.MuseumConfig)
+
+
+@pytest.mark.parametrize("cfg, key", [
+    ({"world": {"sensro_range": 1.0}}, "world.sensro_range"),
+    ({"world": {"robots": "three"}}, "world.robots"),
+    ({"world": {"sensor_range": -0.5}}, "world.sensor_range"),
+    ({"tracker": {"ro1": 0.35}}, "tracker.ro1"),  # breakpoints out of order
+])
+def test_to_schema_rejects_plain_dicts_naming_the_key(cfg, key):
+    with pytest.raises(schema.ConfigError, match=key.replace(".", r"\.")):
+        schema.to_schema(cfg)
+
+
+# Bad values rejected on the command line, with the key the message must name. (tests/test_validation.py
+# holds the full table of bad inputs and more command lines: typos, group options and sweeps.)
+CLI_BAD = {
+    "wrong type": (["world.robots=three"], "world.robots"),
+    "negative sensor range": (["world.sensor_range=-0.5"], "world.sensor_range"),
+}
+
+
+@pytest.fixture(scope="module")
+def cli_rejections(tmp_path_factory):
+    """Both bad command lines at once (each is an interpreter start-up), each with its own outputs root."""
+    root = tmp_path_factory.mktemp("cli_rejections")
+    started = {case: (start_cli([*args, "steps=100", "episodes=1"], root / str(i)), root / str(i))
+               for i, (case, (args, _)) in enumerate(sorted(CLI_BAD.items()))}
+    return {case: (finish_cli(proc), out) for case, (proc, out) in started.items()}
+
+
+@pytest.mark.parametrize("case", sorted(CLI_BAD))
+def test_cli_rejects_bad_config_before_writing_anything(case, cli_rejections):
+    done, outputs = cli_rejections[case]
+    assert done.returncode != 0, done.stdout
+    assert CLI_BAD[case][1] in done.stderr
+    assert [p for p in outputs.rglob("*") if p.is_file()] == []

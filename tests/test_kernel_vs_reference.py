@@ -1,0 +1,49 @@
+"""The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics, visits,
+memory and every recorded step of the trajectories, over 2000+ steps, for the four trackers, the
+three search policies on door targets, and with obstacles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import OUTPUT_NAMES, make_params
+
+from museum_lab import kernel, params, reference
+
+STEPS = ("steps=2000", "metrics.trajectory_every=1")
+TRACKING = ("world=tracking", "targets=random", *STEPS)
+SEARCH = ("world=search", "targets=doors", "targets.stay_mean=400", "targets.absence_mean=250",
+          "targets.preference=0.5", *STEPS)
+OBSTACLES = "world.obstacles=[[1.5,1.5,0.4],[3.4,3.1,0.3],[4.2,1.0,0.25]]"
+
+CASES = {
+    **{f"tracker={t}": (*TRACKING, f"tracker={t}") for t in ("pure", "weighted", "conditional", "parker")},
+    **{f"doors,search_policy={s}": (*SEARCH, f"search_policy={s}") for s in ("none", "local", "shared")},
+    "obstacles,tracker=conditional": (*TRACKING, OBSTACLES),
+    "obstacles,doors,search_policy=shared": (*SEARCH, OBSTACLES, "search_policy=shared"),
+    "doors,local,tie_break=index,exponential": (*SEARCH, "search_policy=local", "search_policy.tie_break=index",
+                                                "targets.time_distribution=exponential"),
+    "doors,shared,fixed times,robot_starts,reselect 1": (
+        *SEARCH, "search_policy=shared", "search_policy.reselect_every=1", "targets.time_distribution=fixed",
+        "world.robot_starts=[[0.1,0.1],[4.9,0.1],[4.9,4.9],[2.5,2.5]]"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_kernel_matches_reference_bit_for_bit(case):
+    p = make_params(*CASES[case])
+    seed = params.episode_seed(7, sorted(CASES).index(case))
+    ker = dict(zip(OUTPUT_NAMES, kernel.run_episode(p, seed)))
+    ref = dict(zip(OUTPUT_NAMES, reference.run_episode(p, seed)))
+    for name in OUTPUT_NAMES:
+        assert ker[name].dtype == ref[name].dtype and ker[name].shape == ref[name].shape, name
+        assert np.array_equal(ker[name], ref[name], equal_nan=True), f"kernel != reference in {name}"
+
+    # the run exercised what the case is about, so equality means something
+    modes, states = ker["traj_robots"][:, :, 2], ker["traj_targets"][:, :, 2]
+    assert modes.shape[0] == 2000 and {0, 1} <= set(np.unique(modes))
+    if "doors" in case:
+        assert set(np.unique(states)) == {params.OUTSIDE, params.INSIDE, params.EXITING}
+        assert ker["metrics"][params.M_NSEARCH] > 3
+    if p.ip[params.I_MEMORY] > 0:
+        assert np.count_nonzero(ker["memory"]) > 10
