@@ -12,7 +12,7 @@ STEPS    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
 EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange
 
-.PHONY: help venv test test-full figures bench clean-cache clean-outputs clean
+.PHONY: help venv test test-full test-cluster figures bench clean-cache clean-outputs clean
 
 help:  ## list targets
 	@grep -E '^[a-z-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -31,18 +31,26 @@ test: $(STAMP)  ## default test suite (a few minutes on 2 cores)
 test-full: $(STAMP)  ## everything, including slow kill/resume and 1000-example property tests
 	$(BIN)/python -m pytest -q -m ''
 
+# Ray pins cloudpickle<3 and the Optuna sweeper optuna<3 / SQLAlchemy<2: their own venv, never .venv.
+CLUSTER_VENV ?= .venv-cluster
+test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs .[dev,ray,tune] there)
+	$(MAKE) venv VENV=$(CLUSTER_VENV) EXTRAS=dev,ray,tune
+	$(CLUSTER_VENV)/bin/python -m pytest -q -m cluster
+
 figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
 	$(BIN)/python -m museum_lab.warm
 	@for e in $(EXPERIMENTS); do \
 	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
 	done
-	$(BIN)/python -m museum_lab.figures --outputs outputs $(if $(SMALL),--select "$(SMALL)")
+	$(BIN)/python -m museum_lab.figures $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)
 	$(BIN)/python -m museum_lab.bench
 
 clean-cache:  ## delete numba's on-disk caches (after edits or a killed compile)
 	find museum_lab examples -name '__pycache__' -type d -prune -exec rm -rf {} + 2>/dev/null || true
+	rm -rf museum_lab/.numba_cache
+	$(if $(MUSEUM_LAB_CACHE_DIR),find '$(MUSEUM_LAB_CACHE_DIR)' -type f -name '*.nb[ic]*' -delete)
 
 clean-outputs:  ## delete all results (keeps outputs/README.md)
 	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} + 2>/dev/null || true

@@ -12,6 +12,7 @@ from typing import Any, List
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
+from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 
 from . import records, schema
@@ -50,10 +51,16 @@ class Preflight(Callback):
         _or_exit(lambda: schema.to_schema(config))
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._t0 = time.time()
         _or_exit(lambda: self._check_sweep(config))
+        # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
+        Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True)
         from .warm import warm
 
         warm()
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        print(f"[{config.name}] {sweep_summary(Path(config.hydra.sweep.dir), self._t0)}", flush=True)
 
     @staticmethod
     def _check_sweep(config: DictConfig) -> None:
@@ -66,9 +73,37 @@ class Preflight(Callback):
         for overrides in jobs:
             try:
                 schema.to_schema(compose(config_name="config", overrides=overrides))
-            except schema.ConfigError as e:
-                raise schema.ConfigError(f"{e}  [sweep job: {' '.join(overrides)}]") from None
+            except (schema.ConfigError, ConfigCompositionException) as e:
+                # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
+                raise schema.ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+
+
+def _compose_error(e: Exception) -> str:
+    """Hydra's message (names the override, lists group options) plus its OmegaConf cause (the type)."""
+    text = str(e).split("Config search path")[0].strip()
+    if e.__cause__ is not None:
+        text += "\n" + str(e.__cause__).splitlines()[0]
+    return text
+
+
+def sweep_summary(sweep_dir: Path, t0: float) -> str:
+    """Count the job directories this sweep touched (Hydra rewrites `.hydra/` in each at job start,
+    under any launcher) by whether their result was written now, kept from before, or is missing."""
+    computed = skipped = failed = 0
+    for stamp in sweep_dir.glob("*/.hydra/overrides.yaml"):
+        if stamp.stat().st_mtime < t0:
+            continue
+        job_dir = stamp.parent.parent
+        if records.read_summary(job_dir) is None:
+            failed += 1
+        elif (job_dir / records.SUMMARY_FILE).stat().st_mtime >= t0:
+            computed += 1
+        else:
+            skipped += 1
+    n = computed + skipped + failed
+    return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
+            f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
 
 
 def _or_exit(check) -> None:
@@ -96,8 +131,10 @@ def execute(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> dict:
-    return execute(cfg)
+def main(cfg: DictConfig) -> float:
+    """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
+    (the full summary is in the job's metrics.json)."""
+    return execute(cfg)[cfg.metrics.headline]["mean"]
 
 
 def cli() -> None:

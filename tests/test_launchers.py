@@ -1,0 +1,63 @@
+"""Launchers are config only: the same tiny sweep under submitit_local gives byte-identical episode
+tables to joblib's and resumes the same way; the SLURM launcher config composes against the
+plugin's schema. (Ray and Optuna need their own venv: tests/test_cluster.py, `make test-cluster`.)"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from conftest import finish_cli, start_cli
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from museum_lab import app
+
+
+
+def sweep(good_ranges: str = "0.2,0.45", *extra: str) -> list:
+    return ["+experiment=tracking_goodrange", "episodes=2", "steps=300", f"tracker.good_range={good_ranges}",
+            *extra, "-m"]
+
+
+def episode_tables(outputs: Path) -> dict:
+    return {p.parent.name: p.read_bytes() for p in (outputs / "tracking_goodrange").glob("*/episodes.csv")}
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    root = tmp_path_factory.mktemp("launchers")
+    procs = {name: start_cli(sweep("0.2,0.45", *extra), root / name)
+             for name, extra in [("joblib", []), ("submitit", ["hydra/launcher=submitit_local"])]}
+    return root, {name: finish_cli(p) for name, p in procs.items()}
+
+
+def test_submitit_local_matches_joblib(sweeps):
+    root, done = sweeps
+    for d in done.values():
+        assert d.returncode == 0, d.stderr
+    joblib, submitit = episode_tables(root / "joblib"), episode_tables(root / "submitit")
+    assert len(joblib) == 2
+    assert submitit == joblib
+    assert "sweep done: 2 jobs, 2 computed, 0 skipped" in done["submitit"].stdout
+
+
+def test_submitit_local_resumes_and_prints_a_summary(sweeps):
+    root, _ = sweeps
+    before = episode_tables(root / "submitit")
+    again = finish_cli(start_cli(sweep("0.2,0.45,0.5", "hydra/launcher=submitit_local"), root / "submitit"))
+    assert again.returncode == 0, again.stderr
+    assert "sweep done: 3 jobs, 1 computed, 2 skipped" in again.stdout
+    after = episode_tables(root / "submitit")
+    assert {k: after[k] for k in before} == before and len(after) == 3
+
+
+def test_slurm_launcher_config_composes():
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert launcher.partition == "gpu"
+    assert launcher.timeout_min > 0 and launcher.cpus_per_task >= 1 and launcher.array_parallelism >= 1

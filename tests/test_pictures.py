@@ -1,0 +1,91 @@
+"""Pictures: the animation CLI writes a small GIF of a tiny run; a job's stored trajectory and a
+re-run of its first episode are the same frames; `make_pictures` draws one set per experiment from
+tiny job directories; the tune report finds the best trial within one setting."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import compose_cfg
+from omegaconf import OmegaConf
+from PIL import Image
+
+from museum_lab import animate, pictures, records, tune
+from museum_lab.run import run
+from museum_lab.schema import to_schema
+
+
+def make_job(outputs: Path, name: str, *overrides: str) -> Path:
+    """A complete job directory as a sweep writes it (config, episodes, arrays, summary)."""
+    cfg = compose_cfg(*overrides, f"name={name}")
+    c = to_schema(cfg)
+    res = run(c, progress=False)
+    job = outputs / name / ",".join(overrides)
+    records.write_job(job, c, res.episodes, res.summary, res.arrays, res.wall_s)
+    (job / ".hydra").mkdir()
+    OmegaConf.save(cfg, job / ".hydra" / "config.yaml", resolve=True)
+    return job
+
+
+SEARCH = ("world=search", "targets=doors", "search_policy=shared", "episodes=2", "steps=500")
+
+
+def test_animate_cli_writes_a_small_gif(tmp_path, capsys):
+    out = tmp_path / "episode.gif"
+    animate.main([*SEARCH[:3], "steps=400", "every=20", "--out", str(out), "--no-mp4"])
+    with Image.open(out) as gif:
+        assert gif.n_frames == 20 and gif.size == (480, 552)
+    assert out.stat().st_size < 1_000_000
+    assert "20 frames (every 20 of 400 steps)" in capsys.readouterr().out
+
+
+def test_stored_trajectory_equals_rerun_of_the_first_episode(tmp_path):
+    stored = animate.from_job(make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20", "episode_offset=3"))
+    rerun = animate.from_job(make_job(tmp_path, "s", *SEARCH, "episode_offset=3"), every=20)
+    assert stored.robots.shape == (25, 4, 3) and stored.has_memory
+    for name in ("robots", "targets", "memory"):
+        np.testing.assert_array_equal(getattr(rerun, name), getattr(stored, name))
+
+
+@pytest.fixture(scope="module")
+def tiny_outputs(tmp_path_factory):
+    outputs = tmp_path_factory.mktemp("pictures_outputs")
+    for pref in ("0.0", "0.5"):
+        make_job(outputs, "search_memory", *SEARCH, f"targets.preference={pref}", "metrics.trajectory_every=25")
+    for tracker in ("pure", "conditional"):
+        make_job(outputs, "tracking_algorithms", f"tracker={tracker}", "episodes=2", "steps=500")
+    for good_range in ("0.2", "0.35", "0.45"):
+        make_job(outputs, tune.NAME, f"tracker.good_range={good_range}", "episodes=2", "steps=500")
+    make_job(outputs, tune.NAME, "tracker.good_range=0.3", "episodes=2", "steps=300")  # another setting
+    return outputs
+
+
+def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monkeypatch):
+    animated = []
+    from_job = animate.from_job
+    monkeypatch.setattr(animate, "from_job", lambda d, every=None: animated.append(Path(d).name) or from_job(d, every))
+    written = pictures.make_pictures(tiny_outputs, tmp_path)
+    names = sorted(p.name for p in written if p.suffix != ".mp4")
+    assert names == ["search_memory_episode.gif", "search_memory_memory_vs_visits.png",
+                     "tracking_algorithms_paths.png", "tune_goodrange.png"]
+    assert "targets.preference=0.5" in animated[0]  # shared memory at the highest preference
+    assert any(p.suffix == ".mp4" for p in written) == bool(shutil.which("ffmpeg"))
+    with Image.open(tmp_path / "search_memory_episode.gif") as gif:
+        assert gif.n_frames == 20  # the stored trajectory: 500 steps every 25
+    for p in written:
+        assert p.stat().st_size > 1000
+
+
+def test_tune_report_compares_trials_of_one_setting(tiny_outputs):
+    r = tune.report(tiny_outputs / tune.NAME)
+    assert r["n_trials"] == 3  # the steps=300 trial is another setting
+    means = {t["good_range"]: t["mean"] for t in r["trials"]}
+    assert r["best"]["mean"] == max(means.values())
+    lo, hi = r["plateau"]
+    assert lo <= r["best"]["good_range"] <= hi
+    assert r["paper_good_range"] == pytest.approx(0.45) and r["nearest_paper"]["good_range"] == 0.45
+    assert "90 %" in tune.format_report(r)
+    assert tune.report(tiny_outputs / tune.NAME, "steps=300")["n_trials"] == 1
