@@ -494,8 +494,10 @@ FIGURES = [
 ]
 
 
-def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:
-    """Write fig3-5.{png,pdf,csv,md} and claims.md under outputs/figures; return the tables."""
+def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
+          pictures: bool = True) -> Dict[str, object]:
+    """Write fig3-5.{png,pdf,csv,md}, claims.md and (with `pictures`) the episode animation and
+    memory/trajectory pictures under outputs/figures; return the tables."""
     outputs = Path(outputs)
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     out = outputs / aggregate.FIGURES_DIR
@@ -532,6 +534,11 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     claims = "\n".join(header) + "\n\n" + "\n\n".join([text1, text3, text4]) + "\n"
     (out / "claims.md").write_text(claims)
     written.append(out / "claims.md")
+    if pictures:
+        from .pictures import make_pictures
+
+        scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
+        written += make_pictures(outputs, out, scale)
     return {"tables": tables, "selections": sels, "verdicts": v1 + v3 + v4, "written": written,
             "skipped": agg.skipped}
 
@@ -541,9 +548,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
     ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
     ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
+    ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else aggregate.default_outputs()
-    res = build(outputs, args.episodes, args.steps)
+    res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]
         print(f"\n## {f.title}\n{sel.source()}")

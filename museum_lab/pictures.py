@@ -101,6 +101,14 @@ def _headline(record: dict, c: MuseumConfig) -> str:
     return f"{c.metrics.headline} = {s['mean']:.2f} ± {s['ci']:.2f}"
 
 
+def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
+    """True when `picture` is missing or older than any of the jobs' results."""
+    if not picture.exists():
+        return True
+    made = picture.stat().st_mtime
+    return any((Path(j) / records.SUMMARY_FILE).stat().st_mtime > made for j in job_dirs)
+
+
 def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> List[Path]:
     """Per experiment with complete jobs under `outputs_dir` (matching `select`, see
     animate.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
@@ -113,7 +121,9 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
     if shared:
         top = max(j[1].targets.preference for j in shared)
         job_dir = next(j[0] for j in shared if j[1].targets.preference == top)
-        written += animate.save(animate.from_job(job_dir), figures_dir / "search_memory_episode.gif")
+        gif = figures_dir / "search_memory_episode.gif"
+        if _stale(gif, [job_dir]):  # rendering dominates a warm `make figures`: only when results changed
+            written += animate.save(animate.from_job(job_dir), gif)
         written.append(memory_vs_visits(job_dir, figures_dir / "search_memory_memory_vs_visits.png"))
     jobs = animate.complete_jobs(outputs_dir / "tracking_algorithms", select)
     by_tracker = {}
