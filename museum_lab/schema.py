@@ -8,13 +8,13 @@ Hydra lets through struct mode. Every error names the full key path.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from enum import Enum
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 
 class ConfigError(ValueError):
@@ -173,6 +173,7 @@ def to_schema(cfg: Any) -> MuseumConfig:
     struct mode for the addition, but the schema has no such field.
     """
     if isinstance(cfg, MuseumConfig):
+        validate(cfg)
         return cfg
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
@@ -183,7 +184,11 @@ def to_schema(cfg: Any) -> MuseumConfig:
         obj = OmegaConf.to_object(merged)
     except OmegaConfBaseException as e:
         key = getattr(e, "full_key", None)
-        raise ConfigError(f"{key or 'config'}: {str(getattr(e, 'msg', e)).splitlines()[0]}") from None
+        msg = str(getattr(e, "msg", e)).splitlines()[0]
+        owner = getattr(e, "object_type", None)
+        if isinstance(e, ConfigKeyError) and is_dataclass(owner):
+            msg += f"; allowed: {[f.name for f in fields(owner)]}"
+        raise ConfigError(f"{key or 'config'}: {msg}") from None
     validate(obj)
     return obj
 
@@ -193,12 +198,16 @@ def validate(c: MuseumConfig) -> None:
     w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
     for key in ("size", "dt", "sensor_range", "robot_speed", "robot_radius"):
         _positive(f"world.{key}", getattr(w, key))
-    if w.grid < 1:
-        _fail("world.grid", f"must be >= 1, got {w.grid}")
+    # A memory cell smaller than the robot itself cannot be told apart by where the robot is.
+    max_grid = math.floor(w.size / (2.0 * w.robot_radius))
+    if not 1 <= w.grid <= max_grid:
+        _fail("world.grid", f"must be in [1, {max_grid}] (cells of world.size/grid at least a robot diameter, "
+              f"2 * world.robot_radius = {2.0 * w.robot_radius} m), got {w.grid}")
     if w.robots < 1:
         _fail("world.robots", f"must be >= 1, got {w.robots}")
     if w.sensor_range > w.size * math.sqrt(2):
-        _fail("world.sensor_range", f"{w.sensor_range} exceeds the arena diagonal")
+        _fail("world.sensor_range",
+              f"must be <= the arena diagonal ({w.size * math.sqrt(2):.3f} m), got {w.sensor_range}")
     for i, d in enumerate(w.doors):
         _check_point(f"world.doors[{i}]", d, w.size)
         if not any(abs(v) < 1e-9 or abs(v - w.size) < 1e-9 for v in d):
@@ -208,6 +217,13 @@ def validate(c: MuseumConfig) -> None:
             _fail(f"world.obstacles[{i}]", f"must be [x, y, radius], got {o}")
         _check_point(f"world.obstacles[{i}]", o[:2], w.size)
         _positive(f"world.obstacles[{i}] radius", o[2])
+        # Robots and targets are pushed out of an obstacle onto its rim: that rim must lie in the
+        # arena and outside every other obstacle, or they end up in a wall or another obstacle.
+        if o[2] > min(o[0], o[1], w.size - o[0], w.size - o[1]):
+            _fail(f"world.obstacles[{i}]", f"{o} must lie inside the arena (radius <= distance to every wall)")
+        for k, q in enumerate(w.obstacles[:i]):
+            if math.hypot(o[0] - q[0], o[1] - q[1]) < o[2] + q[2]:
+                _fail(f"world.obstacles[{i}]", f"{o} overlaps world.obstacles[{k}] {q}; obstacles must be disjoint")
     if w.robot_starts:
         if len(w.robot_starts) != w.robots:
             _fail("world.robot_starts", f"needs {w.robots} entries (world.robots), got {len(w.robot_starts)}")
@@ -221,6 +237,8 @@ def validate(c: MuseumConfig) -> None:
     if t.count < 1:
         _fail("targets.count", f"must be >= 1 (P needs targets), got {t.count}")
     _positive("targets.speed", t.speed)
+    if t.speed * w.dt >= w.size:
+        _fail("targets.speed", f"{t.speed} m/s moves {t.speed * w.dt} m per step (world.dt), must be < world.size")
     _positive("targets.turn_rate", t.turn_rate)
     _unit("targets.preference", t.preference)
     if len(t.preferred_area) != 4:

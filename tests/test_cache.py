@@ -1,0 +1,139 @@
+"""numba cache faults: a damaged on-disk cache is recovered from (warning, delete, recompile) and
+never changes a number.
+
+What numba 0.68 does by itself with a damaged entry (each case below was tried): a truncated or
+empty `.nbi` raises `UnpicklingError`/`EOFError` from `_load_index`, a truncated or empty `.nbc`
+the same from `_load_data`, and garbage inside a `.nbc` an LLVM "bitcode parsing error"; every
+later run fails the same way until the files are deleted. `museum_lab.cache.recover` turns these
+into a warning and a recompile.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numba
+import pytest
+
+from museum_lab import cache, kernel
+from museum_lab.warm import warm
+
+
+def halve(p: Path) -> None:
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+
+def empty(p: Path) -> None:
+    p.write_bytes(b"")
+
+
+def scramble(p: Path) -> None:
+    """Flip bytes in the middle: the pickle still parses, the bitcode inside does not."""
+    b = bytearray(p.read_bytes())
+    mid = len(b) // 2
+    b[mid:mid + 64] = bytes(x ^ 0xFF for x in b[mid:mid + 64])
+    p.write_bytes(bytes(b))
+
+
+def python(code: str, cache_root: Path, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MUSEUM_LAB_CACHE_DIR=str(cache_root))
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=900)
+
+
+# -- every kind of damage, on small cached functions (compiles in well under a second) ----------
+DAMAGE = {"nbi_halved": (".nbi", halve), "nbc_halved": (".nbc", halve), "nbi_empty": (".nbi", empty),
+          "nbc_empty": (".nbc", empty), "nbc_scrambled": (".nbc", scramble)}
+# One function and one cache directory per kind of damage, so each recovery is seen on its own.
+TINY = "\n".join(["import os, sys, numba", "from museum_lab.cache import recover",
+                  "root = os.environ['MUSEUM_LAB_CACHE_DIR']"]
+                 + [textwrap.dedent(f"""
+                    numba.config.CACHE_DIR = os.path.join(root, "{name}")
+
+                    @numba.njit(cache=True)
+                    def {name}(x):
+                        return x * {i + 2}.5 + 1.0
+
+                    @recover(numba.config.CACHE_DIR)
+                    def call_{name}(x):
+                        return {name}(x)
+                    """) for i, name in enumerate(DAMAGE)]
+                 + ["print(*[globals()['call_' + n](3.0) for n in sys.argv[1:]])"])
+
+
+def test_each_kind_of_damaged_entry_is_deleted_with_a_warning_and_recompiled(tmp_path):
+    (tmp_path / "tinykernels.py").write_text(TINY)
+    run = f"import sys; sys.argv[1:] = {list(DAMAGE)}; import tinykernels"
+    first = python(run, tmp_path / "cache", tmp_path)
+    assert first.returncode == 0, first.stderr
+    for name, (suffix, damage) in DAMAGE.items():
+        files = list((tmp_path / "cache" / name).rglob(f"*{suffix}"))
+        assert len(files) == 1, name
+        damage(files[0])
+        # Truncation is visible in the pickle structure; scrambled bitcode only to LLVM.
+        assert bool(cache.damaged_files(str(tmp_path / "cache" / name))) == (damage is not scramble)
+
+    second = python(run, tmp_path / "cache", tmp_path)
+    assert second.returncode == 0, second.stderr
+    assert second.stdout == first.stdout  # same numbers
+    assert second.stderr.count("damaged numba cache") == len(DAMAGE), second.stderr
+    assert cache.damaged_files(str(tmp_path / "cache")) == []
+    third = python(run, tmp_path / "cache", tmp_path)  # the rewritten cache loads cleanly
+    assert third.returncode == 0 and third.stdout == first.stdout and "damaged" not in third.stderr
+
+
+def test_errors_that_are_not_cache_faults_pass_through_and_delete_nothing(tmp_path):
+    entry = tmp_path / "kernel.f-1.py311.nbi"
+    entry.write_bytes(b"")
+
+    @cache.recover(str(tmp_path))
+    def fails():
+        raise ValueError("a bug in the model, not in the cache")
+
+    with pytest.raises(ValueError, match="a bug in the model"):
+        fails()
+    assert entry.exists()
+
+
+def test_the_kernel_entry_point_is_guarded():
+    """kernel.run_episode must stay wrapped by cache.recover (the hook is one decorator line)."""
+    assert kernel.run_episode.__code__.co_filename == cache.__file__
+    assert kernel.run_episode.__wrapped__.__module__ == "museum_lab.kernel"
+
+
+# -- the real kernel, through MUSEUM_LAB_CACHE_DIR ------------------------------------------------
+EPISODE = ("from museum_lab import kernel; from museum_lab.params import pack; "
+           "from museum_lab.schema import MuseumConfig; "
+           "print(''.join(a.tobytes().hex() for a in kernel.run_episode(pack(MuseumConfig(steps=500)), 11)))")
+
+
+@pytest.fixture
+def warm_cache_copy(tmp_path):
+    """A copy of this checkout's warm kernel cache (compiling it afresh takes tens of seconds)."""
+    warm()
+    src = Path(numba.config.CACHE_DIR)
+    root = tmp_path / "cache"
+    shutil.copytree(src, root / src.name)
+    return root
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage", ["simulate_episode index halved", "every file halved"])
+def test_kernel_with_a_truncated_cache_warns_recompiles_and_gives_the_same_numbers(warm_cache_copy, tmp_path, damage):
+    before = python(EPISODE, warm_cache_copy, tmp_path)
+    assert before.returncode == 0, before.stderr
+    files = [p for p in warm_cache_copy.rglob("*.nb[ic]")
+             if damage.startswith("every") or (p.name.startswith("kernel.simulate_episode-") and p.suffix == ".nbi")]
+    assert files
+    for p in files:
+        halve(p)
+    after = python(EPISODE, warm_cache_copy, tmp_path)
+    assert after.returncode == 0, after.stderr
+    assert "damaged numba cache" in after.stderr and "simulate_episode" in after.stderr
+    assert after.stdout == before.stdout
+    assert cache.damaged_files(str(warm_cache_copy)) == []

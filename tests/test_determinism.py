@@ -1,0 +1,82 @@
+"""Determinism: an episode's numbers depend only on (config, master seed, episode index), so they are
+the same on every run, under every launcher, however the episodes are split over jobs; another
+master seed gives another stream."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import compose_cfg, finish_cli, start_cli
+
+from museum_lab import run, schema
+from museum_lab.params import episode_seed
+
+SEARCH = ("world=search", "targets=doors", "search_policy=shared", "targets.stay_mean=100",
+          "targets.absence_mean=100")
+SCENARIOS = {"tracking": (), "searching": SEARCH}
+
+
+def results(*overrides: str) -> run.Results:
+    return run.run(schema.to_schema(compose_cfg(*overrides, "steps=400", "progress=false")))
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_same_config_and_seed_give_identical_episodes(scenario):
+    a, b = (results(*SCENARIOS[scenario], "episodes=3", "seed=7") for _ in range(2))
+    pd.testing.assert_frame_equal(a.episodes, b.episodes, check_exact=True)
+    for name in a.arrays:
+        assert a.arrays[name].tobytes() == b.arrays[name].tobytes(), name
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_splitting_episodes_over_jobs_gives_the_same_rows(scenario):
+    whole = results(*SCENARIOS[scenario], "episodes=4", "seed=3")
+    parts = [results(*SCENARIOS[scenario], "episodes=2", f"episode_offset={k}", "seed=3") for k in (0, 2)]
+    joined = pd.concat([p.episodes for p in parts], ignore_index=True)
+    pd.testing.assert_frame_equal(whole.episodes, joined, check_exact=True)
+    for name in ("visits", "memory"):
+        assert np.array_equal(whole.arrays[name], np.concatenate([p.arrays[name] for p in parts]))
+
+
+def test_different_master_seeds_give_different_streams():
+    a, b = results("episodes=3", "seed=0"), results("episodes=3", "seed=1")
+    assert not set(a.episodes["seed"]) & set(b.episodes["seed"])
+    metrics = [m for m in schema.METRIC_NAMES if m in a.episodes.columns]
+    for e in range(3):
+        assert not a.episodes.loc[e, metrics].equals(b.episodes.loc[e, metrics]), e
+
+
+def test_episode_seeds_are_distinct_and_not_shifts_of_each_other():
+    """Seeds come from SeedSequence([seed, episode]), not seed + episode: (0, 1) != (1, 0)."""
+    seeds = {episode_seed(s, e) for s, e in itertools.product(range(20), range(50))}
+    assert len(seeds) == 20 * 50
+    assert episode_seed(0, 1) != episode_seed(1, 0)
+
+
+SWEEP = ["-m", "tracker=pure,conditional", "episodes=3", "steps=400"]
+LAUNCHERS = {"basic": ["hydra/launcher=basic"], "joblib": []}  # joblib (2 workers) is the default
+
+
+def test_basic_and_joblib_launchers_write_identical_results(tmp_path):
+    started = {name: start_cli([*SWEEP, *extra], tmp_path / name) for name, extra in LAUNCHERS.items()}
+    for name, proc in started.items():
+        done = finish_cli(proc)
+        assert done.returncode == 0, f"{name}: {done.stderr}"
+    jobs = {name: sorted(p.parent for p in (tmp_path / name / "single").glob("*/metrics.json"))
+            for name in LAUNCHERS}
+    assert [j.name for j in jobs["basic"]] == [j.name for j in jobs["joblib"]] and len(jobs["basic"]) == 2
+    for basic, joblib in zip(jobs["basic"], jobs["joblib"]):
+        assert (basic / "episodes.csv").read_bytes() == (joblib / "episodes.csv").read_bytes(), basic.name
+        with np.load(basic / "arrays.npz", allow_pickle=False) as a, \
+                np.load(joblib / "arrays.npz", allow_pickle=False) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for k in a.files:
+                assert a[k].tobytes() == b[k].tobytes(), (basic.name, k)
+    # ... and the same rows as an in-process run of that config
+    tracker = jobs["basic"][0].name.split("tracker=")[1]
+    in_process = results(f"tracker={tracker}", "episodes=3").episodes
+    on_disk = pd.read_csv(jobs["basic"][0] / "episodes.csv", dtype={"seed": str})
+    pd.testing.assert_frame_equal(in_process, on_disk, check_exact=True, check_dtype=False)

@@ -1,0 +1,186 @@
+"""Validation before simulation: every bad input fails at composition or in `schema.validate`, with a
+message naming the key (and the allowed values where the check has them), before anything runs.
+
+One table drives both paths: in-process (compose + `schema.to_schema`, every row) and the real CLI
+(a handful of rows, single runs and `-m` sweeps, including a sweep where only one job is bad),
+which must exit non-zero and leave the outputs root empty.
+"""
+
+from __future__ import annotations
+
+import pytest
+from conftest import compose_cfg, finish_cli, start_cli
+from hydra.errors import HydraException
+
+from museum_lab import schema
+
+DOOR_IN_ROOM = "world.doors=[[2.0,2.0]]"
+# id -> (overrides, substrings the message must contain: the key first, then the allowed range)
+BAD = {
+    # typo'd keys, one per group and at top level (Hydra: not in the struct)
+    "typo world": (["world.sensro_range=1"], ["world.sensro_range"]),
+    "typo targets": (["targets.cont=3"], ["targets.cont"]),
+    "typo search_policy": (["search_policy.memroy=local"], ["search_policy.memroy"]),
+    "typo tracker": (["tracker.good_rang=0.3"], ["tracker.good_rang"]),
+    "typo metrics": (["metrics.heading=P"], ["metrics.heading"]),
+    "typo top level": (["episode=3"], ["episode"]),
+    # `+new.key=` passes Hydra; the schema merge must catch it and list the allowed keys
+    "plus new top-level key": (["+new.key=1"], ["Key 'new' not in 'MuseumConfig'", "allowed: ['world'"]),
+    "plus new scalar key": (["+seeds=3"], ["seeds", "allowed:"]),
+    "plus new key world": (["+world.walls=4"], ["world.walls", "allowed: ['size'"]),
+    "plus new key targets": (["+targets.colour=1"], ["targets.colour", "allowed:"]),
+    "plus new key search_policy": (["+search_policy.budget=1"], ["search_policy.budget", "allowed:"]),
+    "plus new key tracker": (["+tracker.reduction_rate=0.5"], ["tracker.reduction_rate", "'reduction_ratio'"]),
+    "plus new key metrics": (["+metrics.extra=1"], ["metrics.extra", "allowed:"]),
+    # wrong types
+    "word for float": (["world.size=abc"], ["world.size", "Float"]),
+    "float for int": (["world.robots=1.5"], ["world.robots", "Integer"]),
+    "word for int": (["targets.count=three"], ["targets.count", "Integer"]),
+    "word for optional float": (["tracker.good_range=far"], ["tracker.good_range", "Float"]),
+    "word for bool": (["force=maybe"], ["force", "valid bool"]),
+    "scalar for list": (["world.doors=3"], ["world.doors"]),
+    "int inside float list": (["world.obstacles=[[1,1,0.5]]"], ["world.obstacles", "float"]),
+    "unknown enum value": (["tracker.weighting=farthest"], ["tracker.weighting", "farther"]),
+    "unknown memory value": (["search_policy.memory=global"], ["search_policy.memory", "shared"]),
+    # unknown group options (Hydra lists the available ones)
+    "unknown world option": (["world=bogus"], ["world/bogus", "search"]),
+    "unknown targets option": (["targets=bogus"], ["targets/bogus", "doors"]),
+    "unknown tracker option": (["tracker=bogus"], ["tracker/bogus", "conditional"]),
+    "unknown search_policy option": (["search_policy=bogus"], ["search_policy/bogus", "shared"]),
+    "unknown metrics option": (["metrics=bogus"], ["metrics/bogus", "trajectory"]),
+    "unknown experiment": (["+experiment=bogus"], ["experiment/bogus", "tracking_goodrange"]),
+    # non-positive sizes, rates and counts
+    "zero sensor range": (["world.sensor_range=0"], ["world.sensor_range", "> 0"]),
+    "negative sensor range": (["world.sensor_range=-0.5"], ["world.sensor_range", "> 0"]),
+    "sensor range beyond diagonal": (["world.sensor_range=8"], ["world.sensor_range", "<= the arena diagonal (7.071 m)"]),
+    "zero robot speed": (["world.robot_speed=0"], ["world.robot_speed", "> 0"]),
+    "negative target speed": (["targets.speed=-0.1"], ["targets.speed", "> 0"]),
+    "target crossing the arena per step": (["targets.speed=200"], ["targets.speed", "< world.size"]),
+    "zero arena": (["world.size=0"], ["world.size", "> 0"]),
+    "negative arena": (["world.size=-5"], ["world.size", "> 0"]),
+    "nan arena": (["world.size=nan"], ["world.size", "> 0"]),
+    "zero time step": (["world.dt=0"], ["world.dt", "> 0"]),
+    "zero robot radius": (["world.robot_radius=0"], ["world.robot_radius", "> 0"]),
+    "zero turn rate": (["targets.turn_rate=0"], ["targets.turn_rate", "> 0"]),
+    "zero episodes": (["episodes=0"], ["episodes", ">= 1"]),
+    "negative episodes": (["episodes=-1"], ["episodes", ">= 1"]),
+    "zero steps": (["steps=0"], ["steps", ">= 1"]),
+    "negative steps": (["steps=-5"], ["steps", ">= 1"]),
+    "negative episode offset": (["episode_offset=-1"], ["episode_offset", ">= 0"]),
+    "negative seed": (["seed=-1"], ["seed", ">= 0"]),
+    "no robots": (["world.robots=0"], ["world.robots", ">= 1"]),
+    "no targets": (["targets.count=0"], ["targets.count", ">= 1"]),
+    "no targets for doors": (["targets=doors", "targets.count=0"], ["targets.count", ">= 1"]),
+    # force breakpoints: Ro1 < Ro2 < Ro3 <= sensor range, Rr1 < Rr2
+    "ro1 above ro2": (["tracker.ro1=0.35"], ["tracker.ro1/ro2/ro3", "ro1 < ro2 < ro3 <= world.sensor_range"]),
+    "ro2 equal ro3": (["tracker.ro2=0.4"], ["tracker.ro1/ro2/ro3", "ro1 < ro2 < ro3"]),
+    "ro3 beyond sensor": (["tracker.ro3=0.6"], ["tracker.ro1/ro2/ro3", "world.sensor_range (0.5)"]),
+    "zero ro1": (["tracker.ro1=0"], ["tracker.ro1", "> 0"]),
+    "rr1 above rr2": (["tracker.rr1=0.6"], ["tracker.rr1/rr2", "rr1 < rr2"]),
+    "rr1 equal rr2": (["tracker.rr1=0.5"], ["tracker.rr1/rr2", "rr1 < rr2"]),
+    # good range and reduction ratio
+    "zero good range": (["tracker.good_range=0"], ["tracker.good_range", "(0, world.sensor_range=0.5]"]),
+    "negative good range": (["tracker.good_range=-0.1"], ["tracker.good_range", "(0, world.sensor_range"]),
+    "good range beyond sensor": (["tracker.good_range=0.9"], ["tracker.good_range", "(0, world.sensor_range"]),
+    "reduction ratio above 1": (["tracker.reduction_ratio=1.5"], ["tracker.reduction_ratio", "[0, 1]"]),
+    "negative reduction ratio": (["tracker.reduction_ratio=-0.1"], ["tracker.reduction_ratio", "[0, 1]"]),
+    # grid: at least one cell, and cells no smaller than a robot diameter (5 m / 0.07 m -> 71)
+    "zero grid": (["world.grid=0"], ["world.grid", "[1, 71]"]),
+    "negative grid": (["world.grid=-3"], ["world.grid", "[1, 71]"]),
+    "grid cells smaller than a robot": (["world.grid=72"], ["world.grid", "robot diameter"]),
+    "grid far too fine": (["world.grid=1000"], ["world.grid", "[1, 71]"]),
+    # preferred area (grid rows/cols) and doors inside the arena
+    "preferred area beyond grid": (["targets.preferred_area=[5,12,5,7]"], ["targets.preferred_area", "< world.grid"]),
+    "preferred area negative": (["targets.preferred_area=[-1,2,5,7]"], ["targets.preferred_area", "0 <= row0"]),
+    "preferred area reversed": (["targets.preferred_area=[7,5,5,7]"], ["targets.preferred_area", "row0 <= row1"]),
+    "preferred area too short": (["targets.preferred_area=[5,7,5]"], ["targets.preferred_area", "[row0, row1, col0, col1]"]),
+    "door outside arena": (["world.doors=[[6.0,0.0]]"], ["world.doors[0]", "inside the arena"]),
+    "door below arena": (["world.doors=[[1.0,-1.0]]"], ["world.doors[0]", "inside the arena"]),
+    "door not on a wall": ([DOOR_IN_ROOM], ["world.doors[0]", "not on a wall"]),
+    "doors scenario without doors": (["targets=doors", "world.doors=[]"], ["world.doors", "at least one door"]),
+    # obstacles: inside the arena, disjoint, not covering start positions
+    "obstacle covers a robot start": (["world.obstacles=[[1.0,1.0,0.5]]",
+                                       "world.robot_starts=[[1.2,1.0],[3.0,3.0],[4.0,4.0]]"],
+                                      ["world.robot_starts[0]", "inside an obstacle"]),
+    "obstacle centre outside arena": (["world.obstacles=[[6.0,1.0,0.5]]"], ["world.obstacles[0]", "inside the arena"]),
+    "obstacle crossing a wall": (["world.obstacles=[[0.2,2.5,0.5]]"], ["world.obstacles[0]", "distance to every wall"]),
+    "overlapping obstacles": (["world.obstacles=[[2.0,2.5,0.5],[2.5,2.5,0.5]]"],
+                              ["world.obstacles[1]", "overlaps world.obstacles[0]"]),
+    "obstacle without radius": (["world.obstacles=[[1.0,1.0]]"], ["world.obstacles[0]", "[x, y, radius]"]),
+    "obstacle of zero radius": (["world.obstacles=[[1.0,1.0,0.0]]"], ["world.obstacles[0] radius", "> 0"]),
+    "robot starts miscounted": (["world.robot_starts=[[1.0,1.0]]"], ["world.robot_starts", "needs 3 entries"]),
+    "robot start outside arena": (["world.robot_starts=[[1.0,1.0],[3.0,3.0],[9.0,4.0]]"],
+                                  ["world.robot_starts[2]", "inside the arena"]),
+    # preference and other unit intervals
+    "preference above 1": (["targets.preference=1.5"], ["targets.preference", "[0, 1]"]),
+    "negative preference": (["targets.preference=-0.1"], ["targets.preference", "[0, 1]"]),
+    "time spread of 1": (["targets.time_spread=1.0"], ["targets.time_spread", "[0, 1)"]),
+    "zero stay time at doors": (["targets=doors", "targets.stay_mean=0"], ["targets.stay_mean", "> 0"]),
+    "zero memory increment": (["search_policy=local", "search_policy.preference_add=0"],
+                              ["search_policy.preference_add", "> 0"]),
+    "negative reselection period": (["search_policy.reselect_every=-1"], ["search_policy.reselect_every", ">= 0"]),
+    "zero arrive radius": (["search_policy.arrive_radius=0"], ["search_policy.arrive_radius", "> 0"]),
+    # metrics
+    "unknown recorded metric": (["metrics.record=[P,Q]"], ["metrics.record", "allowed:"]),
+    "unknown headline": (["metrics.headline=Q"], ["metrics.headline", "allowed:"]),
+    "ci level of 1": (["metrics.ci_level=1.0"], ["metrics.ci_level", "(0, 1)"]),
+    "negative trajectory period": (["metrics.trajectory_every=-1"], ["metrics.trajectory_every", ">= 0"]),
+    "name with a slash": (["name=a/b"], ["name", "directory name"]),
+}
+
+
+def rejection(overrides) -> str:
+    """The error a Python caller gets, with Hydra's OmegaConf cause (which carries key and type)."""
+    with pytest.raises((HydraException, schema.ConfigError)) as info:
+        schema.to_schema(compose_cfg(*overrides))
+    e = info.value
+    return f"{e}\n{e.__cause__ or ''}"
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_is_rejected_naming_the_key_and_range(case):
+    overrides, expected = BAD[case]
+    message = rejection(overrides)
+    for part in expected:
+        assert part in message, message
+
+
+def test_the_table_rows_are_bad_only_in_the_named_way():
+    """Each row breaks one thing: the same config without its last override is valid."""
+    for case, (overrides, _) in BAD.items():
+        if len(overrides) > 1:
+            schema.to_schema(compose_cfg(*overrides[:-1]))
+
+
+# id -> (command line, row of BAD whose key the message must name)
+TINY = ["episodes=1", "steps=10"]
+CLI = {
+    "single run, typo": (["world.sensro_range=1"], "typo world"),
+    "single run, range": (["tracker.good_range=0.9"], "good range beyond sensor"),
+    "sweep, one job out of range": (["-m", "+experiment=tracking_goodrange", "tracker.good_range=0.3,0.9"],
+                                    "good range beyond sensor"),
+    "sweep, one group option unknown": (["-m", "tracker=pure,bogus"], "unknown tracker option"),
+    "sweep, plus key": (["-m", "hydra/launcher=basic", "+metrics.extra=1,2"], "plus new key metrics"),
+}
+
+
+@pytest.fixture(scope="module")
+def cli_runs(tmp_path_factory):
+    """All command lines at once (each is an interpreter start-up), each with its own outputs root."""
+    root = tmp_path_factory.mktemp("validation_cli")
+    started = {case: (start_cli([*args, *TINY], root / str(i)), root / str(i))
+               for i, (case, (args, _)) in enumerate(CLI.items())}
+    return {case: (finish_cli(proc), out) for case, (proc, out) in started.items()}
+
+
+@pytest.mark.parametrize("case", list(CLI))
+def test_cli_exits_nonzero_naming_the_key_and_writes_nothing(case, cli_runs):
+    done, outputs = cli_runs[case]
+    key = BAD[CLI[case][1]][1][0]
+    assert done.returncode != 0, done.stdout
+    assert key in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
+    assert list(outputs.iterdir()) == []  # no job dir, no multirun.yaml, no log
+    if "-m" in CLI[case][0]:
+        # Preflight rejected the sweep (exit 2) before Hydra's sweeper wrote anything
+        assert done.returncode == 2 and "[sweep job:" in done.stderr, done.stderr
