@@ -16,7 +16,6 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 
 from . import records, schema
-from .run import run
 
 # Absolute, so the app works from any working directory and outside `__main__`.
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
@@ -122,6 +121,8 @@ def execute(cfg: DictConfig) -> dict:
     if not c.force and records.is_complete(job_dir, c):
         print(f"[{c.name}] {label}: complete, skipped", flush=True)
         return records.read_summary(job_dir)["summary"]
+    from .run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
+
     records.clear_results(job_dir)
     t0 = time.perf_counter()
     res = run(c)

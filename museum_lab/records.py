@@ -20,12 +20,14 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional
+from typing import TYPE_CHECKING, Any, Callable, Dict, Optional
 
 import numpy as np
-import pandas as pd
 
 from .schema import MuseumConfig
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # Bump when the model's numbers change for the same config, so old results are not resumed.
 MODEL_VERSION = "1"
@@ -98,7 +100,7 @@ def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
     }
 
 
-def write_job(job_dir: Path, c: MuseumConfig, episodes: pd.DataFrame, summary: Dict[str, Any],
+def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary: Dict[str, Any],
               arrays: Dict[str, np.ndarray], wall_s: float) -> None:
     job_dir = Path(job_dir)
     _atomic_write(job_dir / EPISODES_FILE, lambda p: episodes.to_csv(p, index=False))
@@ -121,6 +123,8 @@ def is_complete(job_dir: Path, c: MuseumConfig) -> bool:
     record = read_summary(job_dir)
     if record is None or record.get("config_hash") != config_hash(c):
         return False
+    import pandas as pd  # only here: keeps the start-up of a config check light
+
     try:
         return len(pd.read_csv(Path(job_dir) / EPISODES_FILE)) == record.get("n_episodes") == c.episodes
     except (OSError, ValueError, pd.errors.ParserError):
