@@ -6,11 +6,12 @@ constants below are the only contract between this module, `kernel` and `referen
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .schema import MuseumConfig, to_schema
+if TYPE_CHECKING:
+    from .schema import MuseumConfig
 
 # float parameters (fp)
 (F_SIZE, F_CELL, F_SENSOR2, F_VMAX, F_DIAM2, F_TSPEED, F_TURN, F_PREF,
@@ -43,6 +44,9 @@ class KernelParams(NamedTuple):
 
 
 def pack(cfg) -> KernelParams:
+    # Imported here: the kernel needs only the constants above, and the schema pulls in Hydra.
+    from .schema import to_schema
+
     c: MuseumConfig = to_schema(cfg)
     w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
     cell = w.size / w.grid

@@ -1,0 +1,390 @@
+"""Kernel benchmark: `python -m museum_lab.bench [--json] [--quick] [--full]` (also `make bench`).
+
+Everything is measured in one process and one run, so the ratios compare like with like on a
+machine whose load changes from minute to minute: median ns/step over several repeats of the same
+episode (same seed), for
+
+- the tracking kernel at the paper's size (3 robots x 9 targets) for each tracker,
+- the search kernel (4 x 8, doors, preference 0.3) for each search policy,
+- the plain-Python reference model on the same configurations and random stream (shorter
+  episodes; its outputs are checked bit for bit against the kernel's on those episodes),
+- scaling over robots x targets at constant density (arena side 5 m * sqrt(robots / 3), doors
+  scaled with it, memory grid kept at 10 x 10) and in the fixed 5 m arena, with the neighbour
+  grid as chosen automatically and forced off/on,
+- cold compile (fresh MUSEUM_LAB_CACHE_DIR) and import + cache load, each in a new interpreter,
+- with `--full`: the paper's three sweeps end to end (warm + `python -m museum_lab
+  +experiment=X -m force=true` + figures, outputs in a temp dir), split into Hydra/start-up
+  overhead and job compute (the jobs' wall_s), with the parallel efficiency of the 2 workers.
+
+No timing is asserted anywhere: speed targets are judged from this table (docs/performance.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import kernel, reference
+from .params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
+from .schema import MuseumConfig, to_schema, validate
+
+TRACKERS = ("pure", "weighted", "conditional", "parker")
+SEARCH_POLICIES = ("none", "local", "shared")
+SIZES = ((3, 9), (10, 30), (50, 150), (200, 600))
+EXPERIMENTS = ("search_memory", "tracking_algorithms", "tracking_goodrange")
+SEARCH_PREFERENCE = 0.3  # mid-range of the Fig. 3 sweep
+SEED = episode_seed(0, 0)
+
+
+# -- configurations (composed from the real YAML groups) -----------------------------------------
+def compose(*overrides: str) -> MuseumConfig:
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from .app import CONF_DIR
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return to_schema(hydra_compose(config_name="config", overrides=list(overrides)))
+
+
+def tracking_config(tracker: str) -> MuseumConfig:
+    return compose(f"tracker={tracker}")
+
+
+def search_config(policy: str) -> MuseumConfig:
+    return compose("+experiment=search_memory", f"search_policy={policy}",
+                   f"targets.preference={SEARCH_PREFERENCE}")
+
+
+def scaled(base: MuseumConfig, robots: int, targets: int, size: float) -> MuseumConfig:
+    """`base` with this many robots and targets in a size x size arena (doors scaled along)."""
+    c = copy.deepcopy(base)
+    k = size / c.world.size
+    c.world.robots, c.targets.count, c.world.size = robots, targets, size
+    c.world.doors = [[x * k, y * k] for x, y in c.world.doors]
+    validate(c)
+    return c
+
+
+def with_steps(c: MuseumConfig, steps: int) -> KernelParams:
+    c = copy.deepcopy(c)
+    c.steps = steps
+    return pack(c)
+
+
+# -- timing --------------------------------------------------------------------------------------
+Case = Tuple[KernelParams, int]  # kernel parameters, neighbours mode
+
+
+def time_kernels(cases: Dict[Any, Case], repeats: int) -> Dict[Any, Dict[str, float]]:
+    """Median and best ns/step of `repeats` runs of each case's episode. Repeats go round-robin
+    over the cases, so a burst of load on the shared machine costs every case one repeat instead
+    of costing one case all of them. A first run per case (compile or cache load) is discarded."""
+    times: Dict[Any, List[float]] = {key: [] for key in cases}
+    for p, neighbours in cases.values():
+        kernel.run_episode(p, SEED, neighbours)
+    for _ in range(repeats):
+        for key, (p, neighbours) in cases.items():
+            t0 = time.perf_counter()
+            kernel.run_episode(p, SEED, neighbours)
+            times[key].append(time.perf_counter() - t0)
+    out = {}
+    for key, (p, _) in cases.items():
+        steps = int(p.ip[I_STEPS])
+        med = statistics.median(times[key]) / steps * 1e9
+        out[key] = {"ns_per_step": med, "ns_per_step_best": min(times[key]) / steps * 1e9,
+                    "robot_steps_per_s": int(p.ip[I_ROBOTS]) / (med * 1e-9), "steps": steps,
+                    "repeats": repeats}
+    return out
+
+
+def time_reference(p: KernelParams, repeats: int) -> Dict[str, Any]:
+    """Median ns/step of the reference model, and whether the kernel's outputs on this very
+    episode are identical to its outputs."""
+    steps = int(p.ip[I_STEPS])
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = reference.run_episode(p, SEED)
+        times.append(time.perf_counter() - t0)
+    ker = kernel.run_episode(p, SEED)
+    identical = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(ker, out))
+    return {"ns_per_step": statistics.median(times) / steps * 1e9, "steps": steps,
+            "repeats": repeats, "identical": identical}
+
+
+# -- sections ------------------------------------------------------------------------------------
+def bench_models(quick: bool) -> Dict[str, Any]:
+    """Kernel and reference per tracker (3 x 9) and per search policy (4 x 8 doors)."""
+    steps = {"tracking": 5000 if quick else 45000, "search": 5000 if quick else 30000}
+    ref_steps = 300 if quick else 3000
+    repeats, ref_repeats = (5, 1) if quick else (15, 3)
+    configs = {("tracking", t): tracking_config(t) for t in TRACKERS}
+    configs.update({("search", s): search_config(s) for s in SEARCH_POLICIES})
+    kernels = time_kernels({key: (with_steps(c, steps[key[0]]), kernel.NEIGHBOURS_AUTO)
+                            for key, c in configs.items()}, repeats)
+    out: Dict[str, Any] = {}
+    for (kind, name), c in configs.items():
+        ker = kernels[kind, name]
+        ref = time_reference(with_steps(c, ref_steps), ref_repeats)
+        out.setdefault(kind, {})[name] = {
+            "robots": c.world.robots, "targets": c.targets.count, "kernel": ker, "reference": ref,
+            "speedup": ref["ns_per_step"] / ker["ns_per_step"]}
+    return out
+
+
+def bench_scaling(quick: bool) -> List[Dict[str, Any]]:
+    """Tracking (conditional) over swarm sizes, at constant density and in the fixed arena; the
+    neighbour grid automatic, and forced off and on where an arena allows one."""
+    base = tracking_config("conditional")
+    rows, cases = [], {}
+    for robots, targets in SIZES:
+        work = robots * (targets + robots)  # pair tests per step without a grid
+        steps = max(50, int(3e5 / work)) if quick else max(200, min(100_000, int(3e6 / work)))
+        for layout, size in (("density", 5.0 * math.sqrt(robots / 3.0)), ("fixed", 5.0)):
+            p = with_steps(scaled(base, robots, targets, size), steps)
+            row = {"robots": robots, "targets": targets, "layout": layout, "size_m": size,
+                   "grid_cells": kernel.neighbour_grid_size(p.fp, p.ip, kernel.NEIGHBOURS_AUTO)}
+            modes = {"auto": kernel.NEIGHBOURS_AUTO}
+            if kernel.neighbour_grid_size(p.fp, p.ip, kernel.NEIGHBOURS_GRID) > 1:
+                modes.update(all_pairs=kernel.NEIGHBOURS_ALL, grid=kernel.NEIGHBOURS_GRID)
+            cases.update({(len(rows), mode): (p, n) for mode, n in modes.items()})
+            rows.append(row)
+    for (k, mode), timing in time_kernels(cases, 2 if quick else 5).items():
+        rows[k][mode] = timing
+    return rows
+
+
+_PROBE = """
+import json, sys, time
+t0 = time.perf_counter()
+{imports}
+t1 = time.perf_counter()
+from museum_lab.warm import warm
+w = warm()
+print(json.dumps({{"import_s": t1 - t0, "first_call_s": w}}))
+"""
+
+
+def _probe(cache_dir: str, imports: str) -> Dict[str, float]:
+    env = dict(os.environ, MUSEUM_LAB_CACHE_DIR=cache_dir)
+    res = subprocess.run([sys.executable, "-c", _PROBE.format(imports=imports)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def bench_compile() -> Dict[str, Any]:
+    """Cold compile in a fresh cache, then import + cache load from it, each in a new process.
+    `kernel_only` imports just the kernel; `worker` first imports what a sweep job imports
+    (run.py: pandas, scipy), whose modules numba's first use would otherwise pull in itself."""
+    with tempfile.TemporaryDirectory(prefix="museum_lab_bench_cache_") as cache:
+        cold = _probe(cache, "import museum_lab.kernel")
+        warm_kernel = _probe(cache, "import museum_lab.kernel")
+        warm_worker = _probe(cache, "import museum_lab.run")
+    return {
+        "cold_compile_s": cold["first_call_s"],
+        "kernel_only": {**warm_kernel, "total_s": warm_kernel["import_s"] + warm_kernel["first_call_s"]},
+        "worker": {**warm_worker, "total_s": warm_worker["import_s"] + warm_worker["first_call_s"]},
+    }
+
+
+def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
+    """Per job: compute seconds (metrics.json provenance) and start/end times (Hydra writes
+    .hydra/overrides.yaml when the job starts; metrics.json is the job's last write)."""
+    jobs = []
+    for summary in sweep_dir.glob("*/metrics.json"):
+        job = summary.parent
+        wall = json.loads(summary.read_text())["provenance"]["wall_s"]
+        jobs.append({"wall_s": wall, "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime,
+                     "end": summary.stat().st_mtime})
+    return jobs
+
+
+def bench_full() -> Dict[str, Any]:
+    """`make figures` at paper scale into a temp outputs root: warm, the three sweeps (forced),
+    figures. Per sweep: wall; job compute (sum of the jobs' wall_s); the workers' span from the
+    first job start to the last job end, hence their parallel efficiency (compute / (2 x span));
+    start-up (launch to first job start: Hydra, preflight, warm, worker start); per-job overhead
+    (job duration minus its compute: Hydra's job set-up, config and record writing); and the
+    overhead in total (wall - compute / 2)."""
+    out: Dict[str, Any] = {"sweeps": {}}
+    with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
+        env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
+
+        def run(*args: str) -> Tuple[float, float]:
+            t0, w0 = time.perf_counter(), time.time()
+            subprocess.run([sys.executable, "-m", *args], env=env, cwd=tmp, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            return time.perf_counter() - t0, w0
+
+        out["warm_s"] = run("museum_lab.warm")[0]
+        for e in EXPERIMENTS:
+            wall, launched = run("museum_lab", f"+experiment={e}", "force=true", "progress=false", "-m")
+            jobs = _jobs(Path(tmp) / e)
+            compute = sum(j["wall_s"] for j in jobs)
+            first, last = min(j["start"] for j in jobs), max(j["end"] for j in jobs)
+            out["sweeps"][e] = {
+                "wall_s": wall, "jobs": len(jobs), "compute_s": compute, "workers_span_s": last - first,
+                "parallel_efficiency": compute / (2 * (last - first)), "startup_s": first - launched,
+                "job_overhead_s": statistics.mean(j["end"] - j["start"] - j["wall_s"] for j in jobs),
+                "overhead_s": wall - compute / 2}
+        out["figures_s"] = run("museum_lab.figures", "--outputs", tmp)[0]
+        out["figures_no_pictures_s"] = run("museum_lab.figures", "--outputs", tmp, "--no-pictures")[0]
+    sweeps = out["sweeps"].values()
+    compute = sum(s["compute_s"] for s in sweeps)
+    wall = sum(s["wall_s"] for s in sweeps)
+    out.update(total_s=out["warm_s"] + wall + out["figures_s"], sweeps_wall_s=wall,
+               compute_s=compute, overhead_s=wall - compute / 2,
+               overhead_fraction=(wall - compute / 2) / compute,
+               parallel_efficiency=compute / (2 * sum(s["workers_span_s"] for s in sweeps)))
+    return out
+
+
+# -- report --------------------------------------------------------------------------------------
+TARGETS = (  # (label, path into the results, limit, "max"/"min"), from issue 5
+    ("tracking kernel 3x9 conditional, ns/step",
+     ("models", "tracking", "conditional", "kernel", "ns_per_step"), 150, "max"),
+    ("search kernel 4x8 shared memory, ns/step",
+     ("models", "search", "shared", "kernel", "ns_per_step"), 250, "max"),
+    ("kernel / reference speed-up, worst case", ("speedup_min",), 30, "min"),
+    ("200x600 constant density, us/step", ("scaling_200x600_density_us",), 50, "max"),
+    ("cold compile, s", ("compile", "cold_compile_s"), 8, "max"),
+    ("import + cache load (kernel only), s", ("compile", "kernel_only", "total_s"), 0.6, "max"),
+    ("full reproduction, s", ("full", "total_s"), 15, "max"),
+    ("parallel efficiency", ("full", "parallel_efficiency"), 0.9, "min"),
+    ("Hydra overhead / compute", ("full", "overhead_fraction"), 0.2, "max"),
+)
+
+
+def _get(d: Dict[str, Any], path: Sequence[str]) -> Optional[float]:
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def check_targets(res: Dict[str, Any]) -> List[Dict[str, Any]]:
+    out = []
+    for label, path, limit, kind in TARGETS:
+        v = _get(res, path)
+        if v is None:
+            continue
+        met = v <= limit if kind == "max" else v >= limit
+        out.append({"target": label, "value": v, "limit": limit, "kind": kind, "met": bool(met)})
+    return out
+
+
+def machine() -> Dict[str, Any]:
+    import numba
+
+    return {"python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
+            "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
+            "load_avg_start": os.getloadavg()[0]}
+
+
+def measure(quick: bool = False, compile_times: bool = True, full: bool = False) -> Dict[str, Any]:
+    res: Dict[str, Any] = {"machine": machine(), "quick": quick}
+    res["models"] = bench_models(quick)
+    res["speedup_min"] = min(v["speedup"] for kind in res["models"].values() for v in kind.values())
+    res["scaling"] = bench_scaling(quick)
+    for row in res["scaling"]:
+        if (row["robots"], row["layout"]) == (200, "density"):
+            res["scaling_200x600_density_us"] = row["auto"]["ns_per_step"] / 1e3
+    if compile_times:
+        res["compile"] = bench_compile()
+    if full:
+        res["full"] = bench_full()
+    res["machine"]["load_avg_end"] = os.getloadavg()[0]
+    res["targets"] = check_targets(res)
+    return res
+
+
+def _fmt(v: Optional[float], unit: str = "") -> str:
+    if v is None:
+        return "-"
+    return f"{v:,.0f}{unit}" if abs(v) >= 100 else f"{v:.3g}{unit}"
+
+
+def table(res: Dict[str, Any]) -> str:
+    m = res["machine"]
+    lines = [f"museum_lab benchmark: {m['cpus']} CPUs, load {m['load_avg_start']:.1f} -> "
+             f"{m['load_avg_end']:.1f}, python {m['python']}, numpy {m['numpy']}, numba {m['numba']}"
+             f"{' (quick)' if res['quick'] else ''}", "",
+             "Kernel vs reference (median ns/step; reference on shorter episodes of the same stream)",
+             f"  {'scenario':9s} {'policy':12s} {'R x T':>7s} {'kernel':>8s} {'best':>8s} "
+             f"{'robot-steps/s':>14s} {'reference':>10s} {'speed-up':>9s} {'identical':>9s}"]
+    for kind, rows in res["models"].items():
+        for name, r in rows.items():
+            k, ref = r["kernel"], r["reference"]
+            lines.append(f"  {kind:9s} {name:12s} {r['robots']:>3d} x {r['targets']:<3d}"
+                         f"{k['ns_per_step']:>8.0f} {k['ns_per_step_best']:>8.0f} "
+                         f"{k['robot_steps_per_s']:>14.3g} {ref['ns_per_step']:>10.0f} "
+                         f"{r['speedup']:>8.0f}x {str(ref['identical']):>9s}")
+    lines += ["", "Scaling, tracking (conditional): ns/step with the neighbour grid automatic / off / on",
+              f"  {'R x T':>9s} {'layout':8s} {'arena m':>8s} {'cells':>6s} {'auto':>10s} "
+              f"{'all pairs':>10s} {'grid':>10s} {'robot-steps/s':>14s}"]
+    for r in res["scaling"]:
+        lines.append(f"  {r['robots']:>4d} x {r['targets']:<4d}{r['layout']:8s} {r['size_m']:>8.1f} "
+                     f"{r['grid_cells']:>6d} {_fmt(r['auto']['ns_per_step']):>10s} "
+                     f"{_fmt(_get(r, ('all_pairs', 'ns_per_step'))):>10s} "
+                     f"{_fmt(_get(r, ('grid', 'ns_per_step'))):>10s} "
+                     f"{r['auto']['robot_steps_per_s']:>14.3g}")
+    if "compile" in res:
+        c = res["compile"]
+        lines += ["", "Compile and load (fresh interpreters)",
+                  f"  cold compile (fresh cache):        {c['cold_compile_s']:.2f} s"]
+        for key, label in (("kernel_only", "import kernel + cache load:"),
+                           ("worker", "import run.py + cache load:")):
+            lines.append(f"  {label:34s} {c[key]['total_s']:.2f} s (import {c[key]['import_s']:.2f} + "
+                         f"load {c[key]['first_call_s']:.2f})")
+    if "full" in res:
+        f = res["full"]
+        lines += ["", "Full paper-scale reproduction (make figures, 2 workers)",
+                  f"  total {f['total_s']:.1f} s = warm {f['warm_s']:.1f} + sweeps {f['sweeps_wall_s']:.1f} "
+                  f"+ figures {f['figures_s']:.1f} ({f['figures_no_pictures_s']:.1f} with --no-pictures); "
+                  f"job compute {f['compute_s']:.1f} s, overhead "
+                  f"{f['overhead_s']:.1f} s ({100 * f['overhead_fraction']:.0f} % of compute), "
+                  f"parallel efficiency {f['parallel_efficiency']:.2f}"]
+        for e, s in f["sweeps"].items():
+            lines.append(f"  {e:20s} {s['jobs']:3d} jobs  wall {s['wall_s']:5.1f} s  compute "
+                         f"{s['compute_s']:5.1f} s  start-up {s['startup_s']:4.1f} s  span "
+                         f"{s['workers_span_s']:5.1f} s  efficiency {s['parallel_efficiency']:.2f}  "
+                         f"per-job overhead {s['job_overhead_s']:.2f} s")
+    lines += ["", "Targets"]
+    for t in res["targets"]:
+        op = "<=" if t["kind"] == "max" else ">="
+        verdict = "met    " if t["met"] else "NOT met"
+        lines.append(f"  {verdict} {t['target']:44s} {t['value']:10.3g} {op} {t['limit']}")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print the results as JSON instead of the table")
+    ap.add_argument("--quick", action="store_true", help="short episodes and few repeats (seconds)")
+    ap.add_argument("--full", action="store_true", help="also time the paper-scale reproduction (minutes)")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="skip the cold-compile and cache-load interpreters")
+    a = ap.parse_args(argv)
+    res = measure(quick=a.quick, compile_times=not a.no_compile, full=a.full)
+    print(json.dumps(res, indent=1) if a.json else table(res), flush=True)
+    return res
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""`python -m museum_lab.bench` runs and emits well-formed JSON. Only the shape is checked: speed is
+judged from the benchmark itself (docs/performance.md), never asserted in tests."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from museum_lab import bench
+
+
+def _numbers(d):
+    """Every leaf value of a nested dict/list."""
+    if isinstance(d, dict):
+        for v in d.values():
+            yield from _numbers(v)
+    elif isinstance(d, list):
+        for v in d:
+            yield from _numbers(v)
+    else:
+        yield d
+
+
+def test_quick_bench_emits_complete_json(capsys):
+    bench.main(["--quick", "--no-compile", "--json"])
+    res = json.loads(capsys.readouterr().out)
+
+    assert set(res["models"]) == {"tracking", "search"}
+    assert set(res["models"]["tracking"]) == set(bench.TRACKERS)
+    assert set(res["models"]["search"]) == set(bench.SEARCH_POLICIES)
+    for kind in res["models"].values():
+        for row in kind.values():
+            assert row["kernel"]["ns_per_step"] > 0 and row["reference"]["ns_per_step"] > 0
+            assert row["speedup"] == row["reference"]["ns_per_step"] / row["kernel"]["ns_per_step"]
+            assert row["reference"]["identical"] is True  # the kernel matched the reference's run
+
+    sizes = {(r["robots"], r["targets"], r["layout"]) for r in res["scaling"]}
+    assert sizes == {(r, t, layout) for r, t in bench.SIZES for layout in ("density", "fixed")}
+    for r in res["scaling"]:
+        assert r["grid_cells"] >= 1 and r["auto"]["robot_steps_per_s"] > 0
+        if r["grid_cells"] > 1:  # a grid was chosen, so both forced variants were timed too
+            assert "all_pairs" in r and "grid" in r
+
+    labels = {t["target"] for t in res["targets"]}
+    assert {label for label, *_ in bench.TARGETS if label.startswith(("tracking", "search"))} <= labels
+    assert all(isinstance(t["met"], bool) for t in res["targets"])
+    assert "compile" not in res and "full" not in res  # skipped by the flags
+    assert all(isinstance(v, (bool, str)) or math.isfinite(v) for v in _numbers(res))
+
+
+def test_table_renders_every_section():
+    res = {"machine": {"cpus": 2, "load_avg_start": 0.1, "load_avg_end": 0.2, "python": "3",
+                       "numpy": "2", "numba": "0"}, "quick": True,
+           "models": {"tracking": {"conditional": {
+               "robots": 3, "targets": 9, "speedup": 100.0,
+               "kernel": {"ns_per_step": 150.0, "ns_per_step_best": 140.0, "robot_steps_per_s": 2e7},
+               "reference": {"ns_per_step": 15000.0, "identical": True}}}},
+           "scaling": [{"robots": 3, "targets": 9, "layout": "fixed", "size_m": 5.0, "grid_cells": 1,
+                        "auto": {"ns_per_step": 150.0, "robot_steps_per_s": 2e7}}],
+           "compile": {"cold_compile_s": 9.0,
+                       "kernel_only": {"import_s": 0.3, "first_call_s": 0.3, "total_s": 0.6},
+                       "worker": {"import_s": 1.0, "first_call_s": 0.2, "total_s": 1.2}},
+           "full": {"total_s": 14.0, "warm_s": 0.6, "sweeps_wall_s": 12.0, "figures_s": 1.4,
+                    "figures_no_pictures_s": 1.0, "compute_s": 20.0, "overhead_s": 2.0,
+                    "overhead_fraction": 0.1, "parallel_efficiency": 0.95,
+                    "sweeps": {"search_memory": {"jobs": 18, "wall_s": 8.0, "compute_s": 14.0,
+                                                 "startup_s": 3.0, "job_overhead_s": 0.1,
+                                                 "workers_span_s": 7.5, "parallel_efficiency": 0.93}}}}
+    res["targets"] = bench.check_targets(res)
+    text = bench.table(res)
+    for heading in ("Kernel vs reference", "Scaling", "Compile and load", "Full paper-scale", "Targets"):
+        assert heading in text
+    assert "met     tracking kernel" in text and "NOT met cold compile" in text
