@@ -94,6 +94,7 @@ class TrackerConfig:
     ro3: float = 0.4
     rr1: float = 0.2  # m, repulsion breakpoints (Fig. 1b)
     rr2: float = 0.5
+    impl: Optional[str] = None  # "module:function": a user's weight rule (museum_lab/plugins.py)
 
 
 @dataclass
@@ -106,6 +107,7 @@ class SearchPolicyConfig:
     tie_break: TieBreak = TieBreak.nearest
     reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
+    impl: Optional[str] = None  # "module:function": a user's local selection score (plugins.py)
 
 
 METRIC_NAMES = (
@@ -272,6 +274,15 @@ def validate(c: MuseumConfig) -> None:
         _fail("search_policy.reselect_every", f"must be >= 0 steps (0 = only on arrival), got {s.reselect_every}")
     if s.arrive_radius is not None:
         _positive("search_policy.arrive_radius", s.arrive_radius)
+    if s.impl is not None and s.memory is not Memory.local:
+        _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
+    from .plugins import check
+
+    for key, spec in (("tracker.impl", tr.impl), ("search_policy.impl", s.impl)):
+        if spec is not None:
+            err = check(spec)
+            if err:
+                _fail(key, err)
 
     unknown = sorted(set(m.record) - set(METRIC_NAMES))
     if unknown:

@@ -1,0 +1,75 @@
+"""Plug-in policies: a user's numba function, named in YAML, replaces one rule of the kernel.
+
+    tracker:
+      impl: my_pkg.rules:my_weight          # replaces the Eq. 2 weight rule
+    search_policy:
+      memory: local
+      impl: my_pkg.rules:my_score           # replaces the local selection score p = f1 * f2 / t
+
+Signatures (float = float64, int = int64; plain Python functions are compiled with numba.njit):
+
+    weight(d: float, dmin: float, n_sensing: int, rule: int, ratio: float) -> float
+        d: this robot's distance to the target; dmin: the smallest distance to it over the robots
+        sensing it; n_sensing: how many robots sense it (this one included); rule, ratio: the
+        config's tracker.weighting code and tracker.reduction_ratio (see museum_lab/forces.py).
+    score(f1: float, f2: float, tau: float) -> float
+        one grid of the robot's memory F at memory time tau; the robot goes to the largest score.
+
+How: every kernel function is re-created over a private namespace in which the hook name points
+to the user's function, so the built-in kernel and its on-disk cache stay untouched. Cost: numba
+cannot cache a kernel whose callee is chosen at run time, so each process that runs a plug-in
+compiles its variant once (a few seconds, about the built-in kernel's cold compile; measured in
+docs/performance.md), then reuses it for every episode of the job.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import types
+from typing import Callable, Optional
+
+import numba
+
+HOOKS = ("weight", "local_score")  # kernel names a plug-in may replace, in params.plugins order
+
+
+def resolve(spec: str) -> Callable:
+    """`module:function` -> the function (import errors propagate)."""
+    module, _, name = spec.partition(":")
+    if not module or not name:
+        raise ValueError(f"{spec!r} is not of the form 'module:function'")
+    return getattr(importlib.import_module(module), name)
+
+
+def check(spec: str) -> Optional[str]:
+    """Why `spec` cannot be used, or None. Called by schema.validate before any simulation."""
+    try:
+        fn = resolve(spec)
+    except (ValueError, ImportError, AttributeError) as e:
+        return f"cannot load plug-in {spec!r}: {e}"
+    if not callable(fn):
+        return f"plug-in {spec!r} is not callable"
+    return None
+
+
+def _jit(fn: Callable):
+    return fn if isinstance(fn, numba.core.dispatcher.Dispatcher) else numba.njit(fn)
+
+
+@functools.lru_cache(maxsize=None)  # compiled variants only: pure, so safe in reused workers
+def variant(specs: tuple):
+    """The kernel's `simulate_episode` with the hooks in `specs` (one 'module:function' or '' per
+    name in HOOKS) replaced."""
+    from . import kernel
+
+    namespace = dict(vars(kernel))
+    for name, obj in vars(kernel).items():
+        if isinstance(obj, numba.core.dispatcher.Dispatcher):
+            f = obj.py_func
+            clone = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
+            namespace[name] = numba.njit(**obj.targetoptions)(clone)  # never cache=True: see above
+    for name, spec in zip(HOOKS, specs):
+        if spec:
+            namespace[name] = _jit(resolve(spec))
+    return namespace["simulate_episode"]
