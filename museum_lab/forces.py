@@ -1,4 +1,5 @@
-"""Fig. 1 force magnitudes and the Eq. 2 weight rule, as pure scalar functions.
+"""The paper's scalar rules: Fig. 1 force magnitudes, the Eq. 2 weight and the Section 1.2.2
+selection score, as pure functions.
 
 Plain Python on purpose: the reference model calls them directly and the kernel compiles the very
 same source (`numba.njit(inline="always")`), so the paper's rule is written down exactly once.
@@ -30,6 +31,11 @@ def repulsion(d: float, rr1: float, rr2: float) -> float:
     if d < rr2:
         return (rr2 - d) / (rr2 - rr1)
     return 0.0
+
+
+def local_score(f1: float, f2: float, tau: float) -> float:
+    """Section 1.2.2: p_ij = f1 * f2 / t_current; a searching robot goes to the largest."""
+    return f1 * f2 / tau
 
 
 def weight(d: float, dmin: float, n_sensing: int, rule: int, ratio: float) -> float:

@@ -41,7 +41,7 @@ from .params import (
     I_PR0, I_PR1, I_RESELECT, I_ROBOTS, I_STEPS, I_TARGETS, I_TIE, I_TIMEDIST, I_TRAJ_EVERY,
     I_WEIGHTING, INSIDE, M_A, M_CENSORED_MEAN, M_CLOSE, M_INSIDE, M_MIN_DIST, M_NCENSORED,
     M_NSEARCH, M_P, M_PER_ROBOT, M_PF, M_SS, M_TRACK_FRAC, N_METRICS, OUTSIDE, SEARCH, TRACK,
-    KernelParams, n_frames,
+    TARGET_STREAM, KernelParams, n_frames,
 )
 
 _SOURCES = ("kernel.py", "forces.py", "params.py")
@@ -66,6 +66,7 @@ stage = numba.njit(inline="always", **_OPTS)  # take the state tuples: inlined a
 attraction = leaf(forces.attraction)
 repulsion = leaf(forces.repulsion)
 weight = leaf(forces.weight)
+local_score = leaf(forces.local_score)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -599,7 +600,7 @@ def select_goals(t, fp, ip, rng, rob, mem):
         else:
             if memory == 1:
                 for q in range(mem.score.shape[0]):
-                    mem.score[q] = mem.F1[i, q] * mem.F2[i, q] / tau
+                    mem.score[q] = local_score(mem.F1[i, q], mem.F2[i, q], tau)
                 c = argmax_cell(mem.score, rob.x[i], rob.y[i], cell, g, nearest)
             rob.gx[i] = (c % g + 0.5) * cell
             rob.gy[i] = (c // g + 0.5) * cell
@@ -782,8 +783,9 @@ def finish(ip, rob, mem, out):
 
 
 @numba.njit(**_OPTS)
-def simulate_episode(fp, ip, doors, obstacles, starts, rng, nb, rob, tgt, mem, out):
-    """Run one episode in the given state (fresh from `new_state`), writing `out`."""
+def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, mem, out):
+    """Run one episode in the given state (fresh from `new_state`), writing `out`. Robots draw
+    from `rng`, targets from `trng` (params.TARGET_STREAM)."""
     L, every = fp[F_SIZE], ip[I_TRAJ_EVERY]
     for i in range(rob.x.shape[0]):
         if starts.shape[0] > 0:
@@ -791,7 +793,7 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, nb, rob, tgt, mem, o
         else:
             rob.x[i], rob.y[i] = free_point(rng, L, obstacles)
         rob.gx[i], rob.gy[i] = rob.x[i], rob.y[i]
-    place_targets(fp, ip, obstacles, rng, tgt)
+    place_targets(fp, ip, obstacles, trng, tgt)
     for t in range(ip[I_STEPS]):
         if nb.n > 1:
             bin_robots(rob, nb)
@@ -808,12 +810,12 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, nb, rob, tgt, mem, o
         for i in range(rob.x.shape[0]):
             boundary_force(i, fp, obstacles, rob)
             move_robot(i, fp, obstacles, rob)
-        move_targets(t + 1, fp, ip, doors, obstacles, rng, tgt)
+        move_targets(t + 1, fp, ip, doors, obstacles, trng, tgt)
     finish(ip, rob, mem, out)
 
 
 def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
-    """Every array an episode touches, allocated once: (rng, nb, rob, tgt, mem, out)."""
+    """Every array an episode touches, allocated once: (rng, trng, nb, rob, tgt, mem, out)."""
     R, T, g = int(p.ip[I_ROBOTS]), int(p.ip[I_TARGETS]), int(p.ip[I_GRID])
     C, cell, nf = g * g, float(p.fp[F_CELL]), n_frames(p)
 
@@ -827,6 +829,7 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
         return np.zeros(n, np.uint64)
 
     rng = np.array([seed], np.uint64)
+    trng = np.array([seed ^ TARGET_STREAM], np.uint64)
     n = neighbour_grid_size(p.fp, p.ip, neighbours)
     reach = max(p.fp[F_SENSOR], p.fp[F_RR2], math.sqrt(p.fp[F_DIAM2]))
     nb = Neighbours(n=n, inv=n / float(p.fp[F_SIZE]), reach2=float(reach * reach),
@@ -848,7 +851,7 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
     out = Outputs(metrics=np.full(N_METRICS, np.nan), visits=i(C), memory=f(C),
                   traj_robots=np.zeros((nf, R, 3)), traj_targets=np.zeros((nf, T, 3)),
                   traj_memory=np.zeros((nf, C)), acc=i(7), min_d2=np.full(1, np.inf))
-    return rng, nb, rob, tgt, mem, out
+    return rng, trng, nb, rob, tgt, mem, out
 
 
 @recover(numba.config.CACHE_DIR)  # a damaged cache entry: warn, delete, recompile
@@ -856,6 +859,12 @@ def run_episode(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
     """Same outputs as reference.run_episode: (metrics, visits, memory, traj_robots, traj_targets,
     traj_memory). `neighbours` forces the robot grid on (NEIGHBOURS_GRID, where the arena allows
     one) or off (NEIGHBOURS_ALL); the results are identical either way."""
-    rng, nb, rob, tgt, mem, out = new_state(p, seed, neighbours)
-    simulate_episode(p.fp, p.ip, p.doors, p.obstacles, p.starts, rng, nb, rob, tgt, mem, out)
+    simulate = simulate_episode
+    if any(p.plugins):
+        from .plugins import variant
+
+        simulate = variant(tuple(p.plugins))
+    state = new_state(p, seed, neighbours)
+    simulate(p.fp, p.ip, p.doors, p.obstacles, p.starts, *state)
+    out = state[-1]
     return out.metrics, out.visits, out.memory, out.traj_robots, out.traj_targets, out.traj_memory

@@ -35,12 +35,18 @@ SEARCH, TRACK = 0, 1
 OUTSIDE, INSIDE, EXITING = 0, 1, 2
 
 
+# Targets draw from their own stream, seeded `seed ^ TARGET_STREAM`: their motion does not depend
+# on the robots, so with the same seed every policy and tracker faces the very same targets.
+TARGET_STREAM = 0x632BE59BD9B4E019
+
+
 class KernelParams(NamedTuple):
     fp: np.ndarray  # float64[N_FP]
     ip: np.ndarray  # int64[N_IP]
     doors: np.ndarray  # float64[n_doors, 2]
     obstacles: np.ndarray  # float64[n_obstacles, 3]
     starts: np.ndarray  # float64[n_starts, 2] (0 rows = random starts)
+    plugins: tuple = ("", "")  # 'module:function' per plugins.HOOKS name, '' = built-in rule
 
 
 def pack(cfg) -> KernelParams:
@@ -101,6 +107,7 @@ def pack(cfg) -> KernelParams:
         doors=np.asarray(w.doors, dtype=np.float64).reshape(-1, 2),
         obstacles=np.asarray(w.obstacles, dtype=np.float64).reshape(-1, 3),
         starts=np.asarray(w.robot_starts, dtype=np.float64).reshape(-1, 2),
+        plugins=(tr.impl or "", s.impl or ""),
     )
 
 

@@ -65,10 +65,12 @@ def variant(specs: tuple):
 
     namespace = dict(vars(kernel))
     for name, obj in vars(kernel).items():
-        if isinstance(obj, numba.core.dispatcher.Dispatcher):
+        # Kernel functions only: the scalar rules compiled from forces.py keep their own globals.
+        if isinstance(obj, numba.core.dispatcher.Dispatcher) and obj.py_func.__module__ == kernel.__name__:
             f = obj.py_func
             clone = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
-            namespace[name] = numba.njit(**obj.targetoptions)(clone)  # never cache=True: see above
+            options = {k: v for k, v in obj.targetoptions.items() if k != "nopython"}
+            namespace[name] = numba.njit(**options)(clone)  # never cache=True: see above
     for name, spec in zip(HOOKS, specs):
         if spec:
             namespace[name] = _jit(resolve(spec))

@@ -13,11 +13,12 @@ import math
 import numpy as np
 
 from . import params as P
-from .forces import attraction, repulsion, weight
+from .forces import attraction, local_score, repulsion, weight
 
 MASK = (1 << 64) - 1
 BIG = 1 << 62  # "never": life end of targets that do not use doors
 TWO_PI = 2.0 * math.pi
+
 
 
 class SplitMix64:
@@ -42,7 +43,15 @@ class Episode:
         self.doors = [list(map(float, d)) for d in p.doors]
         self.obstacles = [list(map(float, o)) for o in p.obstacles]
         fp, ip = self.fp, self.ip
-        self.rng = SplitMix64(seed)
+        self.rng = SplitMix64(seed)  # robots
+        self.trng = SplitMix64(seed ^ P.TARGET_STREAM)  # targets: the same for every policy
+        self.weight, self.local_score = weight, local_score
+        if any(p.plugins):
+            from .plugins import HOOKS, resolve
+
+            for name, spec in zip(HOOKS, p.plugins):
+                if spec:  # as plain Python: the oracle runs no compiled code
+                    setattr(self, name, getattr(resolve(spec), "py_func", resolve(spec)))
         self.R, self.T, self.grid = ip[P.I_ROBOTS], ip[P.I_TARGETS], ip[P.I_GRID]
         self.C = self.grid * self.grid
         R, T, C = self.R, self.T, self.C
@@ -53,7 +62,7 @@ class Episode:
             if len(p.starts) > 0:
                 self.rx[i], self.ry[i] = float(p.starts[i, 0]), float(p.starts[i, 1])
             else:
-                self.rx[i], self.ry[i] = self.free_point(L)
+                self.rx[i], self.ry[i] = self.free_point(L, self.rng)
         self.mode = [P.SEARCH] * R
         self.search_start = [0] * R
         self.next_select = [0] * R
@@ -63,9 +72,9 @@ class Episode:
         self.state, self.leg_end, self.life_end = [P.OUTSIDE] * T, [0] * T, [0] * T
         for j in range(T):
             if ip[P.I_DOORS_ON]:
-                self.life_end[j] = int(math.ceil(self.rng.u01() * fp[P.F_ABSENCE]))
+                self.life_end[j] = int(math.ceil(self.trng.u01() * fp[P.F_ABSENCE]))
             else:
-                self.tx[j], self.ty[j] = self.free_point(L)
+                self.tx[j], self.ty[j] = self.free_point(L, self.trng)
                 self.state[j] = P.INSIDE
                 self.life_end[j] = BIG
                 self.new_leg(j, 0)
@@ -79,9 +88,9 @@ class Episode:
         self.min_d2 = math.inf
 
     # -- random draws -------------------------------------------------------------------------
-    def free_point(self, L: float):
+    def free_point(self, L: float, rng: SplitMix64):
         for _ in range(1000):
-            x, y = L * self.rng.u01(), L * self.rng.u01()
+            x, y = L * rng.u01(), L * rng.u01()
             if not any((x - o[0]) * (x - o[0]) + (y - o[1]) * (y - o[1]) < o[2] * o[2] for o in self.obstacles):
                 break
         return x, y
@@ -92,9 +101,9 @@ class Episode:
             x = mean
         elif dist == 1:
             s = self.fp[P.F_SPREAD]
-            x = mean * (1.0 - s + 2.0 * s * self.rng.u01())
+            x = mean * (1.0 - s + 2.0 * s * self.trng.u01())
         else:
-            x = -mean * math.log(1.0 - self.rng.u01())
+            x = -mean * math.log(1.0 - self.trng.u01())
         return max(1, int(math.ceil(x)))
 
     # -- targets ------------------------------------------------------------------------------
@@ -111,7 +120,7 @@ class Episode:
         self.leg_end[j] = now + max(1, n)
 
     def new_leg(self, j: int, now: int) -> None:
-        fp, rng = self.fp, self.rng
+        fp, rng = self.fp, self.trng
         if rng.u01() < fp[P.F_PREF]:
             wx = fp[P.F_PX0] + rng.u01() * (fp[P.F_PX1] - fp[P.F_PX0])
             wy = fp[P.F_PY0] + rng.u01() * (fp[P.F_PY1] - fp[P.F_PY0])
@@ -128,7 +137,7 @@ class Episode:
         for j in range(self.T):
             if self.state[j] == P.OUTSIDE:
                 if now >= self.life_end[j]:
-                    k = int(self.rng.u01() * len(self.doors))
+                    k = int(self.trng.u01() * len(self.doors))
                     self.tx[j], self.ty[j] = self.doors[k][0], self.doors[k][1]
                     self.state[j] = P.INSIDE
                     self.life_end[j] = now + self.duration(self.fp[P.F_STAY])
@@ -157,7 +166,7 @@ class Episode:
                             self.tvy[j] = self.tvy[j] - 2.0 * vdot * ny
             self.tx[j], self.ty[j] = x, y
             if self.state[j] == P.INSIDE and now >= self.life_end[j]:
-                k = int(self.rng.u01() * len(self.doors))
+                k = int(self.trng.u01() * len(self.doors))
                 self.leg_to(j, self.doors[k][0], self.doors[k][1], now)
                 self.state[j] = P.EXITING
             elif now >= self.leg_end[j]:
@@ -306,7 +315,7 @@ class Episode:
             else:
                 if memory == 1:
                     F1, F2 = self.F1[i], self.F2[i]
-                    c = self.argmax_cell(lambda c: F1[c] * F2[c] / tau, self.rx[i], self.ry[i])
+                    c = self.argmax_cell(lambda c: self.local_score(F1[c], F2[c], tau), self.rx[i], self.ry[i])
                 self.set_goal_cell(i, c)
             self.next_select[i] = t + ip[P.I_RESELECT]
 
@@ -328,7 +337,7 @@ class Episode:
                 use = [near]
             for j, d, dx, dy in use:
                 if d > 0.0:
-                    w = 1.0 if follow_nearest else weight(d, dmin[j], count[j], ip[P.I_WEIGHTING], fp[P.F_RATIO])
+                    w = 1.0 if follow_nearest else self.weight(d, dmin[j], count[j], ip[P.I_WEIGHTING], fp[P.F_RATIO])
                     a = attraction(d, fp[P.F_RO1], fp[P.F_RO2], fp[P.F_RO3], fp[P.F_SENSOR])
                     fx += w * a * dx / d
                     fy += w * a * dy / d

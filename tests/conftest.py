@@ -40,7 +40,8 @@ def _packed(overrides: Tuple[str, ...]) -> params.KernelParams:
 
 def make_params(*overrides: str) -> params.KernelParams:
     """Kernel parameters for `python -m museum_lab <overrides>` (private array copies)."""
-    return params.KernelParams(*(a.copy() for a in _packed(tuple(overrides))))
+    packed = _packed(tuple(overrides))
+    return packed._replace(**{k: v.copy() for k, v in packed._asdict().items() if isinstance(v, np.ndarray)})
 
 
 def hand_episode(*overrides: str, robots: Sequence[Tuple[float, float]],

@@ -80,3 +80,25 @@ def test_basic_and_joblib_launchers_write_identical_results(tmp_path):
     in_process = results(f"tracker={tracker}", "episodes=3").episodes
     on_disk = pd.read_csv(jobs["basic"][0] / "episodes.csv", dtype={"seed": str})
     pd.testing.assert_frame_equal(in_process, on_disk, check_exact=True, check_dtype=False)
+
+
+def test_every_policy_and_tracker_faces_the_same_targets():
+    """Targets draw from their own stream (params.TARGET_STREAM), so with one seed the search
+    policies and trackers are compared on identical target motion (common random numbers)."""
+    from museum_lab import kernel, params
+    from museum_lab.schema import Memory, MuseumConfig, TargetKind, Weighting
+
+    def targets(**set_):
+        c = MuseumConfig(steps=1500, episodes=1, progress=False)
+        c.targets.kind, c.targets.preference, c.metrics.trajectory_every = TargetKind.doors, 0.3, 1
+        c.world.robots, c.world.sensor_range = 4, 0.8
+        c.search_policy.memory = set_.get("memory", Memory.none)
+        c.tracker.weighting = set_.get("weighting", Weighting.farther)
+        out = kernel.run_episode(params.pack(c), 12345)
+        return out[4], out[3]
+
+    base_t, base_r = targets()
+    for variant in ({"memory": Memory.local}, {"memory": Memory.shared}, {"weighting": Weighting.none}):
+        t, r = targets(**variant)
+        assert np.array_equal(t, base_t), variant
+        assert not np.array_equal(r, base_r), variant  # the robots did behave differently
