@@ -7,6 +7,8 @@ same source (`numba.njit(inline="always")`), so the paper's rule is written down
 
 from __future__ import annotations
 
+import math
+
 WEIGHT_NONE, WEIGHT_FARTHER, WEIGHT_NEARBY = 0, 1, 2
 
 
@@ -22,6 +24,18 @@ def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float) -> f
     if d <= sensor:
         return (sensor - d) / (sensor - ro3)
     return 0.0
+
+
+def rim_normal(x: float, y: float, ox: float, oy: float, orad: float):
+    """Outward unit normal of the obstacle circle (ox, oy, orad) when (x, y) lies inside it (not at
+    its centre), else (0, 0). Robots and targets found inside are put back on the rim along it."""
+    dx, dy = x - ox, y - oy
+    d2 = dx * dx + dy * dy
+    if d2 < orad * orad:
+        d = math.sqrt(d2)
+        if d > 0.0:
+            return dx / d, dy / d
+    return 0.0, 0.0
 
 
 def repulsion(d: float, rr1: float, rr2: float) -> float:

@@ -67,6 +67,7 @@ attraction = leaf(forces.attraction)
 repulsion = leaf(forces.repulsion)
 weight = leaf(forces.weight)
 local_score = leaf(forces.local_score)
+rim_normal = leaf(forces.rim_normal)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -369,17 +370,13 @@ def move_targets(now, fp, ip, doors, obstacles, rng, tgt):
             y, tvy[j] = 2.0 * L - y, -tvy[j]
         for o in range(obstacles.shape[0]):
             ox, oy, orad = obstacles[o, 0], obstacles[o, 1], obstacles[o, 2]
-            dx, dy = x - ox, y - oy
-            d2 = dx * dx + dy * dy
-            if d2 < orad * orad:
-                d = math.sqrt(d2)
-                if d > 0.0:
-                    nx, ny = dx / d, dy / d
-                    x, y = ox + nx * orad, oy + ny * orad
-                    vdot = tvx[j] * nx + tvy[j] * ny
-                    if vdot < 0.0:
-                        tvx[j] = tvx[j] - 2.0 * vdot * nx
-                        tvy[j] = tvy[j] - 2.0 * vdot * ny
+            nx, ny = rim_normal(x, y, ox, oy, orad)
+            if nx != 0.0 or ny != 0.0:
+                x, y = ox + nx * orad, oy + ny * orad
+                vdot = tvx[j] * nx + tvy[j] * ny
+                if vdot < 0.0:
+                    tvx[j] = tvx[j] - 2.0 * vdot * nx
+                    tvy[j] = tvy[j] - 2.0 * vdot * ny
         tx[j], ty[j] = x, y
         if state[j] == INSIDE and now >= tgt.life_end[j]:
             k = int(u01(rng) * doors.shape[0])
@@ -717,12 +714,9 @@ def move_robot(i, fp, obstacles, rob):
         y = 0.0 if y < 0.0 else (L if y > L else y)
         for o in range(obstacles.shape[0]):
             ox, oy, orad = obstacles[o, 0], obstacles[o, 1], obstacles[o, 2]
-            dx, dy = x - ox, y - oy
-            d2 = dx * dx + dy * dy
-            if d2 < orad * orad:
-                d = math.sqrt(d2)
-                if d > 0.0:
-                    x, y = ox + dx * orad / d, oy + dy * orad / d
+            nx, ny = rim_normal(x, y, ox, oy, orad)
+            if nx != 0.0 or ny != 0.0:
+                x, y = ox + nx * orad, oy + ny * orad
         rob.x[i], rob.y[i] = x, y
 
 

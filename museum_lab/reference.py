@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import params as P
-from .forces import attraction, local_score, repulsion, weight
+from .forces import attraction, local_score, repulsion, rim_normal, weight
 
 MASK = (1 << 64) - 1
 BIG = 1 << 62  # "never": life end of targets that do not use doors
@@ -153,17 +153,13 @@ class Episode:
             elif y > L:
                 y, self.tvy[j] = 2.0 * L - y, -self.tvy[j]
             for ox, oy, orad in self.obstacles:
-                dx, dy = x - ox, y - oy
-                d2 = dx * dx + dy * dy
-                if d2 < orad * orad:
-                    d = math.sqrt(d2)
-                    if d > 0.0:
-                        nx, ny = dx / d, dy / d
-                        x, y = ox + nx * orad, oy + ny * orad
-                        vdot = self.tvx[j] * nx + self.tvy[j] * ny
-                        if vdot < 0.0:
-                            self.tvx[j] = self.tvx[j] - 2.0 * vdot * nx
-                            self.tvy[j] = self.tvy[j] - 2.0 * vdot * ny
+                nx, ny = rim_normal(x, y, ox, oy, orad)
+                if nx != 0.0 or ny != 0.0:
+                    x, y = ox + nx * orad, oy + ny * orad
+                    vdot = self.tvx[j] * nx + self.tvy[j] * ny
+                    if vdot < 0.0:
+                        self.tvx[j] = self.tvx[j] - 2.0 * vdot * nx
+                        self.tvy[j] = self.tvy[j] - 2.0 * vdot * ny
             self.tx[j], self.ty[j] = x, y
             if self.state[j] == P.INSIDE and now >= self.life_end[j]:
                 k = int(self.trng.u01() * len(self.doors))
@@ -383,12 +379,9 @@ class Episode:
                 x = 0.0 if x < 0.0 else (L if x > L else x)
                 y = 0.0 if y < 0.0 else (L if y > L else y)
                 for ox, oy, orad in self.obstacles:
-                    dx, dy = x - ox, y - oy
-                    d2 = dx * dx + dy * dy
-                    if d2 < orad * orad:
-                        d = math.sqrt(d2)
-                        if d > 0.0:
-                            x, y = ox + dx * orad / d, oy + dy * orad / d
+                    nx, ny = rim_normal(x, y, ox, oy, orad)
+                    if nx != 0.0 or ny != 0.0:
+                        x, y = ox + nx * orad, oy + ny * orad
                 self.rx[i], self.ry[i] = x, y
 
     # -- the episode --------------------------------------------------------------------------

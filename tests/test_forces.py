@@ -124,3 +124,14 @@ def test_robot_moves_at_vmax_times_min_one_force_along_force(f, step_fraction):
     mag = math.hypot(*f)
     expected = (C + vmax * step_fraction * f[0] / mag, C + vmax * step_fraction * f[1] / mag)
     assert (ep.rx[0], ep.ry[0]) == pytest.approx(expected, abs=1e-15)
+
+
+def test_rim_normal_puts_a_point_inside_an_obstacle_back_on_its_rim():
+    from museum_lab.forces import rim_normal
+
+    nx, ny = rim_normal(1.1, 1.0, 1.0, 1.0, 0.5)  # inside, to the right of the centre
+    assert (nx, ny) == (1.0, 0.0)
+    nx, ny = rim_normal(1.0 + 0.3, 1.0 + 0.4, 1.0, 1.0, 1.0)
+    assert (nx, ny) == pytest.approx((0.6, 0.8))
+    assert rim_normal(2.0, 1.0, 1.0, 1.0, 0.5) == (0.0, 0.0)  # outside: untouched
+    assert rim_normal(1.0, 1.0, 1.0, 1.0, 0.5) == (0.0, 0.0)  # at the centre: no direction
