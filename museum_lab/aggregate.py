@@ -212,11 +212,6 @@ def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggrega
     return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped)
 
 
-def default_outputs() -> Path:
-    """Same root as the app's `ml_outputs` resolver, without importing the app (and numba)."""
-    return Path(os.environ.get("MUSEUM_LAB_OUTPUTS") or Path(__file__).resolve().parent.parent / "outputs")
-
-
 def _inside(path: Path, folder: Path) -> bool:
     path, folder = path.resolve(), folder.resolve()
     return path == folder or folder in path.parents
@@ -229,7 +224,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--out", type=Path, help="write the jobs table here (CSV) and the episodes table "
                     "next to it as <name>_episodes.csv")
     args = ap.parse_args(argv)
-    outputs = Path(args.outputs) if args.outputs else default_outputs()
+    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
     if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
         ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
                  "(anything else there would be scanned as a foreign directory)")

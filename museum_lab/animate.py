@@ -318,9 +318,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     else:
         tr, label = from_overrides(overrides, every), _label(overrides)
     t1 = time.perf_counter()
-    from .app import OUTPUTS_DIR
-
-    out = a.out or Path(OUTPUTS_DIR) / "figures" / f"episode_{tr.config.name}_{label}.gif"
+    out = a.out or records.outputs_root() / "figures" / f"episode_{tr.config.name}_{label}.gif"
     written = save(tr, out, a.fps, a.trail, mp4=not a.no_mp4)
     t2 = time.perf_counter()
     for p in written:

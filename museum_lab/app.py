@@ -3,7 +3,6 @@ whole sweep and warms the numba cache before any job starts."""
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -19,7 +18,7 @@ from . import records, schema
 
 # Absolute, so the app works from any working directory and outside `__main__`.
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
-OUTPUTS_DIR = os.environ.get("MUSEUM_LAB_OUTPUTS") or str(Path(CONF_DIR).parent / "outputs")
+OUTPUTS_DIR = str(records.outputs_root())
 
 schema.register()
 OmegaConf.register_new_resolver("ml_outputs", lambda: OUTPUTS_DIR, replace=True)

@@ -550,7 +550,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
-    outputs = Path(args.outputs) if args.outputs else aggregate.default_outputs()
+    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
     res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]

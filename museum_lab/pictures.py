@@ -142,10 +142,8 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:
-    from .app import OUTPUTS_DIR
-
     ap = argparse.ArgumentParser(prog="python -m museum_lab.pictures", description=__doc__.split("\n")[0])
-    ap.add_argument("--outputs", type=Path, default=Path(OUTPUTS_DIR), help="default: $MUSEUM_LAB_OUTPUTS or outputs/")
+    ap.add_argument("--outputs", type=Path, default=records.outputs_root(), help="default: $MUSEUM_LAB_OUTPUTS or outputs/")
     ap.add_argument("--figures", type=Path, help="default: <outputs>/figures")
     ap.add_argument("--select", default="", help='only jobs with these values, e.g. "episodes=4 steps=3000"')
     a = ap.parse_args(argv)

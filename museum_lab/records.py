@@ -35,6 +35,11 @@ EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metric
 _NOT_HASHED = ("force", "progress", "name")  # where and how to run, not what is simulated
 
 
+def outputs_root() -> Path:
+    """Where results go: $MUSEUM_LAB_OUTPUTS, else the project's top-level outputs/."""
+    return Path(os.environ.get("MUSEUM_LAB_OUTPUTS") or Path(__file__).resolve().parent.parent / "outputs")
+
+
 def config_dict(c: MuseumConfig) -> Dict[str, Any]:
     def plain(v):
         if isinstance(v, enum.Enum):

@@ -103,10 +103,8 @@ def plot(exp_dir: Path, path: Path, select: str = "") -> Path:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:
-    from .app import OUTPUTS_DIR
-
     ap = argparse.ArgumentParser(prog="python -m museum_lab.tune", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--outputs", type=Path, default=Path(OUTPUTS_DIR), help="default: $MUSEUM_LAB_OUTPUTS or outputs/")
+    ap.add_argument("--outputs", type=Path, default=records.outputs_root(), help="default: $MUSEUM_LAB_OUTPUTS or outputs/")
     ap.add_argument("--select", default="", help='only trials with these values, e.g. "episodes=10"')
     ap.add_argument("--plot", type=Path, help="also draw P against the good range into this PNG")
     a = ap.parse_args(argv)
