@@ -88,13 +88,9 @@ def _finished(record: Dict[str, Any], job_dir: Path) -> datetime:
 
 def _read_config(job_dir: Path) -> schema.MuseumConfig:
     try:
-        raw = yaml.safe_load((job_dir / ".hydra" / "config.yaml").read_text())
+        return records.read_config(job_dir)
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise _Skip(f"unreadable .hydra/config.yaml ({type(e).__name__})") from None
-    if not isinstance(raw, dict):
-        raise _Skip("foreign directory: .hydra/config.yaml is not a museum_lab config")
-    try:
-        return schema.to_schema(raw)
     except (schema.ConfigError, TypeError, ValueError) as e:
         raise _Skip(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
 

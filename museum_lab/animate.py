@@ -80,10 +80,6 @@ def from_overrides(overrides: Sequence[str], every: Optional[int] = None) -> Tra
     return simulate(to_schema(cfg), every)
 
 
-def job_config(job_dir: Path) -> MuseumConfig:
-    return to_schema(OmegaConf.load(Path(job_dir) / ".hydra" / "config.yaml"))
-
-
 def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumConfig, dict]]:
     """(job dir, config, metrics.json record) of every complete job under `exp_dir` whose config
     matches `select` ("key=value key=value", e.g. "episodes=4 steps=3000"), most work first."""
@@ -95,7 +91,7 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumCon
         if record is None or not (job_dir / ".hydra" / "config.yaml").exists():
             continue
         try:
-            c = job_config(job_dir)
+            c = records.read_config(job_dir)
         except ConfigError:  # not a museum_lab job (or from an older schema): not ours to draw
             continue
         plain = OmegaConf.create(records.config_dict(c))
@@ -107,7 +103,7 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumCon
 def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:
     """The job's stored trajectory of its first episode, or that episode re-run when it has none
     (or a different sampling `every` is asked for)."""
-    c = job_config(job_dir)
+    c = records.read_config(job_dir)
     stored = c.metrics.trajectory_every
     if stored and every in (None, stored):
         with np.load(Path(job_dir) / records.ARRAYS_FILE, allow_pickle=False) as a:

@@ -35,7 +35,7 @@ def _save(fig: Figure, path: Path) -> Path:
 def memory_vs_visits(job_dir: Path, path: Path) -> Path:
     """Final team memory G against the true visit frequency, both averaged over the job's episodes."""
     job_dir = Path(job_dir)
-    c = animate.job_config(job_dir)
+    c = records.read_config(job_dir)
     g = c.world.grid
     with np.load(job_dir / records.ARRAYS_FILE, allow_pickle=False) as a:
         memory, visits = a["memory"].astype(float), a["visits"].astype(float)

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, Optional
 
 import numpy as np
 
-from .schema import MuseumConfig
+from .schema import ConfigError, MuseumConfig, to_schema
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -113,6 +113,17 @@ def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary:
     record = {"complete": True, "config_hash": config_hash(c), "n_episodes": len(episodes),
               "summary": summary, "provenance": provenance(c, wall_s)}
     _atomic_write(job_dir / SUMMARY_FILE, lambda p: Path(p).write_text(json.dumps(record, indent=1)))
+
+
+def read_config(job_dir: Path) -> MuseumConfig:
+    """The job's validated config from Hydra's `.hydra/config.yaml`, read with a safe YAML loader.
+    Raises OSError/yaml.YAMLError when unreadable, ConfigError when it is not a museum_lab config."""
+    import yaml
+
+    raw = yaml.safe_load((Path(job_dir) / ".hydra" / "config.yaml").read_text())
+    if not isinstance(raw, dict):
+        raise ConfigError("config: not a museum_lab config (not a mapping)")
+    return to_schema(raw)
 
 
 def read_summary(job_dir: Path) -> Optional[Dict[str, Any]]:

@@ -17,7 +17,6 @@ from typing import List
 
 import pytest
 from conftest import finish_cli, start_cli
-from omegaconf import OmegaConf
 
 from museum_lab import aggregate, records, run, schema
 from museum_lab.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
@@ -32,12 +31,8 @@ def job_dirs(sweep_dir: Path) -> List[Path]:
     return sorted(p.parent.parent for p in sweep_dir.glob("*/.hydra/config.yaml"))
 
 
-def job_config(job: Path) -> schema.MuseumConfig:
-    return schema.to_schema(OmegaConf.load(job / ".hydra" / "config.yaml"))
-
-
 def complete(job: Path) -> bool:
-    return records.is_complete(job, job_config(job))
+    return records.is_complete(job, records.read_config(job))
 
 
 def console(done, what: str) -> List[str]:
