@@ -276,10 +276,10 @@ def validate(c: MuseumConfig) -> None:
         _positive("search_policy.arrive_radius", s.arrive_radius)
     if s.impl is not None and s.memory is not Memory.local:
         _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
-    from .plugins import check
-
     for key, spec in (("tracker.impl", tr.impl), ("search_policy.impl", s.impl)):
         if spec is not None:
+            from .plugins import check  # imports numba: only when a plug-in is named
+
             err = check(spec)
             if err:
                 _fail(key, err)
