@@ -50,8 +50,9 @@ class Episode:
             from .plugins import HOOKS, resolve
 
             for name, spec in zip(HOOKS, p.plugins):
-                if spec:  # as plain Python: the oracle runs no compiled code
-                    setattr(self, name, getattr(resolve(spec), "py_func", resolve(spec)))
+                if spec:
+                    fn = resolve(spec)
+                    setattr(self, name, getattr(fn, "py_func", fn))  # plain Python: no compiled code
         self.R, self.T, self.grid = ip[P.I_ROBOTS], ip[P.I_TARGETS], ip[P.I_GRID]
         self.C = self.grid * self.grid
         R, T, C = self.R, self.T, self.C
