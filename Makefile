@@ -38,7 +38,7 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 	$(CLUSTER_VENV)/bin/python -m pytest -q -m cluster
 
 figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
-	$(BIN)/python -m museum_lab.warm
+	$(BIN)/python -m museum_lab.engine.warm
 	@for e in $(EXPERIMENTS); do \
 	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
 	done

@@ -1,5 +1,5 @@
 # museum_lab primary config. One group per paper noun; `+experiment=NAME` selects a paper sweep.
-# Every group option is merged into the dataclass schema (museum_lab/schema.py): unknown keys and
+# Every group option is merged into the dataclass schema (museum_lab/config/schema.py): unknown keys and
 # wrong types are rejected, values are range-checked before any simulation.
 defaults:
   - museum_schema

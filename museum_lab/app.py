@@ -14,28 +14,16 @@ from hydra.experimental.callback import Callback
 from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, OmegaConf
 
-from . import records, schema
+from .config import compose, schema
+from .config.compose import CONF_DIR
+from .config.validate import ConfigError, to_schema
+from .jobs import records
 
-# Absolute, so the app works from any working directory and outside `__main__`.
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 OUTPUTS_DIR = str(records.outputs_root())
 
 schema.register()
 OmegaConf.register_new_resolver("ml_outputs", lambda: OUTPUTS_DIR, replace=True)
 OmegaConf.register_new_resolver("ml_dirname", lambda s: s or "default", replace=True)
-
-
-def sweep_job_overrides(cfg: DictConfig) -> List[List[str]]:
-    """The override lists the basic sweeper will launch (grid over hydra.sweeper.params)."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    params = OmegaConf.select(cfg, "hydra.sweeper.params") or {}
-    args = [f"{k}={v}" for k, v in params.items()]
-    args += list(OmegaConf.to_container(cfg.hydra.overrides.task, resolve=False))
-    parsed = OverridesParser.create().parse_overrides(args)
-    batches = BasicSweeper.split_arguments(parsed, None)
-    return [list(job) for batch in batches for job in batch]
 
 
 class Preflight(Callback):
@@ -46,14 +34,14 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        _or_exit(lambda: schema.to_schema(config))
+        _or_exit(lambda: to_schema(config))
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
         _or_exit(lambda: self._check_sweep(config))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
         Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True)
-        from .warm import warm
+        from .engine.warm import warm
 
         warm()
 
@@ -62,18 +50,16 @@ class Preflight(Callback):
 
     @staticmethod
     def _check_sweep(config: DictConfig) -> None:
-        from hydra import compose
-
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
-            schema.to_schema(config)  # other sweepers choose values as they go
+            to_schema(config)  # other sweepers choose values as they go
             return
-        jobs = sweep_job_overrides(config)
+        jobs = compose.sweep_job_overrides(config)
         for overrides in jobs:
             try:
-                schema.to_schema(compose(config_name="config", overrides=overrides))
-            except (schema.ConfigError, ConfigCompositionException) as e:
+                compose.load(overrides)
+            except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
-                raise schema.ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
+                raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
 
 
@@ -107,20 +93,20 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
 def _or_exit(check) -> None:
     try:
         check()
-    except schema.ConfigError as e:
+    except ConfigError as e:
         print(f"museum_lab: invalid config: {e}", file=sys.stderr, flush=True)
         raise SystemExit(2) from None
 
 
 def execute(cfg: DictConfig) -> dict:
     """One Hydra job: skip if complete for this exact config, else run and write atomically."""
-    c = schema.to_schema(cfg)
+    c = to_schema(cfg)
     job_dir = Path(HydraConfig.get().runtime.output_dir)
     label = HydraConfig.get().job.override_dirname or "default"
     if not c.force and records.is_complete(job_dir, c):
         print(f"[{c.name}] {label}: complete, skipped", flush=True)
         return records.read_summary(job_dir)["summary"]
-    from .run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
+    from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
 
     records.clear_results(job_dir)
     t0 = time.perf_counter()

@@ -37,9 +37,12 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from . import kernel, reference
-from .params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
-from .schema import MuseumConfig, to_schema, validate
+from .config import compose as config_compose
+from .config.schema import MuseumConfig
+from .config.validate import validate
+from .engine import kernel
+from .model import reference
+from .model.params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
 
 TRACKERS = ("pure", "weighted", "conditional", "parker")
 SEARCH_POLICIES = ("none", "local", "shared")
@@ -51,14 +54,7 @@ SEED = episode_seed(0, 0)
 
 # -- configurations (composed from the real YAML groups) -----------------------------------------
 def compose(*overrides: str) -> MuseumConfig:
-    from hydra import compose as hydra_compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from .app import CONF_DIR
-
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        return to_schema(hydra_compose(config_name="config", overrides=list(overrides)))
+    return config_compose.load(overrides)
 
 
 def tracking_config(tracker: str) -> MuseumConfig:
@@ -174,7 +170,7 @@ import json, sys, time
 t0 = time.perf_counter()
 {imports}
 t1 = time.perf_counter()
-from museum_lab.warm import warm
+from museum_lab.engine.warm import warm
 w = warm()
 print(json.dumps({{"import_s": t1 - t0, "first_call_s": w}}))
 """
@@ -192,9 +188,9 @@ def bench_compile() -> Dict[str, Any]:
     `kernel_only` imports just the kernel; `worker` first imports what a sweep job imports
     (run.py: pandas, scipy), whose modules numba's first use would otherwise pull in itself."""
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_cache_") as cache:
-        cold = _probe(cache, "import museum_lab.kernel")
-        warm_kernel = _probe(cache, "import museum_lab.kernel")
-        warm_worker = _probe(cache, "import museum_lab.run")
+        cold = _probe(cache, "import museum_lab.engine.kernel")
+        warm_kernel = _probe(cache, "import museum_lab.engine.kernel")
+        warm_worker = _probe(cache, "import museum_lab.jobs.run")
     return {
         "cold_compile_s": cold["first_call_s"],
         "kernel_only": {**warm_kernel, "total_s": warm_kernel["import_s"] + warm_kernel["first_call_s"]},
@@ -231,7 +227,7 @@ def bench_full() -> Dict[str, Any]:
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             return time.perf_counter() - t0, w0
 
-        out["warm_s"] = run("museum_lab.warm")[0]
+        out["warm_s"] = run("museum_lab.engine.warm")[0]
         for e in EXPERIMENTS:
             wall, launched = run("museum_lab", f"+experiment={e}", "force=true", "progress=false", "-m")
             jobs = _jobs(Path(tmp) / e)

@@ -13,10 +13,12 @@ from pathlib import Path
 from typing import Iterable, Sequence, Tuple
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
-from museum_lab import app, kernel, params, reference
+from museum_lab.config import compose
+from museum_lab.engine import kernel
+from museum_lab.config.validate import to_schema
+from museum_lab.model import params, reference
 
 OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")
 
@@ -24,8 +26,7 @@ OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "t
 @functools.lru_cache(maxsize=None)
 def _composed(overrides: Tuple[str, ...]):
     GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
-        return compose(config_name="config", overrides=list(overrides))
+    return compose.compose(overrides)
 
 
 def compose_cfg(*overrides: str):
@@ -35,7 +36,7 @@ def compose_cfg(*overrides: str):
 
 @functools.lru_cache(maxsize=None)
 def _packed(overrides: Tuple[str, ...]) -> params.KernelParams:
-    return params.pack(_composed(overrides))
+    return params.pack(to_schema(_composed(overrides)))
 
 
 def make_params(*overrides: str) -> params.KernelParams:

@@ -17,8 +17,8 @@ from conftest import finish_cli, start_cli
 from omegaconf import OmegaConf
 from scipy import stats
 
-from museum_lab import aggregate, figures
-from museum_lab.warm import warm
+from museum_lab.report import aggregate, figures
+from museum_lab.engine.warm import warm
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
 EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange"]

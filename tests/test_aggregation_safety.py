@@ -13,7 +13,9 @@ import pytest
 import yaml
 
 import museum_lab
-from museum_lab import aggregate, animate, pictures, records, run, schema
+from museum_lab.config import schema
+from museum_lab.jobs import records, run
+from museum_lab.report import aggregate, animate, pictures
 
 
 class Planted:

@@ -4,7 +4,7 @@ never changes a number.
 What numba 0.68 does by itself with a damaged entry (each case below was tried): a truncated or
 empty `.nbi` raises `UnpicklingError`/`EOFError` from `_load_index`, a truncated or empty `.nbc`
 the same from `_load_data`, and garbage inside a `.nbc` an LLVM "bitcode parsing error"; every
-later run fails the same way until the files are deleted. `museum_lab.cache.recover` turns these
+later run fails the same way until the files are deleted. `museum_lab.engine.cache.recover` turns these
 into a warning and a recompile.
 """
 
@@ -20,8 +20,8 @@ from pathlib import Path
 import numba
 import pytest
 
-from museum_lab import cache, kernel
-from museum_lab.warm import warm
+from museum_lab.engine import cache, kernel
+from museum_lab.engine.warm import warm
 
 
 def halve(p: Path) -> None:
@@ -50,7 +50,7 @@ def python(code: str, cache_root: Path, cwd: Path) -> subprocess.CompletedProces
 DAMAGE = {"nbi_halved": (".nbi", halve), "nbc_halved": (".nbc", halve), "nbi_empty": (".nbi", empty),
           "nbc_empty": (".nbc", empty), "nbc_scrambled": (".nbc", scramble)}
 # One function and one cache directory per kind of damage, so each recovery is seen on its own.
-TINY = "\n".join(["import os, sys, numba", "from museum_lab.cache import recover",
+TINY = "\n".join(["import os, sys, numba", "from museum_lab.engine.cache import recover",
                   "root = os.environ['MUSEUM_LAB_CACHE_DIR']"]
                  + [textwrap.dedent(f"""
                     numba.config.CACHE_DIR = os.path.join(root, "{name}")
@@ -103,12 +103,12 @@ def test_errors_that_are_not_cache_faults_pass_through_and_delete_nothing(tmp_pa
 def test_the_kernel_entry_point_is_guarded():
     """kernel.run_episode must stay wrapped by cache.recover (the hook is one decorator line)."""
     assert kernel.run_episode.__code__.co_filename == cache.__file__
-    assert kernel.run_episode.__wrapped__.__module__ == "museum_lab.kernel"
+    assert kernel.run_episode.__wrapped__.__module__ == "museum_lab.engine.kernel"
 
 
 # -- the real kernel, through MUSEUM_LAB_CACHE_DIR ------------------------------------------------
-EPISODE = ("from museum_lab import kernel; from museum_lab.params import pack; "
-           "from museum_lab.schema import MuseumConfig; "
+EPISODE = ("from museum_lab.engine import kernel; from museum_lab.model.params import pack; "
+           "from museum_lab.config.schema import MuseumConfig; "
            "print(''.join(a.tobytes().hex() for a in kernel.run_episode(pack(MuseumConfig(steps=500)), 11)))")
 
 

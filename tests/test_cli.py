@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from conftest import finish_cli, start_cli
 
-from museum_lab.schema import METRIC_NAMES
+from museum_lab.config.schema import METRIC_NAMES
 
 
 @pytest.fixture(scope="module")

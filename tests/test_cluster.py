@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from conftest import finish_cli, start_cli
 
-from museum_lab import tune
+from museum_lab.report import tune
 
 pytestmark = pytest.mark.cluster
 

@@ -10,9 +10,11 @@ import pytest
 from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import MissingConfigException
 
-from museum_lab import app, schema
+from museum_lab import app
+from museum_lab.config import compose, schema
+from museum_lab.config.validate import ConfigError, to_schema
 
-CONF = Path(app.CONF_DIR)
+CONF = Path(compose.CONF_DIR)
 GROUP_FILES = sorted(p.relative_to(CONF) for p in CONF.rglob("*.yaml") if p.parent != CONF)
 
 
@@ -29,14 +31,14 @@ def test_every_group_option_composes_into_the_schema(rel):
         if not str(e.missing_cfg_file).startswith("hydra/"):
             raise
         pytest.skip(f"needs the Hydra plugin providing {e.missing_cfg_file} (an optional extra)")
-    c = schema.to_schema(cfg)
+    c = to_schema(cfg)
     group = rel.parent.as_posix()
     if group in ("tracker", "search_policy"):
         assert getattr(c, group).name == rel.stem  # the option's own values, not the default's
 
 
 def test_primary_config_composes_into_the_schema():
-    assert isinstance(schema.to_schema(compose_cfg()), schema.MuseumConfig)
+    assert isinstance(to_schema(compose_cfg()), schema.MuseumConfig)
 
 
 @pytest.mark.parametrize("cfg, key", [
@@ -46,8 +48,8 @@ def test_primary_config_composes_into_the_schema():
     ({"tracker": {"ro1": 0.35}}, "tracker.ro1"),  # breakpoints out of order
 ])
 def test_to_schema_rejects_plain_dicts_naming_the_key(cfg, key):
-    with pytest.raises(schema.ConfigError, match=key.replace(".", r"\.")):
-        schema.to_schema(cfg)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        to_schema(cfg)
 
 
 # Bad values rejected on the command line, with the key the message must name. (tests/test_validation.py

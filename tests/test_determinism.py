@@ -11,8 +11,10 @@ import pandas as pd
 import pytest
 from conftest import compose_cfg, finish_cli, start_cli
 
-from museum_lab import run, schema
-from museum_lab.params import episode_seed
+from museum_lab.config import schema
+from museum_lab.jobs import run
+from museum_lab.model.params import episode_seed
+from museum_lab.config.validate import to_schema
 
 SEARCH = ("world=search", "targets=doors", "search_policy=shared", "targets.stay_mean=100",
           "targets.absence_mean=100")
@@ -20,7 +22,7 @@ SCENARIOS = {"tracking": (), "searching": SEARCH}
 
 
 def results(*overrides: str) -> run.Results:
-    return run.run(schema.to_schema(compose_cfg(*overrides, "steps=400", "progress=false")))
+    return run.run(to_schema(compose_cfg(*overrides, "steps=400", "progress=false")))
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
@@ -85,8 +87,9 @@ def test_basic_and_joblib_launchers_write_identical_results(tmp_path):
 def test_every_policy_and_tracker_faces_the_same_targets():
     """Targets draw from their own stream (params.TARGET_STREAM), so with one seed the search
     policies and trackers are compared on identical target motion (common random numbers)."""
-    from museum_lab import kernel, params
-    from museum_lab.schema import Memory, MuseumConfig, TargetKind, Weighting
+    from museum_lab.engine import kernel
+    from museum_lab.model import params
+    from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, Weighting
 
     def targets(**set_):
         c = MuseumConfig(steps=1500, episodes=1, progress=False)

@@ -10,10 +10,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-
-from museum_lab import app, schema
+from museum_lab.config import compose, schema
 
 EXPERIMENTS = {
     "search_memory": (18, {"search_policy": {"none", "local", "shared"},
@@ -23,33 +20,21 @@ EXPERIMENTS = {
 }
 
 
-def compose_multirun(overrides):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
-        return compose("config", overrides=overrides, return_hydra_config=True)
-
-
 @pytest.mark.parametrize("name", sorted(EXPERIMENTS))
 def test_experiment_sweep_expands_to_the_paper_jobs(name):
     n_jobs, values = EXPERIMENTS[name]
-    cfg = compose_multirun([f"+experiment={name}"])
-    jobs = app.sweep_job_overrides(cfg)
+    jobs = compose.sweep_jobs([f"+experiment={name}"])
     assert len(jobs) == n_jobs
     for key, expected in values.items():
         seen = {o.split("=", 1)[1] for job in jobs for o in job if o.startswith(key + "=")}
         assert seen == expected, key
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
-        for job in jobs:
-            c = schema.to_schema(compose("config", overrides=job))
-            assert c.name == name
+    for job in jobs:
+        assert compose.load(job).name == name
 
 
 def test_paper_scale_settings_in_experiment_files():
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
-        s = schema.to_schema(compose("config", overrides=["+experiment=search_memory"]))
-        t = schema.to_schema(compose("config", overrides=["+experiment=tracking_goodrange"]))
+    s = compose.load(["+experiment=search_memory"])
+    t = compose.load(["+experiment=tracking_goodrange"])
     assert (s.world.robots, s.world.sensor_range, s.targets.count, s.steps, s.episodes) == (4, 0.8, 8, 30000, 50)
     assert s.targets.kind is schema.TargetKind.doors
     assert (t.world.robots, t.world.sensor_range, t.targets.count, t.steps, t.episodes) == (3, 0.5, 9, 45000, 40)
@@ -58,7 +43,7 @@ def test_paper_scale_settings_in_experiment_files():
 
 def test_new_tracker_yaml_is_picked_up_by_a_sweep_without_code_change(tmp_path):
     name = f"test_variant_{uuid.uuid4().hex[:8]}"
-    path = Path(app.CONF_DIR) / "tracker" / f"{name}.yaml"
+    path = Path(compose.CONF_DIR) / "tracker" / f"{name}.yaml"
     path.write_text(f"defaults:\n  - conditional\nname: {name}\nreduction_ratio: 0.5\ngood_range: 0.42\n")
     try:
         env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path))

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import forces_now, hand_episode
 
-from museum_lab import params
-from museum_lab.forces import attraction, repulsion
+from museum_lab.model import params
+from museum_lab.model.rules import attraction, repulsion
 
 PAPER_RO = dict(ro1=0.1, ro2=0.3, ro3=0.4, sensor=0.5)  # paper 3.3, tracking sensor radius
 ODD_RO = dict(ro1=0.2, ro2=0.5, ro3=0.6, sensor=1.0)  # none of the paper's numbers: no hard-coding
@@ -127,7 +127,7 @@ def test_robot_moves_at_vmax_times_min_one_force_along_force(f, step_fraction):
 
 
 def test_rim_normal_puts_a_point_inside_an_obstacle_back_on_its_rim():
-    from museum_lab.forces import rim_normal
+    from museum_lab.model.rules import rim_normal
 
     nx, ny = rim_normal(1.1, 1.0, 1.0, 1.0, 0.5)  # inside, to the right of the centre
     assert (nx, ny) == (1.0, 0.0)

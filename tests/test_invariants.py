@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from conftest import OUTPUT_NAMES, hand_episode, make_params
 
-from museum_lab import kernel, params
-from museum_lab.params import (M_A, M_CLOSE, M_INSIDE, M_MIN_DIST, M_NCENSORED, M_NSEARCH, M_P, M_PER_ROBOT,
+from museum_lab.engine import kernel
+from museum_lab.model import params
+from museum_lab.model.params import (M_A, M_CLOSE, M_INSIDE, M_MIN_DIST, M_NCENSORED, M_NSEARCH, M_P, M_PER_ROBOT, 
                                M_SS, M_TRACK_FRAC, OUTSIDE)
 
 SEEDS = range(20)

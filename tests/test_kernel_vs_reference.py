@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from conftest import OUTPUT_NAMES, make_params
 
-from museum_lab import kernel, params, reference
+from museum_lab.engine import kernel
+from museum_lab.model import params, reference
 
 STEPS = ("steps=2000", "metrics.trajectory_every=1")
 TRACKING = ("world=tracking", "targets=random", *STEPS)

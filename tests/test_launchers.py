@@ -8,10 +8,9 @@ from pathlib import Path
 
 import pytest
 from conftest import finish_cli, start_cli
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
 from museum_lab import app
+from museum_lab.config import compose
 
 
 
@@ -53,10 +52,7 @@ def test_submitit_local_resumes_and_prints_a_summary(sweeps):
 
 
 def test_slurm_launcher_config_composes():
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=app.CONF_DIR, version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu"],
-                      return_hydra_config=True)
+    cfg = compose.compose(["hydra/launcher=slurm", "hydra.launcher.partition=gpu"], hydra_config=True)
     launcher = cfg.hydra.launcher
     assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
     assert launcher.partition == "gpu"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import hand_episode, make_params, run_kernel
 
-from museum_lab import params, reference
+from museum_lab.model import params, reference
 
 IN, OUT = params.INSIDE, params.OUTSIDE
 HOME = (1.25, 1.25)  # centre of grid 22 (row 2, col 2)

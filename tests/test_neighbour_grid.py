@@ -6,9 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from museum_lab import kernel, reference
-from museum_lab.params import pack
-from museum_lab.schema import Memory, MuseumConfig, TargetKind, Weighting, validate
+from museum_lab.engine import kernel
+from museum_lab.model import reference
+from museum_lab.model.params import pack
+from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, Weighting
+from museum_lab.config.validate import validate
 
 MODES = (kernel.NEIGHBOURS_AUTO, kernel.NEIGHBOURS_ALL, kernel.NEIGHBOURS_GRID)
 

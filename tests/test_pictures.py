@@ -13,9 +13,11 @@ from conftest import compose_cfg
 from omegaconf import OmegaConf
 from PIL import Image
 
-from museum_lab import animate, pictures, records, tune
-from museum_lab.run import run
-from museum_lab.schema import to_schema
+from museum_lab.jobs import records
+from museum_lab.report import animate, pictures, tune
+from museum_lab.jobs.run import run
+from museum_lab.config.validate import to_schema
+
 
 
 def make_job(outputs: Path, name: str, *overrides: str) -> Path:

@@ -10,8 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from museum_lab import kernel, params, reference, schema
-from museum_lab.run import run
+from museum_lab.config import schema
+from museum_lab.engine import kernel
+from museum_lab.model import params, reference
+from museum_lab.jobs.run import run
+from museum_lab.config.validate import ConfigError
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -54,12 +57,12 @@ def test_plugin_changes_the_result_and_kernel_matches_reference(hook):
     ("custom_rules", "module:function"),
 ])
 def test_bad_plugin_is_rejected_naming_the_key(spec, message):
-    with pytest.raises(schema.ConfigError, match=rf"tracker.impl: .*{message}"):
+    with pytest.raises(ConfigError, match=rf"tracker.impl: .*{message}"):
         run(config(tracker__impl=spec))
 
 
 def test_score_plugin_needs_local_memory():
-    with pytest.raises(schema.ConfigError, match="search_policy.impl: .*memory=local"):
+    with pytest.raises(ConfigError, match="search_policy.impl: .*memory=local"):
         run(config(search_policy__impl="custom_rules:recency_score", search_policy__memory=schema.Memory.shared))
 
 

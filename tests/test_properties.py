@@ -11,9 +11,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from museum_lab import kernel, reference
-from museum_lab.params import INSIDE, M_INSIDE, M_P, M_SS, OUTSIDE, pack
-from museum_lab.schema import Memory, MuseumConfig, TargetKind, TieBreak, TimeDistribution, Weighting, validate
+from museum_lab.engine import kernel
+from museum_lab.model import reference
+from museum_lab.model.params import INSIDE, M_INSIDE, M_P, M_SS, OUTSIDE, pack
+from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, TieBreak, TimeDistribution, Weighting
+from museum_lab.config.validate import validate
 
 # Pushing a point out of an obstacle puts it on the rim up to rounding; the rim counts as outside.
 RIM = 1e-9

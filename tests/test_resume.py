@@ -18,8 +18,10 @@ from typing import List
 import pytest
 from conftest import finish_cli, start_cli
 
-from museum_lab import aggregate, records, run, schema
-from museum_lab.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
+from museum_lab.config import schema
+from museum_lab.jobs import records, run
+from museum_lab.report import aggregate
+from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
 
 RESULT_FILES = (EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE)
 TEMP_FILE = re.compile(r"^\.(episodes\.csv|arrays\.npz|metrics\.json)\..+\.tmp$")

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from conftest import episode_metrics, hand_episode, make_params, run_kernel
 
-from museum_lab import params
-from museum_lab.params import EXITING, INSIDE, M_INSIDE, M_P, M_PER_ROBOT, M_PF, OUTSIDE
+from museum_lab.model import params
+from museum_lab.model.params import EXITING, INSIDE, M_INSIDE, M_P, M_PER_ROBOT, M_PF, OUTSIDE
 
 DOORS = ("world=search", "targets=doors")
 SHORT_STAYS = ("targets.stay_mean=300", "targets.absence_mean=200")  # many door passages per run

@@ -1,7 +1,7 @@
-"""Validation before simulation: every bad input fails at composition or in `schema.validate`, with a
+"""Validation before simulation: every bad input fails at composition or in `validate`, with a
 message naming the key (and the allowed values where the check has them), before anything runs.
 
-One table drives both paths: in-process (compose + `schema.to_schema`, every row) and the real CLI
+One table drives both paths: in-process (compose + `to_schema`, every row) and the real CLI
 (a handful of rows, single runs and `-m` sweeps, including a sweep where only one job is bad),
 which must exit non-zero and leave the outputs root empty.
 """
@@ -12,7 +12,8 @@ import pytest
 from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import HydraException
 
-from museum_lab import schema
+from museum_lab.config import schema
+from museum_lab.config.validate import ConfigError, to_schema, validate
 
 DOOR_IN_ROOM = "world.doors=[[2.0,2.0]]"
 # id -> (overrides, substrings the message must contain: the key first, then the allowed range)
@@ -131,8 +132,8 @@ BAD = {
 
 def rejection(overrides) -> str:
     """The error a Python caller gets, with Hydra's OmegaConf cause (which carries key and type)."""
-    with pytest.raises((HydraException, schema.ConfigError)) as info:
-        schema.to_schema(compose_cfg(*overrides))
+    with pytest.raises((HydraException, ConfigError)) as info:
+        to_schema(compose_cfg(*overrides))
     e = info.value
     return f"{e}\n{e.__cause__ or ''}"
 
@@ -149,7 +150,7 @@ def test_the_table_rows_are_bad_only_in_the_named_way():
     """Each row breaks one thing: the same config without its last override is valid."""
     for case, (overrides, _) in BAD.items():
         if len(overrides) > 1:
-            schema.to_schema(compose_cfg(*overrides[:-1]))
+            to_schema(compose_cfg(*overrides[:-1]))
 
 
 # id -> (command line, row of BAD whose key the message must name)

@@ -13,8 +13,8 @@ import math
 import pytest
 from conftest import forces_now, hand_episode
 
-from museum_lab import params
-from museum_lab.forces import WEIGHT_FARTHER, WEIGHT_NEARBY, WEIGHT_NONE, attraction, weight
+from museum_lab.model import params
+from museum_lab.model.rules import WEIGHT_FARTHER, WEIGHT_NEARBY, WEIGHT_NONE, attraction, weight
 
 C = 2.5  # arena centre: no wall repulsion
 IN = params.INSIDE

@@ -1,10 +1,6 @@
 # Parker's A-CMOMMT weighting: reduced whenever another robot senses the target (extra baseline).
+defaults:
+  - base_tracker
 name: parker
 weighting: nearby
-reduction_ratio: 0.1
 good_range: null
-ro1: 0.1   # m
-ro2: 0.3
-ro3: 0.4
-rr1: 0.2
-rr2: 0.5

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, Optional
 
 import numpy as np
 
-from .schema import ConfigError, MuseumConfig, to_schema
+from ..config.schema import MuseumConfig
+from ..config.validate import ConfigError, to_schema
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -87,7 +88,7 @@ def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
     import hydra
     import numba
 
-    from . import __version__
+    from .. import __version__
 
     return {
         "museum_lab": __version__,

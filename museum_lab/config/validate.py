@@ -1,157 +1,25 @@
-"""Config schema: the dataclasses Hydra composes into, and the value checks run before any simulation.
+"""Value checks run once, at the boundary, before any simulation.
 
-Hydra/OmegaConf reject unknown keys and wrong types against these dataclasses; `validate` adds the
-checks a type cannot express (ranges, orderings, geometry) and catches `+new.key=` additions, which
-Hydra lets through struct mode. Every error names the full key path.
+`to_schema` merges a composed config into the dataclass schema (unknown keys and wrong types fail
+there, naming the key) and `validate` adds what a type cannot express: ranges, orderings,
+geometry. Every error is a ConfigError whose message starts with the full key path.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, is_dataclass
-from enum import Enum
-from typing import Any, List, Optional
+from dataclasses import fields, is_dataclass
+from typing import Any, List
 
-from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
+
+from .plugins import check as check_plugin
+from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 
 
 class ConfigError(ValueError):
     """A config value that cannot be simulated; the message names the key."""
-
-
-class TargetKind(Enum):
-    random = 0  # tracking scenario: always inside, random headings, reflecting walls
-    doors = 1  # searching scenario: enter/leave through doors
-
-
-class Weighting(Enum):
-    none = 0  # pure potential field: every attraction has weight 1
-    farther = 1  # paper: reduce only the robot farther than another robot sensing the target
-    nearby = 2  # Parker: reduce whenever another robot senses the target
-
-
-class Memory(Enum):
-    none = 0  # random-waypoint search
-    local = 1  # each robot's own F
-    shared = 2  # global G (Eq. 1)
-
-
-class TieBreak(Enum):
-    nearest = 0  # nearest grid centre, then lowest index
-    index = 1  # lowest grid index
-
-
-class TimeDistribution(Enum):
-    fixed = 0
-    uniform = 1  # mean * U[1 - spread, 1 + spread]
-    exponential = 2
-
-
-def _default_doors() -> List[List[float]]:
-    # Two doors per wall at 1/3 and 2/3 of a 5 m wall, counter-clockwise from the bottom wall.
-    a, b, s = 5.0 / 3.0, 10.0 / 3.0, 5.0
-    return [[a, 0.0], [b, 0.0], [s, a], [s, b], [b, s], [a, s], [0.0, b], [0.0, a]]
-
-
-@dataclass
-class WorldConfig:
-    size: float = 5.0  # m, side of the square museum
-    grid: int = 10  # cells per side (10 x 10 = the paper's 100 grids)
-    dt: float = 0.032  # s per simulation step (Webots' basic time step); speeds below are per second
-    robots: int = 3
-    sensor_range: float = 0.5  # m, panoramic sensor radius
-    robot_speed: float = 0.3  # m/s, v_max
-    robot_radius: float = 0.035  # m, used only for the "closer than a robot diameter" count
-    doors: List[List[float]] = field(default_factory=_default_doors)  # [x, y] on a wall, m
-    obstacles: List[List[float]] = field(default_factory=list)  # [x, y, radius], m
-    robot_starts: List[List[float]] = field(default_factory=list)  # [x, y]; empty = uniform random
-
-
-@dataclass
-class TargetsConfig:
-    kind: TargetKind = TargetKind.random
-    count: int = 9
-    speed: float = 0.1  # m/s, constant
-    turn_rate: float = 0.1  # 1/s, Poisson rate of heading changes
-    preference: float = 0.0  # probability that a leg heads to a waypoint in the preferred area
-    preferred_area: List[int] = field(default_factory=lambda: [5, 7, 5, 7])  # row0,row1,col0,col1
-    stay_mean: float = 1500.0  # steps inside before walking to a door
-    absence_mean: float = 1200.0  # steps outside before re-entering
-    time_distribution: TimeDistribution = TimeDistribution.uniform
-    time_spread: float = 0.5  # for `uniform`: half-width as a fraction of the mean
-
-
-@dataclass
-class TrackerConfig:
-    name: str = "conditional"
-    weighting: Weighting = Weighting.farther
-    reduction_ratio: float = 0.1
-    good_range: Optional[float] = 0.45  # m; null = unconditional weighted sum
-    ro1: float = 0.1  # m, attraction breakpoints (Fig. 1a)
-    ro2: float = 0.3
-    ro3: float = 0.4
-    rr1: float = 0.2  # m, repulsion breakpoints (Fig. 1b)
-    rr2: float = 0.5
-    impl: Optional[str] = None  # "module:function": a user's weight rule (museum_lab/plugins.py)
-
-
-@dataclass
-class SearchPolicyConfig:
-    name: str = "none"
-    memory: Memory = Memory.none
-    preference_add: float = 0.1
-    preference_sub: float = 0.05
-    communication: bool = True  # shared memory without communication falls back to local
-    tie_break: TieBreak = TieBreak.nearest
-    reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
-    arrive_radius: Optional[float] = None  # m; null = half a grid cell
-    impl: Optional[str] = None  # "module:function": a user's local selection score (plugins.py)
-
-
-METRIC_NAMES = (
-    "P",  # mean number of targets within sensor range of at least one robot
-    "A",  # Parker's normalised observation, P / targets
-    "inside_mean",  # mean number of targets inside the museum
-    "per_robot_mean",  # mean number of targets a robot senses
-    "track_fraction",  # fraction of robot-steps spent tracking
-    "min_robot_dist",  # m, smallest robot-robot distance seen
-    "close_steps",  # robot-pair steps closer than a robot diameter
-    "ss_mean",  # mean search steps over completed searches
-    "n_searches",  # completed searches
-    "n_censored",  # searches still open at episode end
-    "censored_steps_mean",  # mean open duration of the censored searches
-    "pf",  # measured preference factor from the targets' real positions
-)
-
-
-@dataclass
-class MetricsConfig:
-    headline: str = "P"  # printed per job
-    record: List[str] = field(default_factory=lambda: list(METRIC_NAMES))
-    ci_level: float = 0.95
-    trajectory_every: int = 0  # record positions every k steps for plots (0 = off)
-
-
-@dataclass
-class MuseumConfig:
-    world: WorldConfig = field(default_factory=WorldConfig)
-    targets: TargetsConfig = field(default_factory=TargetsConfig)
-    search_policy: SearchPolicyConfig = field(default_factory=SearchPolicyConfig)
-    tracker: TrackerConfig = field(default_factory=TrackerConfig)
-    metrics: MetricsConfig = field(default_factory=MetricsConfig)
-    name: str = "single"  # experiment name: the first level under outputs/
-    episodes: int = 40
-    episode_offset: int = 0  # first episode index; seeds depend on (seed, index) only
-    steps: int = 45000
-    seed: int = 0
-    force: bool = False  # recompute even when complete results exist
-    progress: bool = True  # progress bar over episodes on a terminal
-
-
-def register() -> None:
-    ConfigStore.instance().store(name="museum_schema", node=MuseumConfig)
 
 
 def _fail(key: str, msg: str) -> None:
@@ -278,9 +146,7 @@ def validate(c: MuseumConfig) -> None:
         _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
     for key, spec in (("tracker.impl", tr.impl), ("search_policy.impl", s.impl)):
         if spec is not None:
-            from .plugins import check  # imports numba: only when a plug-in is named
-
-            err = check(spec)
+            err = check_plugin(spec)
             if err:
                 _fail(key, err)
 

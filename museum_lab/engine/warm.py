@@ -11,8 +11,8 @@ import time
 def warm() -> float:
     t0 = time.perf_counter()
     from . import kernel
-    from .params import pack
-    from .schema import Memory, MuseumConfig, TargetKind
+    from ..config.schema import Memory, MuseumConfig, TargetKind
+    from ..model.params import pack
 
     c = MuseumConfig(steps=2)
     c.targets.kind, c.search_policy.memory = TargetKind.doors, Memory.shared

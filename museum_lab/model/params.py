@@ -6,12 +6,11 @@ constants below are the only contract between this module, `kernel` and `referen
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .schema import MuseumConfig
+from ..config.schema import MuseumConfig
 
 # float parameters (fp)
 (F_SIZE, F_CELL, F_SENSOR2, F_VMAX, F_DIAM2, F_TSPEED, F_TURN, F_PREF,
@@ -40,20 +39,20 @@ OUTSIDE, INSIDE, EXITING = 0, 1, 2
 TARGET_STREAM = 0x632BE59BD9B4E019
 
 
+HOOKS = ("weight", "local_score")  # rules a plug-in may replace, in KernelParams.plugins order
+
+
 class KernelParams(NamedTuple):
     fp: np.ndarray  # float64[N_FP]
     ip: np.ndarray  # int64[N_IP]
     doors: np.ndarray  # float64[n_doors, 2]
     obstacles: np.ndarray  # float64[n_obstacles, 3]
     starts: np.ndarray  # float64[n_starts, 2] (0 rows = random starts)
-    plugins: tuple = ("", "")  # 'module:function' per plugins.HOOKS name, '' = built-in rule
+    plugins: tuple = ("", "")  # 'module:function' per HOOKS name, '' = built-in rule
 
 
-def pack(cfg) -> KernelParams:
-    # Imported here: the kernel needs only the constants above, and the schema pulls in Hydra.
-    from .schema import to_schema
-
-    c: MuseumConfig = to_schema(cfg)
+def pack(c: MuseumConfig) -> KernelParams:
+    """The validated config as the engine's arrays."""
     w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
     cell = w.size / w.grid
     r0, r1, c0, c1 = t.preferred_area

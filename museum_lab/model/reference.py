@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import params as P
-from .forces import attraction, local_score, repulsion, rim_normal, weight
+from .rules import attraction, local_score, repulsion, rim_normal, weight
 
 MASK = (1 << 64) - 1
 BIG = 1 << 62  # "never": life end of targets that do not use doors
@@ -47,7 +47,8 @@ class Episode:
         self.trng = SplitMix64(seed ^ P.TARGET_STREAM)  # targets: the same for every policy
         self.weight, self.local_score = weight, local_score
         if any(p.plugins):
-            from .plugins import HOOKS, resolve
+            from ..config.plugins import resolve
+            from .params import HOOKS
 
             for name, spec in zip(HOOKS, p.plugins):
                 if spec:

@@ -25,32 +25,13 @@ docs/performance.md), then reuses it for every episode of the job.
 from __future__ import annotations
 
 import functools
-import importlib
 import types
-from typing import Callable, Optional
+from typing import Callable
 
 import numba
 
-HOOKS = ("weight", "local_score")  # kernel names a plug-in may replace, in params.plugins order
-
-
-def resolve(spec: str) -> Callable:
-    """`module:function` -> the function (import errors propagate)."""
-    module, _, name = spec.partition(":")
-    if not module or not name:
-        raise ValueError(f"{spec!r} is not of the form 'module:function'")
-    return getattr(importlib.import_module(module), name)
-
-
-def check(spec: str) -> Optional[str]:
-    """Why `spec` cannot be used, or None. Called by schema.validate before any simulation."""
-    try:
-        fn = resolve(spec)
-    except (ValueError, ImportError, AttributeError) as e:
-        return f"cannot load plug-in {spec!r}: {e}"
-    if not callable(fn):
-        return f"plug-in {spec!r} is not callable"
-    return None
+from ..config.plugins import resolve
+from ..model.params import HOOKS
 
 
 def _jit(fn: Callable):

@@ -32,9 +32,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from . import forces
+from ..model import rules as forces
 from .cache import recover
-from .params import (
+from ..model.params import (
     EXITING, F_ABSENCE, F_ADD, F_ARRIVE2, F_CELL, F_DIAM2, F_GOOD2, F_PREF, F_PX0, F_PX1, F_PY0, F_PY1,
     F_RATIO, F_RO1, F_RO2, F_RO3, F_RR1, F_RR2, F_SENSOR, F_SENSOR2, F_SIZE, F_SPREAD, F_STAY,
     F_SUB, F_TSPEED, F_TURN, F_VMAX, I_CONDITIONAL, I_DOORS_ON, I_GRID, I_MEMORY, I_PC0, I_PC1,
@@ -44,15 +44,15 @@ from .params import (
     TARGET_STREAM, KernelParams, n_frames,
 )
 
-_SOURCES = ("kernel.py", "forces.py", "params.py")
+_PACKAGE = Path(__file__).resolve().parent.parent
+_SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "model").glob("*.py"))
 
 
 def _cache_dir() -> str:
-    """numba keys its cache on this file's timestamp only, so edits to forces.py or params.py
-    would load a stale kernel. A directory named by the hash of all kernel sources cannot."""
-    here = Path(__file__).parent
-    digest = hashlib.sha256(b"".join((here / f).read_bytes() for f in _SOURCES)).hexdigest()[:16]
-    root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(here / ".numba_cache")
+    """numba keys its cache on each file's timestamp only, so an edit to a model rule would load a
+    stale kernel. A directory named by the hash of every engine and model source cannot."""
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in _SOURCES)).hexdigest()[:16]
+    root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(_PACKAGE / ".numba_cache")
     return os.path.join(root, digest)
 
 

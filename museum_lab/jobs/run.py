@@ -13,9 +13,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from . import kernel
-from .params import episode_seed, pack
-from .schema import METRIC_NAMES, MuseumConfig, to_schema
+from ..config.schema import METRIC_NAMES, MuseumConfig
+from ..config.validate import to_schema
+from ..engine import kernel
+from ..model.params import episode_seed, pack
 
 
 @dataclass

@@ -1,0 +1,242 @@
+"""Aggregate job directories into two tidy tables: one row per job and one row per episode.
+
+Scans `outputs/<experiment>/...` for job directories (any directory holding `.hydra/config.yaml`)
+instead of relying on Hydra's `on_multirun_end`, which never runs when a job fails. Every directory
+that cannot be trusted is skipped with a `SkippedJobWarning` naming it: foreign directories,
+unfinished or killed jobs, results whose hash no longer matches the config, and files that are
+truncated or disagree with the summary written after them. Only safe loaders are used (YAML
+`safe_load`, JSON, CSV); nothing is written inside the outputs folder.
+
+`python -m museum_lab.aggregate --outputs outputs [--out jobs.csv]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ..config import schema
+from ..config.validate import ConfigError
+from ..jobs import records
+
+FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
+JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit"]
+
+
+class SkippedJobWarning(UserWarning):
+    """A directory under outputs/ was not aggregated; the message names it and says why."""
+
+
+class _Skip(Exception):
+    pass
+
+
+@dataclass
+class Aggregate:
+    jobs: pd.DataFrame  # one row per job: flattened config, provenance, <metric>_mean/_ci/_n
+    episodes: pd.DataFrame  # one row per episode: the same config columns + per-episode metrics
+    skipped: List[Tuple[str, str]] = field(default_factory=list)  # (dir relative to outputs, reason)
+
+
+def flatten(d: Dict[str, Any], prefix: str = "") -> Dict[str, Any]:
+    """Nested config -> {"tracker.good_range": 0.45, ...}; lists become JSON so cells stay scalar."""
+    out: Dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        elif isinstance(v, (list, tuple)):
+            out[key] = json.dumps(v)
+        else:
+            out[key] = v
+    return out
+
+
+def _job_dirs(top: Path) -> Tuple[List[Path], List[Path]]:
+    """Job directories under `top`, and the directories holding no job at all (foreign)."""
+    jobs: List[Path] = []
+    for dirpath, dirnames, _ in os.walk(top):
+        if (Path(dirpath) / ".hydra" / "config.yaml").is_file():
+            jobs.append(Path(dirpath))
+            dirnames[:] = []  # a job's own subfolders are its business
+        else:
+            dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+    if not jobs:
+        return [], [top]
+    children = [d for d in top.iterdir() if d.is_dir() and not d.name.startswith(".")]
+    foreign = [d for d in children if not any(j == d or d in j.parents for j in jobs)]
+    return sorted(jobs), sorted(foreign)
+
+
+def _finished(record: Dict[str, Any], job_dir: Path) -> datetime:
+    try:
+        return datetime.strptime(record["provenance"]["finished"], "%Y-%m-%dT%H:%M:%S%z")
+    except (KeyError, TypeError, ValueError):
+        mtime = (job_dir / records.SUMMARY_FILE).stat().st_mtime
+        return datetime.fromtimestamp(mtime, timezone.utc)
+
+
+def _read_config(job_dir: Path) -> schema.MuseumConfig:
+    try:
+        return records.read_config(job_dir)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise _Skip(f"unreadable .hydra/config.yaml ({type(e).__name__})") from None
+    except (ConfigError, TypeError, ValueError) as e:
+        raise _Skip(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
+
+
+def _read_record(job_dir: Path, c: schema.MuseumConfig) -> Dict[str, Any]:
+    path = job_dir / records.SUMMARY_FILE
+    if not path.exists():
+        raise _Skip(f"incomplete job: no {records.SUMMARY_FILE} (still running, killed or failed)")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        raise _Skip(f"corrupted {records.SUMMARY_FILE} (not valid JSON)") from None
+    if not isinstance(record, dict) or record.get("complete") is not True:
+        raise _Skip(f"incomplete job: {records.SUMMARY_FILE} does not say complete=true")
+    expected = records.config_hash(c)
+    if record.get("config_hash") != expected:
+        raise _Skip(f"stale results: {records.SUMMARY_FILE} has config_hash {record.get('config_hash')!r}, "
+                    f"the config (and model version) now hash to {expected!r}")
+    if not isinstance(record.get("summary"), dict) or not isinstance(record.get("n_episodes"), int):
+        raise _Skip(f"corrupted {records.SUMMARY_FILE} (no summary or n_episodes)")
+    return record
+
+
+def _same(a: float, b: Any) -> bool:
+    if not isinstance(b, (int, float)):
+        return False
+    return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _read_episodes(job_dir: Path, c: schema.MuseumConfig, record: Dict[str, Any]) -> pd.DataFrame:
+    try:
+        df = pd.read_csv(job_dir / records.EPISODES_FILE, dtype={"seed": str})
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        raise _Skip(f"missing or corrupted {records.EPISODES_FILE}") from None
+    n = record["n_episodes"]
+    if not len(df) == n == c.episodes:
+        raise _Skip(f"row count mismatch: {records.EPISODES_FILE} has {len(df)} rows, "
+                    f"{records.SUMMARY_FILE} says {n}, the config says episodes={c.episodes}")
+    summary = record["summary"]
+    missing = [col for col in ["episode", "seed", *summary] if col not in df.columns]
+    if missing:
+        raise _Skip(f"{records.EPISODES_FILE} lacks columns {missing}")
+    episodes = pd.to_numeric(df["episode"], errors="coerce")
+    if not np.array_equal(episodes.to_numpy(), np.arange(c.episode_offset, c.episode_offset + n)):
+        raise _Skip(f"{records.EPISODES_FILE} episode column is not {c.episode_offset}..{c.episode_offset + n - 1}")
+    # A cut-off last line still parses (missing fields become NaN), so check the values against
+    # the summary that was computed from them before they were written.
+    for m, s in summary.items():
+        v = pd.to_numeric(df[m], errors="coerce").to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        mean = float(v.mean()) if v.size else math.nan
+        if v.size != s.get("n") or not _same(mean, s.get("mean")):
+            raise _Skip(f"{records.EPISODES_FILE} disagrees with {records.SUMMARY_FILE} on {m!r} "
+                        "(truncated or edited)")
+        df[m] = pd.to_numeric(df[m], errors="coerce")
+    return df.rename(columns={"seed": "episode_seed"})
+
+
+def _read_job(job_dir: Path, outputs: Path) -> Tuple[Dict[str, Any], pd.DataFrame, datetime]:
+    c = _read_config(job_dir)
+    record = _read_record(job_dir, c)
+    episodes = _read_episodes(job_dir, c, record)
+    prov = record.get("provenance") or {}
+    rel = job_dir.relative_to(outputs)
+    base = {"experiment": rel.parts[0], "job_dir": str(rel), "config_hash": record["config_hash"]}
+    config = flatten(records.config_dict(c))
+    row = {**base, "n_episodes": record["n_episodes"], "finished": prov.get("finished"),
+           "wall_s": prov.get("wall_s"), "git_commit": prov.get("git_commit"), **config}
+    for m, s in record["summary"].items():
+        row.update({f"{m}_mean": s.get("mean"), f"{m}_ci": s.get("ci"), f"{m}_n": s.get("n")})
+    episodes = pd.concat([pd.DataFrame([{**base, **config}] * len(episodes)), episodes], axis=1)
+    return row, episodes, _finished(record, job_dir)
+
+
+def _skip(skipped: List[Tuple[str, str]], rel: str, reason: str) -> None:
+    skipped.append((rel, reason))
+    warnings.warn(f"skipped {rel}: {reason}", SkippedJobWarning, stacklevel=3)
+
+
+def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggregate:
+    """Read every trustworthy job under `outputs_dir` (optionally only these experiment folders).
+
+    Duplicates (same experiment folder, same config hash, e.g. one run with `episodes=40` spelled
+    out and one without) keep the newest by `provenance.finished`. The same config in two
+    experiment folders is kept in both: one simulation may serve two figures.
+    """
+    outputs = Path(outputs_dir)
+    wanted = None if experiments is None else set(experiments)
+    skipped: List[Tuple[str, str]] = []
+    found: Dict[Tuple[str, str], List[Tuple[datetime, Dict[str, Any], pd.DataFrame]]] = {}
+    tops = sorted(d for d in outputs.iterdir() if d.is_dir()) if outputs.is_dir() else []
+    for top in tops:
+        if top.name.startswith(".") or top.name == FIGURES_DIR or (wanted is not None and top.name not in wanted):
+            continue
+        jobs, foreign = _job_dirs(top)
+        for d in foreign:
+            _skip(skipped, str(d.relative_to(outputs)), "foreign directory: no .hydra/config.yaml (not a job)")
+        for d in jobs:
+            try:
+                row, episodes, finished = _read_job(d, outputs)
+            except _Skip as e:
+                _skip(skipped, str(d.relative_to(outputs)), str(e))
+                continue
+            found.setdefault((row["experiment"], row["config_hash"]), []).append((finished, row, episodes))
+    rows, tables = [], []
+    for (experiment, h), versions in sorted(found.items()):
+        versions.sort(key=lambda v: (v[0], v[1]["job_dir"]))
+        _, row, episodes = versions[-1]
+        for _, old, _ in versions[:-1]:
+            _skip(skipped, old["job_dir"], f"duplicate of {row['job_dir']} (config_hash {h}); kept the newer one")
+        rows.append(row)
+        tables.append(episodes)
+    jobs = pd.DataFrame(rows) if rows else pd.DataFrame(columns=JOB_COLUMNS)
+    episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=JOB_COLUMNS[:3])
+    return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped)
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = path.resolve(), folder.resolve()
+    return path == folder or folder in path.parents
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.aggregate", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
+    ap.add_argument("--experiments", nargs="+", help="only these experiment folders")
+    ap.add_argument("--out", type=Path, help="write the jobs table here (CSV) and the episodes table "
+                    "next to it as <name>_episodes.csv")
+    args = ap.parse_args(argv)
+    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
+        ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
+                 "(anything else there would be scanned as a foreign directory)")
+    agg = collect(outputs, args.experiments)
+    print(f"{len(agg.jobs)} jobs, {len(agg.episodes)} episodes, {len(agg.skipped)} skipped under {outputs}")
+    if len(agg.jobs):
+        cols = [c for c in ["job_dir", "n_episodes", "P_mean", "P_ci", "ss_mean_mean", "ss_mean_ci", "pf_mean"]
+                if c in agg.jobs.columns]
+        with pd.option_context("display.width", 200, "display.max_colwidth", 80, "display.max_rows", 500):
+            print(agg.jobs[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        agg.jobs.to_csv(args.out, index=False)
+        episodes_out = args.out.with_name(f"{args.out.stem}_episodes.csv")
+        agg.episodes.to_csv(episodes_out, index=False)
+        print(f"wrote {args.out} and {episodes_out}")
+    return 0

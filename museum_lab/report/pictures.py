@@ -1,0 +1,152 @@
+"""Pictures of what happens inside episodes: what the memory learned against where targets really
+went, and where robots drove. `make_pictures` writes one set per experiment found in outputs/
+(called by `make figures`); `python -m museum_lab.pictures` does the same from the command line."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from scipy import stats
+
+from ..config.schema import Memory, MuseumConfig
+from ..jobs import records
+from ..model.params import OUTSIDE, TRACK
+from . import animate
+from .animate import SEARCH_COLOUR, TRACK_COLOUR, draw_arena
+
+WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
+PATH_EVERY = 10  # steps between path points (0.32 s)
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(path)
+    return path
+
+
+def memory_vs_visits(job_dir: Path, path: Path) -> Path:
+    """Final team memory G against the true visit frequency, both averaged over the job's episodes."""
+    job_dir = Path(job_dir)
+    c = records.read_config(job_dir)
+    g = c.world.grid
+    with np.load(job_dir / records.ARRAYS_FILE, allow_pickle=False) as a:
+        memory, visits = a["memory"].astype(float), a["visits"].astype(float)
+    share = visits / np.maximum(visits.sum(axis=1, keepdims=True), 1.0)
+    mean_g, mean_share = memory.mean(axis=0), share.mean(axis=0)
+    rho = stats.spearmanr(mean_g, mean_share).statistic if np.ptp(mean_g) > 0 else float("nan")
+    fig = Figure(figsize=(9.0, 4.3))
+    axes = fig.subplots(1, 2)
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.03, top=0.86, wspace=0.15)
+    L = c.world.size
+    im = axes[0].imshow(mean_g.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap=animate.MEMORY_CMAP,
+                        norm=animate.memory_norm(mean_g))
+    animate.memory_colorbar(fig, im, ax=axes[0], fraction=0.046, pad=0.02)
+    axes[0].set_title("team memory G at episode end (Eq. 1)", fontsize=9)
+    im = axes[1].imshow(100 * mean_share.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap="viridis")
+    fig.colorbar(im, ax=axes[1], fraction=0.046, pad=0.02).ax.tick_params(labelsize=7)
+    axes[1].set_title("where targets were: % of target-steps per grid", fontsize=9)
+    for ax in axes:
+        draw_arena(ax, c)
+    fig.suptitle(f"{c.name}: {c.search_policy.name} memory, preference {c.targets.preference:g}, "
+                 f"{memory.shape[0]} episodes x {c.steps} steps; Spearman rank correlation "
+                 f"over grids = {rho:.2f}", fontsize=9)
+    return _save(fig, path)
+
+
+def _paths(ax, tr: animate.Trajectory) -> None:
+    """Robot paths coloured by mode and target paths in grey over the last WINDOW_S seconds."""
+    c = tr.config
+    n = max(2, int(WINDOW_S / (c.world.dt * tr.every)))
+    r, t = tr.robots[-n:], tr.targets[-n:]
+    for j in range(t.shape[1]):
+        xy = np.where((t[:, j, 2] != OUTSIDE)[:, None], t[:, j, :2], np.nan)
+        ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.6, zorder=2)
+    for i in range(r.shape[1]):
+        seg = np.stack([r[:-1, i, :2], r[1:, i, :2]], axis=1)
+        colours = np.where(r[1:, i, 2] == TRACK, TRACK_COLOUR, SEARCH_COLOUR)
+        ax.add_collection(LineCollection(seg, colors=colours, lw=1.3, zorder=4))
+        ax.plot(*r[-1, i, :2], "o", color=colours[-1], ms=5, mec="white", zorder=5)
+    draw_arena(ax, c)
+
+
+def trajectories(job_dirs: Sequence[Path], path: Path, titles: Optional[Sequence[str]] = None) -> Path:
+    """One panel per job: the last WINDOW_S seconds of its first episode, re-run at fine sampling."""
+    fig = Figure(figsize=(3.6 * len(job_dirs), 4.2))
+    axes = np.atleast_1d(fig.subplots(1, len(job_dirs)))
+    for k, (ax, job_dir) in enumerate(zip(axes, job_dirs)):
+        tr = animate.from_job(job_dir, PATH_EVERY)
+        _paths(ax, tr)
+        ax.set_title(titles[k] if titles else Path(job_dir).name, fontsize=9)
+    c: MuseumConfig = tr.config
+    handles = [Line2D([], [], color=SEARCH_COLOUR, label="robot searching"),
+               Line2D([], [], color=TRACK_COLOUR, label="robot tracking"),
+               Line2D([], [], color="0.6", lw=0.6, label="target")]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle(f"{c.name}: paths over the last {WINDOW_S:.0f} s of episode {c.episode_offset} "
+                 f"({c.steps * c.world.dt:.0f} s)", fontsize=10)
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.1, top=0.85, wspace=0.05)
+    return _save(fig, path)
+
+
+def _headline(record: dict, c: MuseumConfig) -> str:
+    s = record["summary"][c.metrics.headline]
+    return f"{c.metrics.headline} = {s['mean']:.2f} ± {s['ci']:.2f}"
+
+
+def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
+    """True when `picture` is missing or older than any of the jobs' results."""
+    if not picture.exists():
+        return True
+    made = picture.stat().st_mtime
+    return any((Path(j) / records.SUMMARY_FILE).stat().st_mtime > made for j in job_dirs)
+
+
+def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> List[Path]:
+    """Per experiment with complete jobs under `outputs_dir` (matching `select`, see
+    animate.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
+    highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
+    against the good range. Returns the files written."""
+    outputs_dir, figures_dir = Path(outputs_dir), Path(figures_dir)
+    written: List[Path] = []
+    jobs = animate.complete_jobs(outputs_dir / "search_memory", select)
+    shared = [j for j in jobs if j[1].search_policy.memory is Memory.shared and j[1].search_policy.communication]
+    if shared:
+        top = max(j[1].targets.preference for j in shared)
+        job_dir = next(j[0] for j in shared if j[1].targets.preference == top)
+        gif = figures_dir / "search_memory_episode.gif"
+        if _stale(gif, [job_dir]):  # rendering dominates a warm `make figures`: only when results changed
+            written += animate.save(animate.from_job(job_dir), gif)
+        written.append(memory_vs_visits(job_dir, figures_dir / "search_memory_memory_vs_visits.png"))
+    jobs = animate.complete_jobs(outputs_dir / "tracking_algorithms", select)
+    by_tracker = {}
+    for job_dir, c, record in jobs:  # most work first: keep the fullest run of each tracker
+        by_tracker.setdefault(c.tracker.name, (job_dir, f"{c.tracker.name}: {_headline(record, c)}"))
+    if by_tracker:
+        order = sorted(by_tracker)
+        written.append(trajectories([by_tracker[k][0] for k in order],
+                                    figures_dir / "tracking_algorithms_paths.png",
+                                    [by_tracker[k][1] for k in order]))
+    from . import tune
+
+    if tune.trials(outputs_dir / tune.NAME, select):
+        written.append(tune.plot(outputs_dir / tune.NAME, figures_dir / f"{tune.NAME}.png", select))
+    return written
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.pictures", description=__doc__.split("\n")[0])
+    ap.add_argument("--outputs", type=Path, default=records.outputs_root(), help="default: $MUSEUM_LAB_OUTPUTS or outputs/")
+    ap.add_argument("--figures", type=Path, help="default: <outputs>/figures")
+    ap.add_argument("--select", default="", help='only jobs with these values, e.g. "episodes=4 steps=3000"')
+    a = ap.parse_args(argv)
+    for p in make_pictures(a.outputs, a.figures or a.outputs / "figures", a.select):
+        print(f"{p}  {p.stat().st_size / 1e6:.2f} MB")
