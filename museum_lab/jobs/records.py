@@ -38,7 +38,7 @@ _NOT_HASHED = ("force", "progress", "name")  # where and how to run, not what is
 
 def outputs_root() -> Path:
     """Where results go: $MUSEUM_LAB_OUTPUTS, else the project's top-level outputs/."""
-    return Path(os.environ.get("MUSEUM_LAB_OUTPUTS") or Path(__file__).resolve().parent.parent / "outputs")
+    return Path(os.environ.get("MUSEUM_LAB_OUTPUTS") or Path(__file__).resolve().parents[2] / "outputs")
 
 
 def config_dict(c: MuseumConfig) -> Dict[str, Any]:
