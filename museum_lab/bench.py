@@ -40,9 +40,9 @@ import numpy as np
 from .config import compose as config_compose
 from .config.schema import MuseumConfig
 from .config.validate import validate
-from .engine import kernel
+from .engine import kernel, space
 from .model import reference
-from .model.params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
+from .model.params import I, KernelParams, episode_seed, pack
 
 TRACKERS = ("pure", "weighted", "conditional", "parker")
 SEARCH_POLICIES = ("none", "local", "shared")
@@ -100,10 +100,10 @@ def time_kernels(cases: Dict[Any, Case], repeats: int) -> Dict[Any, Dict[str, fl
             times[key].append(time.perf_counter() - t0)
     out = {}
     for key, (p, _) in cases.items():
-        steps = int(p.ip[I_STEPS])
+        steps = int(p.ip[I.STEPS])
         med = statistics.median(times[key]) / steps * 1e9
         out[key] = {"ns_per_step": med, "ns_per_step_best": min(times[key]) / steps * 1e9,
-                    "robot_steps_per_s": int(p.ip[I_ROBOTS]) / (med * 1e-9), "steps": steps,
+                    "robot_steps_per_s": int(p.ip[I.ROBOTS]) / (med * 1e-9), "steps": steps,
                     "repeats": repeats}
     return out
 
@@ -111,7 +111,7 @@ def time_kernels(cases: Dict[Any, Case], repeats: int) -> Dict[Any, Dict[str, fl
 def time_reference(p: KernelParams, repeats: int) -> Dict[str, Any]:
     """Median ns/step of the reference model, and whether the kernel's outputs on this very
     episode are identical to its outputs."""
-    steps = int(p.ip[I_STEPS])
+    steps = int(p.ip[I.STEPS])
     times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -131,7 +131,7 @@ def bench_models(quick: bool) -> Dict[str, Any]:
     repeats, ref_repeats = (5, 1) if quick else (15, 3)
     configs = {("tracking", t): tracking_config(t) for t in TRACKERS}
     configs.update({("search", s): search_config(s) for s in SEARCH_POLICIES})
-    kernels = time_kernels({key: (with_steps(c, steps[key[0]]), kernel.NEIGHBOURS_AUTO)
+    kernels = time_kernels({key: (with_steps(c, steps[key[0]]), space.NEIGHBOURS_AUTO)
                             for key, c in configs.items()}, repeats)
     out: Dict[str, Any] = {}
     for (kind, name), c in configs.items():
@@ -154,10 +154,10 @@ def bench_scaling(quick: bool) -> List[Dict[str, Any]]:
         for layout, size in (("density", 5.0 * math.sqrt(robots / 3.0)), ("fixed", 5.0)):
             p = with_steps(scaled(base, robots, targets, size), steps)
             row = {"robots": robots, "targets": targets, "layout": layout, "size_m": size,
-                   "grid_cells": kernel.neighbour_grid_size(p.fp, p.ip, kernel.NEIGHBOURS_AUTO)}
-            modes = {"auto": kernel.NEIGHBOURS_AUTO}
-            if kernel.neighbour_grid_size(p.fp, p.ip, kernel.NEIGHBOURS_GRID) > 1:
-                modes.update(all_pairs=kernel.NEIGHBOURS_ALL, grid=kernel.NEIGHBOURS_GRID)
+                   "grid_cells": space.neighbour_grid_size(p.fp, p.ip, space.NEIGHBOURS_AUTO)}
+            modes = {"auto": space.NEIGHBOURS_AUTO}
+            if space.neighbour_grid_size(p.fp, p.ip, space.NEIGHBOURS_GRID) > 1:
+                modes.update(all_pairs=space.NEIGHBOURS_ALL, grid=space.NEIGHBOURS_GRID)
             cases.update({(len(rows), mode): (p, n) for mode, n in modes.items()})
             rows.append(row)
     for (k, mode), timing in time_kernels(cases, 2 if quick else 5).items():

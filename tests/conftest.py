@@ -49,21 +49,20 @@ def hand_episode(*overrides: str, robots: Sequence[Tuple[float, float]],
                  targets: Iterable[Tuple[float, float, int]] = ()) -> reference.Episode:
     """A reference episode with robots at `robots` (searching, goal = own position, so no goal
     pull) and targets at (x, y, state). With no targets, one is parked outside the museum."""
-    targets = list(targets) or [(0.0, 0.0, params.OUTSIDE)]
+    targets = list(targets) or [(0.0, 0.0, params.Where.OUTSIDE)]
     ep = reference.Episode(make_params(*overrides, f"world.robots={len(robots)}",
                                        f"targets.count={len(targets)}"), seed=0)
     ep.rx, ep.ry = [float(x) for x, _ in robots], [float(y) for _, y in robots]
     ep.gx, ep.gy = list(ep.rx), list(ep.ry)
-    ep.mode = [params.SEARCH] * ep.R
-    ep.tx, ep.ty = [float(t[0]) for t in targets], [float(t[1]) for t in targets]
-    ep.state = [int(t[2]) for t in targets]
+    ep.mode = [params.Mode.SEARCH] * ep.R
+    ep.tgt.x, ep.tgt.y = [float(t[0]) for t in targets], [float(t[1]) for t in targets]
+    ep.tgt.state = [int(t[2]) for t in targets]
     return ep
 
 
 def forces_now(ep: reference.Episode):
-    """Every robot's Eq. 2 force in the episode's current state."""
-    sensed, count, dmin = ep.sense()
-    return [ep.robot_force(i, sensed, count, dmin) for i in range(ep.R)]
+    """Every robot's total force (Eq. 2, robots, walls, obstacles) in the episode's current state."""
+    return ep.forces(*ep.sense(0))
 
 
 def run_kernel(p: params.KernelParams, seed: int = 0):

@@ -70,10 +70,10 @@ def test_repulsion_is_continuous_and_non_increasing():
 @pytest.mark.parametrize("d", [0.05, 0.2, 0.35, 0.45])
 def test_attraction_points_to_target_and_away_inside_ro1(angle, d):
     ux, uy = math.cos(angle), math.sin(angle)
-    ep = hand_episode("tracker=pure", robots=[(C, C)], targets=[(C + d * ux, C + d * uy, params.INSIDE)])
+    ep = hand_episode("tracker=pure", robots=[(C, C)], targets=[(C + d * ux, C + d * uy, params.Where.INSIDE)])
     (fx, fy), = forces_now(ep)
     fp = ep.fp
-    a = attraction(d, fp[params.F_RO1], fp[params.F_RO2], fp[params.F_RO3], fp[params.F_SENSOR])
+    a = attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR])
     assert (fx, fy) == pytest.approx((a * ux, a * uy), abs=1e-9)
     # inside Ro1 the "attraction" is negative: the robot backs away from a target too close
     assert (fx * ux + fy * uy > 0) == (d > 0.1)
@@ -119,8 +119,8 @@ def test_searching_robot_is_pulled_towards_its_goal_with_unit_force():
 @pytest.mark.parametrize("f, step_fraction", [((0.3, 0.4), 0.5), ((0.6, 0.8), 1.0), ((3.0, 4.0), 1.0)])
 def test_robot_moves_at_vmax_times_min_one_force_along_force(f, step_fraction):
     ep = hand_episode("tracker=pure", robots=[(C, C)])
-    vmax = ep.fp[params.F_VMAX]
-    ep.move_robots([f])
+    vmax = ep.fp[params.F.VMAX]
+    ep.step_robots([f])
     mag = math.hypot(*f)
     expected = (C + vmax * step_fraction * f[0] / mag, C + vmax * step_fraction * f[1] / mag)
     assert (ep.rx[0], ep.ry[0]) == pytest.approx(expected, abs=1e-15)

@@ -11,8 +11,7 @@ from conftest import OUTPUT_NAMES, hand_episode, make_params
 
 from museum_lab.engine import kernel
 from museum_lab.model import params
-from museum_lab.model.params import (M_A, M_CLOSE, M_INSIDE, M_MIN_DIST, M_NCENSORED, M_NSEARCH, M_P, M_PER_ROBOT, 
-                               M_SS, M_TRACK_FRAC, OUTSIDE)
+from museum_lab.model.params import M, Where
 
 SEEDS = range(20)
 STEPS = 1500
@@ -36,8 +35,8 @@ def surface_distance(xy: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_world_invariants_hold_over_many_seeds(scenario):
     p = make_params(*SCENARIOS[scenario], f"steps={STEPS}", "metrics.trajectory_every=1")
-    L, R, T = p.fp[params.F_SIZE], int(p.ip[params.I_ROBOTS]), int(p.ip[params.I_TARGETS])
-    vmax, tspeed = p.fp[params.F_VMAX], p.fp[params.F_TSPEED]
+    L, R, T = p.fp[params.F.SIZE], int(p.ip[params.I.ROBOTS]), int(p.ip[params.I.TARGETS])
+    vmax, tspeed = p.fp[params.F.VMAX], p.fp[params.F.TSPEED]
     for seed in SEEDS:
         out = dict(zip(OUTPUT_NAMES, kernel.run_episode(p, params.episode_seed(1, seed))))
         m, r, t = out["metrics"], out["traj_robots"], out["traj_targets"]
@@ -45,10 +44,10 @@ def test_world_invariants_hold_over_many_seeds(scenario):
         assert np.all(np.isfinite(r)) and np.all(np.isfinite(t)) and np.all(np.isfinite(out["memory"])), where
         for name, xy in (("robot", r[..., :2]), ("target", t[..., :2])):
             assert np.all((xy >= 0.0) & (xy <= L)), f"{where}: a {name} left the museum"
-        inside = t[..., 2] != OUTSIDE
+        inside = t[..., 2] != Where.OUTSIDE
         assert np.all(surface_distance(r[..., :2], p.obstacles) >= -EPS), f"{where}: robot in an obstacle"
         assert np.all(surface_distance(t[..., :2], p.obstacles)[inside] >= -EPS), f"{where}: target in an obstacle"
-        assert set(np.unique(r[..., 2])) <= {params.SEARCH, params.TRACK}
+        assert set(np.unique(r[..., 2])) <= {params.Mode.SEARCH, params.Mode.TRACK}
 
         # speeds: v_max * min(1, |F|) for robots (projection out of an obstacle may add a little),
         # the constant target speed between two frames inside (reflections only shorten the step)
@@ -59,13 +58,13 @@ def test_world_invariants_hold_over_many_seeds(scenario):
         target_steps = np.hypot(*np.diff(t[..., :2], axis=0).transpose(2, 0, 1))[both_inside]
         assert target_steps.max() <= tspeed * (1 + EPS), where
 
-        assert 0.0 <= m[M_P] <= m[M_INSIDE] <= T, where
-        assert m[M_P] <= R * m[M_PER_ROBOT] + EPS, where  # each tracked target is sensed by >= 1 robot
-        assert m[M_A] == pytest.approx(m[M_P] / T)
-        assert 0.0 <= m[M_TRACK_FRAC] <= 1.0 and 0 <= m[M_NCENSORED] <= R and m[M_NSEARCH] >= 0
-        assert np.isnan(m[M_SS]) or 0.0 <= m[M_SS] <= STEPS
-        assert 0.0 <= m[M_MIN_DIST] <= L * np.sqrt(2) and m[M_CLOSE] >= 0
-        assert out["visits"].sum() == round(m[M_INSIDE] * STEPS) == inside.sum(), where
+        assert 0.0 <= m[M.P] <= m[M.INSIDE_MEAN] <= T, where
+        assert m[M.P] <= R * m[M.PER_ROBOT_MEAN] + EPS, where  # each tracked target is sensed by >= 1 robot
+        assert m[M.A] == pytest.approx(m[M.P] / T)
+        assert 0.0 <= m[M.TRACK_FRACTION] <= 1.0 and 0 <= m[M.N_CENSORED] <= R and m[M.N_SEARCHES] >= 0
+        assert np.isnan(m[M.SS_MEAN]) or 0.0 <= m[M.SS_MEAN] <= STEPS
+        assert 0.0 <= m[M.MIN_ROBOT_DIST] <= L * np.sqrt(2) and m[M.CLOSE_STEPS] >= 0
+        assert out["visits"].sum() == round(m[M.INSIDE_MEAN] * STEPS) == inside.sum(), where
 
 
 def test_random_waypoint_searcher_is_never_parked_at_an_unreachable_goal():

@@ -44,7 +44,7 @@ def test_kernel_matches_reference_bit_for_bit(case):
     modes, states = ker["traj_robots"][:, :, 2], ker["traj_targets"][:, :, 2]
     assert modes.shape[0] == 2000 and {0, 1} <= set(np.unique(modes))
     if "doors" in case:
-        assert set(np.unique(states)) == {params.OUTSIDE, params.INSIDE, params.EXITING}
-        assert ker["metrics"][params.M_NSEARCH] > 3
-    if p.ip[params.I_MEMORY] > 0:
+        assert set(np.unique(states)) == {params.Where.OUTSIDE, params.Where.INSIDE, params.Where.EXITING}
+        assert ker["metrics"][params.M.N_SEARCHES] > 3
+    if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10

@@ -9,8 +9,9 @@ import pytest
 from conftest import hand_episode, make_params, run_kernel
 
 from museum_lab.model import params, reference
+from museum_lab.model.rules import eq1
 
-IN, OUT = params.INSIDE, params.OUTSIDE
+IN, OUT = params.Where.INSIDE, params.Where.OUTSIDE
 HOME = (1.25, 1.25)  # centre of grid 22 (row 2, col 2)
 # with the 0.5 m tracking sensor, grid 22 and its 4 edge neighbours have centres within range
 HOME_CELLS = {22, 21, 23, 12, 32}
@@ -23,13 +24,13 @@ def centre(c: int, g: int = 10, cell: float = 0.5):
 
 
 def update(ep: reference.Episode, t: int) -> None:
-    sensed, _, _ = ep.sense()
+    sensed, _, _ = ep.sense(t)
     ep.update_memory(t, sensed)
 
 
 def test_memory_update_not_found_subtracts_preference_sub():
     ep = hand_episode("search_policy=local", robots=[HOME])
-    sub = ep.fp[params.F_SUB]
+    sub = ep.fp[params.F.SUB]
     assert sub == pytest.approx(0.05)
     update(ep, 9)  # memory time t = step + 1 = 10
     for c in range(ep.C):
@@ -39,10 +40,10 @@ def test_memory_update_not_found_subtracts_preference_sub():
 
 def test_memory_update_found_adds_preference_add_in_the_targets_grid():
     ep = hand_episode("search_policy=local", robots=[HOME], targets=[(1.3, 1.2, OUT)])
-    add, sub = ep.fp[params.F_ADD], ep.fp[params.F_SUB]
+    add, sub = ep.fp[params.F.ADD], ep.fp[params.F.SUB]
     assert add == pytest.approx(0.1)
     update(ep, 9)  # target outside: not found anywhere
-    ep.state[0] = IN  # now it is in grid 22, 0.07 m from the robot
+    ep.tgt.state[0] = IN  # now it is in grid 22, 0.07 m from the robot
     update(ep, 19)  # t = 20: old f1 = -sub, f2 = 10
     assert ep.F1[0][22] == pytest.approx(add + (-sub) * 10.0 / 20.0, abs=1e-15)
     for c in HOME_CELLS - {22}:
@@ -55,7 +56,7 @@ def test_old_observation_fades_as_f2_over_t(t_now):
     ep = hand_episode("search_policy=local", robots=[HOME])
     ep.F1[0][22], ep.F2[0][22] = 1.0, 10.0  # f1 = 1 last updated at t = 10
     update(ep, t_now - 1)
-    assert ep.F1[0][22] == pytest.approx(-ep.fp[params.F_SUB] + 1.0 * 10.0 / t_now, abs=1e-15)
+    assert ep.F1[0][22] == pytest.approx(-ep.fp[params.F.SUB] + 1.0 * 10.0 / t_now, abs=1e-15)
     assert ep.F2[0][22] == float(t_now)
 
 
@@ -65,7 +66,7 @@ def test_old_observation_fades_as_f2_over_t(t_now):
 def test_only_grids_whose_centre_is_within_sensor_range_are_updated(world, xy):
     ep = hand_episode(f"world={world}", "search_policy=local", robots=[xy])
     update(ep, 4)
-    r2 = ep.fp[params.F_SENSOR2]
+    r2 = ep.fp[params.F.SENSOR2]
     expected = {c for c in range(ep.C)
                 if (centre(c)[0] - xy[0]) ** 2 + (centre(c)[1] - xy[1]) ** 2 <= r2}
     assert expected and {c for c in range(ep.C) if ep.F2[0][c] == 5.0} == expected
@@ -75,16 +76,16 @@ def test_only_grids_whose_centre_is_within_sensor_range_are_updated(world, xy):
 def test_eq1_on_a_hand_built_pair_of_F_matrices():
     ep = hand_episode("search_policy=shared", robots=[(1.0, 1.0), (4.0, 4.0)])
     C = ep.C
-    ep.F1, ep.F2 = [[0.0] * C, [0.0] * C], [[0.0] * C, [0.0] * C]
+    ep.F1, ep.F2 = np.zeros((2, C)), np.zeros((2, C))
     for c, f1, f2 in [(0, (0.2, -0.1), (10.0, 30.0)),  # both robots observed it
                       (1, (0.3, 0.0), (5.0, 0.0)),  # only robot 0 did
                       (3, (-0.05, -0.05), (7.0, 9.0))]:
         for r in range(2):
             ep.F1[r][c], ep.F2[r][c] = f1[r], f2[r]
-    assert ep.eq1(0) == pytest.approx((0.2 * 10 - 0.1 * 30) / 40)
-    assert ep.eq1(1) == pytest.approx(0.3)
-    assert ep.eq1(3) == pytest.approx(-0.05)
-    assert ep.eq1(2) == 0.0  # never observed by anyone: sum f2 = 0 counts as 0
+    assert eq1(ep.F1, ep.F2, 0) == pytest.approx((0.2 * 10 - 0.1 * 30) / 40)
+    assert eq1(ep.F1, ep.F2, 1) == pytest.approx(0.3)
+    assert eq1(ep.F1, ep.F2, 3) == pytest.approx(-0.05)
+    assert eq1(ep.F1, ep.F2, 2) == 0.0  # never observed by anyone: sum f2 = 0 counts as 0
 
 
 def test_shared_G_equals_eq1_of_all_robots_F_throughout_an_episode():
@@ -92,7 +93,7 @@ def test_shared_G_equals_eq1_of_all_robots_F_throughout_an_episode():
     for t in range(1500):
         ep.step(t)
         if t % 100 == 99:
-            assert ep.G == [ep.eq1(c) for c in range(ep.C)], t
+            assert ep.G == [eq1(ep.F1, ep.F2, c) for c in range(ep.C)], t
     assert sum(v != 0.0 for v in ep.G) > 20  # the team has seen a good part of the museum
 
 
@@ -105,7 +106,7 @@ def test_local_selection_is_argmax_of_f1_f2_over_t_not_of_f1():
 
 
 def argmax(ep, scores, ref):
-    return ep.argmax_cell(lambda c: scores[c], *ref)
+    return ep.argmax_cell(scores, *ref)
 
 
 @pytest.mark.parametrize("ref, expected", [
@@ -138,7 +139,7 @@ def test_argmax_index_tie_rule_takes_lowest_index_regardless_of_distance():
 def test_shared_every_searching_robot_goes_to_the_same_argmax_grid():
     ep = hand_episode("search_policy=shared", robots=[(0.5, 0.5), (4.5, 1.0), (2.0, 4.5)])
     ep.G[77] = 0.4
-    ep.mode[2] = params.TRACK
+    ep.mode[2] = params.Mode.TRACK
     ep.gx[2], ep.gy[2] = 1.0, 1.0
     ep.next_select = [0, 10 ** 9, 0]  # robot 1 is not due itself; robot 0 is
     ep.select_goals(50)
@@ -159,9 +160,9 @@ def test_shared_searching_robots_share_one_goal_through_an_episode():
     together = 0
     for t in range(2000):
         ep.step(t)
-        goals = {(ep.gx[i], ep.gy[i]) for i in range(ep.R) if ep.mode[i] == params.SEARCH}
+        goals = {(ep.gx[i], ep.gy[i]) for i in range(ep.R) if ep.mode[i] == params.Mode.SEARCH}
         assert len(goals) <= 1, t
-        together += sum(m == params.SEARCH for m in ep.mode) >= 2
+        together += sum(m == params.Mode.SEARCH for m in ep.mode) >= 2
     assert together > 100  # the team really searched together
 
 
@@ -170,10 +171,10 @@ def test_shared_without_communication_is_local_memory():
     for overrides in (("search_policy=shared", "search_policy.communication=false"),
                       ("search_policy=shared_nocomm",)):
         nocomm = make_params(*SEARCH_DOORS, *overrides)
-        assert nocomm.ip[params.I_MEMORY] == 1
+        assert nocomm.ip[params.I.MEMORY] == 1
         assert all(np.array_equal(a, b) for a, b in zip(nocomm, local))
     shared = make_params(*SEARCH_DOORS, "search_policy=shared")
-    assert shared.ip[params.I_MEMORY] == 2
+    assert shared.ip[params.I.MEMORY] == 2
     runs = [run_kernel(p, seed=1)["metrics"] for p in (local, shared)]
     assert not np.array_equal(*runs, equal_nan=True)  # so the mapping above matters
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from museum_lab.engine import kernel
+from museum_lab.engine import kernel, space
 from museum_lab.model import reference
 from museum_lab.model.params import pack
 from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, Weighting
 from museum_lab.config.validate import validate
 
-MODES = (kernel.NEIGHBOURS_AUTO, kernel.NEIGHBOURS_ALL, kernel.NEIGHBOURS_GRID)
+MODES = (space.NEIGHBOURS_AUTO, space.NEIGHBOURS_ALL, space.NEIGHBOURS_GRID)
 
 
 def _swarm(robots: int, targets: int, size: float, steps: int) -> MuseumConfig:
@@ -51,7 +51,7 @@ def test_grid_on_off_and_auto_equal_reference(make):
     c = make()
     validate(c)
     p = pack(c)
-    assert kernel.neighbour_grid_size(p.fp, p.ip, kernel.NEIGHBOURS_GRID) > 1  # the grid path runs
+    assert space.neighbour_grid_size(p.fp, p.ip, space.NEIGHBOURS_GRID) > 1  # the grid path runs
     ref = reference.run_episode(p, 11)
     for mode in MODES:
         out = kernel.run_episode(p, 11, mode)
@@ -62,7 +62,7 @@ def test_grid_on_off_and_auto_equal_reference(make):
 def test_grid_switches_on_only_for_large_swarms_in_large_arenas():
     def auto(c):
         p = pack(c)
-        return kernel.neighbour_grid_size(p.fp, p.ip)
+        return space.neighbour_grid_size(p.fp, p.ip)
 
     assert auto(MuseumConfig()) == 1  # the paper's 3 robots in 5 m
     assert auto(_swarm(10, 30, 9.1, 10)) == 1  # few robots: all pairs are cheaper

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from museum_lab.engine import kernel
 from museum_lab.model import reference
-from museum_lab.model.params import INSIDE, M_INSIDE, M_P, M_SS, OUTSIDE, pack
+from museum_lab.model.params import M, Where, pack
 from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, TieBreak, TimeDistribution, Weighting
 from museum_lab.config.validate import validate
 
@@ -125,13 +125,13 @@ def check_episode(c: MuseumConfig, seed: int) -> None:
     assert np.all((traj_r[..., :2] >= 0.0) & (traj_r[..., :2] <= L)), "a robot left the museum"
     assert np.all((traj_t[..., :2] >= 0.0) & (traj_t[..., :2] <= L)), "a target left the museum"
     assert _outside_obstacles(traj_r[..., :2], p.obstacles), "a robot is inside an obstacle"
-    present = traj_t[..., 2] != OUTSIDE
+    present = traj_t[..., 2] != Where.OUTSIDE
     assert _outside_obstacles(traj_t[..., :2][present], p.obstacles), "a target is inside an obstacle"
     if c.targets.kind is TargetKind.random:
-        assert np.all(traj_t[..., 2] == INSIDE)
-    assert 0.0 <= metrics[M_P] <= metrics[M_INSIDE] <= c.targets.count
+        assert np.all(traj_t[..., 2] == Where.INSIDE)
+    assert 0.0 <= metrics[M.P] <= metrics[M.INSIDE_MEAN] <= c.targets.count
     assert np.all(np.isfinite(memory)) and np.all(np.isfinite(traj_g))
-    assert math.isnan(metrics[M_SS]) or metrics[M_SS] >= 0.0
+    assert math.isnan(metrics[M.SS_MEAN]) or metrics[M.SS_MEAN] >= 0.0
 
 
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])

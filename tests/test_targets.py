@@ -13,7 +13,7 @@ import pytest
 from conftest import episode_metrics, hand_episode, make_params, run_kernel
 
 from museum_lab.model import params
-from museum_lab.model.params import EXITING, INSIDE, M_INSIDE, M_P, M_PER_ROBOT, M_PF, OUTSIDE
+from museum_lab.model.params import M, Where
 
 DOORS = ("world=search", "targets=doors")
 SHORT_STAYS = ("targets.stay_mean=300", "targets.absence_mean=200")  # many door passages per run
@@ -23,7 +23,7 @@ def state_runs(states: np.ndarray):
     """Lengths (steps) of the complete runs of each state, per target, from per-step states; the
     first run (the initial absence) and the last (cut by the episode end) are left out. Also
     returns the (from, to) state transitions seen."""
-    runs = {OUTSIDE: [], INSIDE: [], EXITING: []}
+    runs = {Where.OUTSIDE: [], Where.INSIDE: [], Where.EXITING: []}
     transitions = set()
     for s in states.T.astype(int):
         bounds = np.r_[0, np.flatnonzero(np.diff(s)) + 1, len(s)]
@@ -41,46 +41,46 @@ def state_runs(states: np.ndarray):
 ])
 def test_doors_stay_and_absence_durations_match_configured_means(overrides, spread_ratio, tol):
     p = make_params(*DOORS, *overrides, "metrics.trajectory_every=1")
-    stay, absence = p.fp[params.F_STAY], p.fp[params.F_ABSENCE]
+    stay, absence = p.fp[params.F.STAY], p.fp[params.F.ABSENCE]
     runs, transitions = state_runs(run_kernel(p, seed=11)["traj_targets"][:, :, 2])
     # inside -> walk to a door -> outside -> re-enter, and nothing else
-    assert transitions == {(INSIDE, EXITING), (EXITING, OUTSIDE), (OUTSIDE, INSIDE)}
-    assert len(runs[INSIDE]) > 250 and len(runs[OUTSIDE]) > 250
-    assert runs[INSIDE].mean() == pytest.approx(stay, rel=tol)
-    assert runs[OUTSIDE].mean() == pytest.approx(absence, rel=tol)
-    assert runs[INSIDE].std() == pytest.approx(spread_ratio * stay, rel=0.2)
-    assert runs[OUTSIDE].std() == pytest.approx(spread_ratio * absence, rel=0.2)
+    assert transitions == {(Where.INSIDE, Where.EXITING), (Where.EXITING, Where.OUTSIDE), (Where.OUTSIDE, Where.INSIDE)}
+    assert len(runs[Where.INSIDE]) > 250 and len(runs[Where.OUTSIDE]) > 250
+    assert runs[Where.INSIDE].mean() == pytest.approx(stay, rel=tol)
+    assert runs[Where.OUTSIDE].mean() == pytest.approx(absence, rel=tol)
+    assert runs[Where.INSIDE].std() == pytest.approx(spread_ratio * stay, rel=0.2)
+    assert runs[Where.OUTSIDE].std() == pytest.approx(spread_ratio * absence, rel=0.2)
 
 
 def test_targets_enter_and_leave_through_doors():
     p = make_params(*DOORS, *SHORT_STAYS, "steps=20000", "metrics.trajectory_every=1")
     traj = run_kernel(p, seed=2)["traj_targets"]
-    doors, step = p.doors, p.fp[params.F_TSPEED]
+    doors, step = p.doors, p.fp[params.F.TSPEED]
     dist_to_door = lambda xy: np.min(np.hypot(*(xy[:, None, :] - doors[None]).transpose(2, 0, 1)), axis=1)  # noqa: E731
     s = traj[:, :, 2]
-    entered = (s[1:] == INSIDE) & (s[:-1] == OUTSIDE)
-    left = (s[1:] == OUTSIDE) & (s[:-1] == EXITING)
+    entered = (s[1:] == Where.INSIDE) & (s[:-1] == Where.OUTSIDE)
+    left = (s[1:] == Where.OUTSIDE) & (s[:-1] == Where.EXITING)
     assert entered.sum() > 50 and left.sum() > 50
     assert np.all(dist_to_door(traj[1:, :, :2][entered]) < 1e-12)  # appears exactly at a door
     assert np.all(dist_to_door(traj[1:, :, :2][left]) <= step + 1e-12)  # within its last step
 
 
 def test_no_target_is_sensed_while_outside_hand_built():
-    ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.3, 1.7, OUTSIDE)])
-    sensed, count, _ = ep.sense()
+    ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.3, 1.7, Where.OUTSIDE)])
+    sensed, count, _ = ep.sense(0)
     assert sensed == [[]] and count == [0]
-    ep.state[0] = EXITING  # walking to the door it is still in the museum
-    sensed, count, _ = ep.sense()
+    ep.tgt.state[0] = Where.EXITING  # walking to the door it is still in the museum
+    sensed, count, _ = ep.sense(0)
     assert [s[0] for s in sensed[0]] == [0] and count == [1]
 
 
 def test_robot_loses_a_target_that_leaves_and_searches_again():
-    ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.5, 1.7, INSIDE)])
-    ep.switch_modes(10, ep.sense()[0])
-    assert ep.mode == [params.TRACK] and ep.sums["ss"] == 10 and ep.sums["n_ss"] == 1
-    ep.state[0] = OUTSIDE
-    ep.switch_modes(40, ep.sense()[0])
-    assert ep.mode == [params.SEARCH] and ep.search_start == [40] and ep.next_select == [40]
+    ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.5, 1.7, Where.INSIDE)])
+    ep.switch_modes(10, ep.sense(0)[0])
+    assert ep.mode == [params.Mode.TRACK] and ep.acc[params.A.SEARCH_STEPS] == 10 and ep.acc[params.A.SEARCHES] == 1
+    ep.tgt.state[0] = Where.OUTSIDE
+    ep.switch_modes(40, ep.sense(0)[0])
+    assert ep.mode == [params.Mode.SEARCH] and ep.search_start == [40] and ep.next_select == [40]
 
 
 def test_no_target_is_sensed_while_outside_over_an_episode():
@@ -89,18 +89,18 @@ def test_no_target_is_sensed_while_outside_over_an_episode():
     p = make_params(*DOORS, *SHORT_STAYS, "search_policy=shared", "steps=20000", "metrics.trajectory_every=1")
     out = run_kernel(p, seed=4)
     r, t = out["traj_robots"], out["traj_targets"]
-    steps, g, cell = r.shape[0], int(p.ip[params.I_GRID]), p.fp[params.F_CELL]
+    steps, g, cell = r.shape[0], int(p.ip[params.I.GRID]), p.fp[params.F.CELL]
     dx = t[:, None, :, 0] - r[:, :, None, 0]  # frames x robots x targets, as the model computes it
     dy = t[:, None, :, 1] - r[:, :, None, 1]
-    in_range = dx * dx + dy * dy <= p.fp[params.F_SENSOR2]
-    inside = t[:, :, 2] != OUTSIDE
+    in_range = dx * dx + dy * dy <= p.fp[params.F.SENSOR2]
+    inside = t[:, :, 2] != Where.OUTSIDE
     assert (in_range & ~inside[:, None, :]).any(), "no outside target ever came in range: test is void"
     sensed = in_range & inside[:, None, :]
     m = out["metrics"]
-    assert m[M_P] == sensed.any(axis=1).sum() / steps
-    assert m[M_PER_ROBOT] == sensed.sum() / (steps * r.shape[1])
-    assert np.array_equal(r[:, :, 2] == params.TRACK, sensed.any(axis=2))
-    assert m[M_INSIDE] == inside.sum() / steps
+    assert m[M.P] == sensed.any(axis=1).sum() / steps
+    assert m[M.PER_ROBOT_MEAN] == sensed.sum() / (steps * r.shape[1])
+    assert np.array_equal(r[:, :, 2] == params.Mode.TRACK, sensed.any(axis=2))
+    assert m[M.INSIDE_MEAN] == inside.sum() / steps
     # visits (pf's input) are the grids of the targets inside, at their true positions
     col = np.minimum(g - 1, (t[:, :, 0] / cell).astype(int))
     row = np.minimum(g - 1, (t[:, :, 1] / cell).astype(int))
@@ -114,18 +114,18 @@ def test_pf_is_preferred_visits_over_n_times_mean_visits(area):
     r0, r1, c0, c1 = json.loads(area)
     v = out["visits"].reshape(10, 10)
     preferred = v[r0:r1 + 1, c0:c1 + 1]
-    assert out["metrics"][M_PF] == pytest.approx(preferred.sum() / (preferred.size * v.mean()), rel=1e-12)
+    assert out["metrics"][M.PF] == pytest.approx(preferred.sum() / (preferred.size * v.mean()), rel=1e-12)
 
 
 @pytest.mark.parametrize("scenario", [("targets=random",), DOORS])
 def test_pf_is_about_one_without_preference(scenario):
     # A formula without the 9x (pf ~ 9), per grid instead of per mean (~ 1/100 or ~ 100), or the
     # centre grid only (~ 1/9) is far outside this band; the mean's standard error is ~ 0.03.
-    pf = episode_metrics(make_params("world=search", *scenario, "targets.preference=0", "steps=30000"), 30)[:, M_PF]
+    pf = episode_metrics(make_params("world=search", *scenario, "targets.preference=0", "steps=30000"), 30)[:, M.PF]
     assert pf.mean() == pytest.approx(1.0, abs=0.15)
 
 
 def test_pf_rises_with_preference():
-    means = [episode_metrics(make_params(*DOORS, f"targets.preference={q}", "steps=30000"), 10)[:, M_PF].mean()
+    means = [episode_metrics(make_params(*DOORS, f"targets.preference={q}", "steps=30000"), 10)[:, M.PF].mean()
              for q in (0.0, 0.2, 0.5)]
     assert means[0] + 0.3 < means[1] and means[1] + 0.3 < means[2], means

@@ -14,15 +14,16 @@ import pytest
 from conftest import forces_now, hand_episode
 
 from museum_lab.model import params
-from museum_lab.model.rules import WEIGHT_FARTHER, WEIGHT_NEARBY, WEIGHT_NONE, attraction, weight
+from museum_lab.config.schema import Weighting
+from museum_lab.model.rules import attraction, weight
 
 C = 2.5  # arena centre: no wall repulsion
-IN = params.INSIDE
+IN = params.Where.INSIDE
 
 
 def att(ep, d):
     fp = ep.fp
-    return attraction(d, fp[params.F_RO1], fp[params.F_RO2], fp[params.F_RO3], fp[params.F_SENSOR])
+    return attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR])
 
 
 def two_robots_one_target(*overrides):
@@ -32,10 +33,10 @@ def two_robots_one_target(*overrides):
 
 
 @pytest.mark.parametrize("rule, d, dmin, n, expected", [
-    (WEIGHT_FARTHER, 0.3, 0.2, 2, 0.1), (WEIGHT_FARTHER, 0.2, 0.2, 2, 1.0),  # nearest keeps 1
-    (WEIGHT_FARTHER, 0.3, 0.3, 1, 1.0),
-    (WEIGHT_NEARBY, 0.2, 0.2, 2, 0.1), (WEIGHT_NEARBY, 0.3, 0.2, 3, 0.1), (WEIGHT_NEARBY, 0.3, 0.3, 1, 1.0),
-    (WEIGHT_NONE, 0.3, 0.2, 2, 1.0),
+    (Weighting.farther, 0.3, 0.2, 2, 0.1), (Weighting.farther, 0.2, 0.2, 2, 1.0),  # nearest keeps 1
+    (Weighting.farther, 0.3, 0.3, 1, 1.0),
+    (Weighting.nearby, 0.2, 0.2, 2, 0.1), (Weighting.nearby, 0.3, 0.2, 3, 0.1), (Weighting.nearby, 0.3, 0.3, 1, 1.0),
+    (Weighting.none, 0.3, 0.2, 2, 1.0),
 ])
 def test_eq2_weight_rules(rule, d, dmin, n, expected):
     assert weight(d, dmin, n, rule, 0.1) == expected
@@ -44,7 +45,7 @@ def test_eq2_weight_rules(rule, d, dmin, n, expected):
 @pytest.mark.parametrize("tracker", ["weighted", "conditional"])
 def test_only_farther_robot_weight_drops(tracker):
     ep = two_robots_one_target(f"tracker={tracker}")
-    r = ep.fp[params.F_RATIO]
+    r = ep.fp[params.F.RATIO]
     assert r == pytest.approx(0.1)
     (f0x, f0y), (f1x, f1y) = forces_now(ep)
     assert (f0x, f0y) == pytest.approx((att(ep, 0.2), 0.0), abs=1e-12)  # nearer: full weight
@@ -53,7 +54,7 @@ def test_only_farther_robot_weight_drops(tracker):
 
 def test_nearby_weight_drops_for_both_robots():
     ep = two_robots_one_target("tracker=parker")
-    r = ep.fp[params.F_RATIO]
+    r = ep.fp[params.F.RATIO]
     assert forces_now(ep) == [pytest.approx((r * att(ep, 0.2), 0.0), abs=1e-12),
                               pytest.approx((-r * att(ep, 0.35), 0.0), abs=1e-12)]
 
@@ -72,7 +73,7 @@ def test_reduction_ratio_is_config_data():
 @pytest.mark.parametrize("tracker, reduced", [("weighted", False), ("parker", True)])
 def test_equidistant_robots_keep_full_weight_under_farther_not_under_nearby(tracker, reduced):
     ep = hand_episode(f"tracker={tracker}", robots=[(C - 0.3, C), (C + 0.3, C)], targets=[(C, C, IN)])
-    w = ep.fp[params.F_RATIO] if reduced else 1.0
+    w = ep.fp[params.F.RATIO] if reduced else 1.0
     assert forces_now(ep) == [pytest.approx((w * att(ep, 0.3), 0.0), abs=1e-12),
                               pytest.approx((-w * att(ep, 0.3), 0.0), abs=1e-12)]
 
@@ -87,7 +88,7 @@ def test_farther_weight_is_decided_per_target():
     # target 0: robot 0 is nearer; target 1: robot 1 is nearer; both robots sense both targets
     t1 = (C + 0.15, C + 0.3)
     ep = hand_episode("tracker=weighted", robots=[(C - 0.2, C), (C + 0.35, C)], targets=[(C, C, IN), (*t1, IN)])
-    r = ep.fp[params.F_RATIO]
+    r = ep.fp[params.F.RATIO]
     d01, d11 = math.hypot(0.35, 0.3), math.hypot(0.2, 0.3)
     assert d01 <= 0.5 and d11 < d01
     f0, f1 = forces_now(ep)
@@ -100,7 +101,7 @@ def test_farther_weight_is_decided_per_target():
 def test_conditional_uses_weighted_sum_when_a_target_is_within_good_range():
     targets = [(C + 0.2, C, IN), (C, C + 0.48, IN)]  # 0.2 m within good range 0.45, 0.48 m not
     cond = hand_episode("tracker=conditional", robots=[(C, C)], targets=targets)
-    assert cond.fp[params.F_GOOD2] == pytest.approx(0.45 ** 2)
+    assert cond.fp[params.F.GOOD2] == pytest.approx(0.45 ** 2)
     weighted = hand_episode("tracker=weighted", robots=[(C, C)], targets=targets)
     assert forces_now(cond)[0] == pytest.approx((att(cond, 0.2), att(cond, 0.48)), abs=1e-12)
     assert forces_now(cond) == forces_now(weighted)

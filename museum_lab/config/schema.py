@@ -1,5 +1,7 @@
 """Config schema: the dataclasses Hydra composes into, one per config group.
 
+Choices are IntEnums: their values are the codes the model and the engine compare against.
+
 Each group's dataclass is stored in Hydra's ConfigStore as that group's base (`base_world`,
 `base_targets`, ...), so an option YAML under conf/<group>/ starts with `defaults: [base_<group>]`
 and holds only what differs from the defaults here. Hydra/OmegaConf reject unknown keys and wrong
@@ -9,33 +11,33 @@ types against these dataclasses; `validate.py` adds the checks a type cannot exp
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import IntEnum
 from typing import List, Optional
 
 
-class TargetKind(Enum):
+class TargetKind(IntEnum):
     random = 0  # tracking scenario: always inside, random headings, reflecting walls
     doors = 1  # searching scenario: enter/leave through doors
 
 
-class Weighting(Enum):
+class Weighting(IntEnum):
     none = 0  # pure potential field: every attraction has weight 1
     farther = 1  # paper: reduce only the robot farther than another robot sensing the target
     nearby = 2  # Parker: reduce whenever another robot senses the target
 
 
-class Memory(Enum):
+class Memory(IntEnum):
     none = 0  # random-waypoint search
     local = 1  # each robot's own F
     shared = 2  # global G (Eq. 1)
 
 
-class TieBreak(Enum):
+class TieBreak(IntEnum):
     nearest = 0  # nearest grid centre, then lowest index
     index = 1  # lowest grid index
 
 
-class TimeDistribution(Enum):
+class TimeDistribution(IntEnum):
     fixed = 0
     uniform = 1  # mean * U[1 - spread, 1 + spread]
     exponential = 2

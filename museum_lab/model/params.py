@@ -1,37 +1,43 @@
-"""Typed kernel parameters: the validated config packed once per job into plain arrays.
+"""The validated config packed once per job into plain arrays, and the names of their slots.
 
-One compiled kernel serves every setting because everything that varies is data here. The index
-constants below are the only contract between this module, `kernel` and `reference`.
+One compiled engine serves every setting because everything that varies is data here. The slot
+enums below are the only contract between the model's rules, the reference and the engine.
 """
 
 from __future__ import annotations
 
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
 
-from ..config.schema import MuseumConfig
+from ..config.schema import METRIC_NAMES, Memory, MuseumConfig
 
-# float parameters (fp)
-(F_SIZE, F_CELL, F_SENSOR2, F_VMAX, F_DIAM2, F_TSPEED, F_TURN, F_PREF,
- F_PX0, F_PX1, F_PY0, F_PY1, F_STAY, F_ABSENCE, F_SPREAD,
- F_RO1, F_RO2, F_RO3, F_SENSOR, F_RR1, F_RR2, F_RATIO, F_GOOD2,
- F_ADD, F_SUB, F_ARRIVE2) = range(26)
-N_FP = 26
+# Slots of the arrays the engine and the reference share (IntEnum members compile to constants).
+F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY1 STAY ABSENCE SPREAD
+                    RO1 RO2 RO3 SENSOR RR1 RR2 RATIO GOOD2 ADD SUB ARRIVE2""", start=0)  # float parameters
+# integer parameters; the codes stored in them are the config enums' values
+I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
+                    TRAJ_EVERY PR0 PR1 PC0 PC1""", start=0)  # noqa: E741
+M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
+# Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
+# robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
+# diameter, steps of the completed searches, completed searches.
+A = IntEnum("A", "OBSERVED INSIDE SENSED TRACKING CLOSE SEARCH_STEPS SEARCHES", start=0)
+N_FP, N_IP, N_METRICS, N_ACC = len(F), len(I), len(M), len(A)
 
-# integer parameters (ip)
-(I_ROBOTS, I_TARGETS, I_GRID, I_DOORS_ON, I_WEIGHTING, I_CONDITIONAL, I_MEMORY, I_TIE,
- I_RESELECT, I_TIMEDIST, I_STEPS, I_TRAJ_EVERY, I_PR0, I_PR1, I_PC0, I_PC1) = range(16)
-N_IP = 16
 
-# per-episode scalar results, in schema.METRIC_NAMES order
-(M_P, M_A, M_INSIDE, M_PER_ROBOT, M_TRACK_FRAC, M_MIN_DIST, M_CLOSE, M_SS, M_NSEARCH,
- M_NCENSORED, M_CENSORED_MEAN, M_PF) = range(12)
-N_METRICS = 12
+class Mode(IntEnum):
+    """A robot's state (paper 1.1: a robot that senses a target tracks it)."""
+    SEARCH = 0
+    TRACK = 1
 
-# robot modes and target states
-SEARCH, TRACK = 0, 1
-OUTSIDE, INSIDE, EXITING = 0, 1, 2
+
+class Where(IntEnum):
+    """A target's state: outside the museum, inside, or walking to a door to leave."""
+    OUTSIDE = 0
+    INSIDE = 1
+    EXITING = 2
 
 
 # Targets draw from their own stream, seeded `seed ^ TARGET_STREAM`: their motion does not depend
@@ -57,48 +63,48 @@ def pack(c: MuseumConfig) -> KernelParams:
     cell = w.size / w.grid
     r0, r1, c0, c1 = t.preferred_area
     memory = s.memory.value
-    if memory == 2 and not s.communication:
-        memory = 1  # shared memory needs communication; without it each robot keeps its own F
+    if memory == Memory.shared and not s.communication:
+        memory = Memory.local  # shared memory needs communication; without it each robot keeps its own F
     arrive = s.arrive_radius if s.arrive_radius is not None else 0.5 * cell
     good2 = -1.0 if tr.good_range is None else tr.good_range * tr.good_range
 
     fp = np.zeros(N_FP)
-    fp[F_SIZE] = w.size
-    fp[F_CELL] = cell
-    fp[F_SENSOR] = w.sensor_range
-    fp[F_SENSOR2] = w.sensor_range * w.sensor_range
-    fp[F_VMAX] = w.robot_speed * w.dt  # m per step
-    fp[F_DIAM2] = (2.0 * w.robot_radius) ** 2
-    fp[F_TSPEED] = t.speed * w.dt
-    fp[F_TURN] = t.turn_rate * w.dt  # heading changes per step
-    fp[F_PREF] = t.preference
-    fp[F_PX0], fp[F_PX1] = c0 * cell, (c1 + 1) * cell
-    fp[F_PY0], fp[F_PY1] = r0 * cell, (r1 + 1) * cell
-    fp[F_STAY] = t.stay_mean
-    fp[F_ABSENCE] = t.absence_mean
-    fp[F_SPREAD] = t.time_spread
-    fp[F_RO1], fp[F_RO2], fp[F_RO3] = tr.ro1, tr.ro2, tr.ro3
-    fp[F_RR1], fp[F_RR2] = tr.rr1, tr.rr2
-    fp[F_RATIO] = tr.reduction_ratio
-    fp[F_GOOD2] = good2
-    fp[F_ADD], fp[F_SUB] = s.preference_add, s.preference_sub
-    fp[F_ARRIVE2] = arrive * arrive
+    fp[F.SIZE] = w.size
+    fp[F.CELL] = cell
+    fp[F.SENSOR] = w.sensor_range
+    fp[F.SENSOR2] = w.sensor_range * w.sensor_range
+    fp[F.VMAX] = w.robot_speed * w.dt  # m per step
+    fp[F.DIAM2] = (2.0 * w.robot_radius) ** 2
+    fp[F.TSPEED] = t.speed * w.dt
+    fp[F.TURN] = t.turn_rate * w.dt  # heading changes per step
+    fp[F.PREF] = t.preference
+    fp[F.PX0], fp[F.PX1] = c0 * cell, (c1 + 1) * cell
+    fp[F.PY0], fp[F.PY1] = r0 * cell, (r1 + 1) * cell
+    fp[F.STAY] = t.stay_mean
+    fp[F.ABSENCE] = t.absence_mean
+    fp[F.SPREAD] = t.time_spread
+    fp[F.RO1], fp[F.RO2], fp[F.RO3] = tr.ro1, tr.ro2, tr.ro3
+    fp[F.RR1], fp[F.RR2] = tr.rr1, tr.rr2
+    fp[F.RATIO] = tr.reduction_ratio
+    fp[F.GOOD2] = good2
+    fp[F.ADD], fp[F.SUB] = s.preference_add, s.preference_sub
+    fp[F.ARRIVE2] = arrive * arrive
 
     ip = np.zeros(N_IP, dtype=np.int64)
-    ip[I_ROBOTS] = w.robots
-    ip[I_TARGETS] = t.count
-    ip[I_GRID] = w.grid
-    ip[I_DOORS_ON] = t.kind.value
-    ip[I_WEIGHTING] = tr.weighting.value
-    ip[I_CONDITIONAL] = int(tr.good_range is not None)
-    ip[I_MEMORY] = memory
-    ip[I_TIE] = s.tie_break.value
+    ip[I.ROBOTS] = w.robots
+    ip[I.TARGETS] = t.count
+    ip[I.GRID] = w.grid
+    ip[I.DOORS_ON] = t.kind.value
+    ip[I.WEIGHTING] = tr.weighting.value
+    ip[I.CONDITIONAL] = int(tr.good_range is not None)
+    ip[I.MEMORY] = memory
+    ip[I.TIE] = s.tie_break.value
     # 0 = re-select only on arrival (and on entering search): a step count no episode reaches.
-    ip[I_RESELECT] = s.reselect_every if s.reselect_every > 0 else 1 << 62
-    ip[I_TIMEDIST] = t.time_distribution.value
-    ip[I_STEPS] = c.steps
-    ip[I_TRAJ_EVERY] = m.trajectory_every
-    ip[I_PR0], ip[I_PR1], ip[I_PC0], ip[I_PC1] = r0, r1, c0, c1
+    ip[I.RESELECT] = s.reselect_every if s.reselect_every > 0 else 1 << 62
+    ip[I.TIMEDIST] = t.time_distribution.value
+    ip[I.STEPS] = c.steps
+    ip[I.TRAJ_EVERY] = m.trajectory_every
+    ip[I.PR0], ip[I.PR1], ip[I.PC0], ip[I.PC1] = r0, r1, c0, c1
 
     return KernelParams(
         fp=fp,
@@ -117,5 +123,5 @@ def episode_seed(seed: int, episode: int) -> int:
 
 
 def n_frames(p: KernelParams) -> int:
-    every = int(p.ip[I_TRAJ_EVERY])
-    return 0 if every == 0 else (int(p.ip[I_STEPS]) - 1) // every + 1
+    every = int(p.ip[I.TRAJ_EVERY])
+    return 0 if every == 0 else (int(p.ip[I.STEPS]) - 1) // every + 1

@@ -1,15 +1,15 @@
-"""The paper's scalar rules: Fig. 1 force magnitudes, the Eq. 2 weight and the Section 1.2.2
-selection score, as pure functions.
+"""The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight, the memory
+update of Section 1.2.1, the selection score of 1.2.2, Eq. 1 and the argmax with its tie rule.
 
-Plain Python on purpose: the reference model calls them directly and the kernel compiles the very
-same source (`numba.njit(inline="always")`), so the paper's rule is written down exactly once.
+Plain Python on purpose: the reference model calls them directly and the engine compiles the very
+same source (engine/jit.py), so each rule of the paper is written down exactly once.
 """
 
 from __future__ import annotations
 
 import math
 
-WEIGHT_NONE, WEIGHT_FARTHER, WEIGHT_NEARBY = 0, 1, 2
+from ..config.schema import Weighting
 
 
 def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float) -> float:
@@ -60,8 +60,38 @@ def weight(d: float, dmin: float, n_sensing: int, rule: int, ratio: float) -> fl
     farther (paper): reduced only if another robot is strictly closer to j (d > dmin).
     nearby (Parker): reduced whenever another robot also senses j.
     """
-    if rule == WEIGHT_FARTHER and d > dmin:
+    if rule == Weighting.farther and d > dmin:
         return ratio
-    if rule == WEIGHT_NEARBY and n_sensing >= 2:
+    if rule == Weighting.nearby and n_sensing >= 2:
         return ratio
     return 1.0
+
+
+def memory_update(f1: float, f2: float, found: bool, add: float, sub: float, tau: float) -> float:
+    """Section 1.2.1, one observable grid: f1 <- (+add if a target is found there, else -sub)
+    + f1 * f2 / t; the caller then sets f2 <- t."""
+    return (add if found else -sub) + f1 * f2 / tau
+
+
+def eq1(F1, F2, c: int) -> float:
+    """Eq. 1: g = sum f1*f2 / sum f2 over robots; never-observed grids (sum f2 = 0) are 0."""
+    num, den = 0.0, 0.0
+    for r in range(len(F1)):
+        num += F1[r, c] * F2[r, c]
+        den += F2[r, c]
+    return num / den if den > 0.0 else 0.0
+
+
+def argmax_cell(score, refx: float, refy: float, cell: float, g: int, nearest: bool) -> int:
+    """The grid with the largest score; ties by the nearest grid centre to (refx, refy), then the
+    lowest index (with `nearest` off: the lowest index)."""
+    best, best_c, best_d2 = -math.inf, 0, math.inf
+    for c in range(len(score)):
+        v = score[c]
+        if v > best or (nearest and v == best):
+            dx = (c % g + 0.5) * cell - refx
+            dy = (c // g + 0.5) * cell - refy
+            d2 = dx * dx + dy * dy
+            if v > best or d2 < best_d2:
+                best, best_c, best_d2 = v, c, d2
+    return best_c

@@ -38,7 +38,7 @@ from ..config.schema import Memory, MuseumConfig, TargetKind
 from ..config.validate import ConfigError
 from ..engine import kernel
 from ..jobs import records
-from ..model.params import EXITING, INSIDE, OUTSIDE, TRACK, episode_seed, pack
+from ..model.params import Mode, Where, episode_seed, pack
 
 MAX_FRAMES = 300  # default sampling: about this many frames whatever the episode length
 SEARCH_COLOUR, TRACK_COLOUR = "#e66101", "#2166ac"
@@ -201,7 +201,7 @@ class Scene:
     def update(self, k: int) -> None:
         tr, c = self.tr, self.tr.config
         r, t = tr.robots[k], tr.targets[k]
-        mode_colours = np.where(r[:, 2] == TRACK, TRACK_COLOUR, SEARCH_COLOUR)
+        mode_colours = np.where(r[:, 2] == Mode.TRACK, TRACK_COLOUR, SEARCH_COLOUR)
         self.discs.set_paths([Circle((x, y), c.world.sensor_range) for x, y in r[:, :2]])
         self.discs.set_facecolors(colors.to_rgba_array(mode_colours, alpha=self.disc_alpha))
         self.discs.set_edgecolors(colors.to_rgba_array(mode_colours, alpha=0.8))
@@ -211,9 +211,9 @@ class Scene:
         for i, line in enumerate(self.trails):
             line.set_data(tr.robots[k0:k + 1, i, 0], tr.robots[k0:k + 1, i, 1])
             line.set_color(mode_colours[i])
-        present = t[:, 2] != OUTSIDE
-        self.inside.set_offsets(t[t[:, 2] == INSIDE, :2].reshape(-1, 2))
-        self.leaving.set_offsets(t[t[:, 2] == EXITING, :2].reshape(-1, 2))
+        present = t[:, 2] != Where.OUTSIDE
+        self.inside.set_offsets(t[t[:, 2] == Where.INSIDE, :2].reshape(-1, 2))
+        self.leaving.set_offsets(t[t[:, 2] == Where.EXITING, :2].reshape(-1, 2))
         d2 = ((t[present, None, :2] - r[None, :, :2]) ** 2).sum(axis=2)
         seen = int((d2 <= c.world.sensor_range ** 2).any(axis=1).sum())
         step = k * tr.every

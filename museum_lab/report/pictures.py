@@ -16,7 +16,7 @@ from scipy import stats
 
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records
-from ..model.params import OUTSIDE, TRACK
+from ..model.params import Mode, Where
 from . import animate
 from .animate import SEARCH_COLOUR, TRACK_COLOUR, draw_arena
 
@@ -68,11 +68,11 @@ def _paths(ax, tr: animate.Trajectory) -> None:
     n = max(2, int(WINDOW_S / (c.world.dt * tr.every)))
     r, t = tr.robots[-n:], tr.targets[-n:]
     for j in range(t.shape[1]):
-        xy = np.where((t[:, j, 2] != OUTSIDE)[:, None], t[:, j, :2], np.nan)
+        xy = np.where((t[:, j, 2] != Where.OUTSIDE)[:, None], t[:, j, :2], np.nan)
         ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.6, zorder=2)
     for i in range(r.shape[1]):
         seg = np.stack([r[:-1, i, :2], r[1:, i, :2]], axis=1)
-        colours = np.where(r[1:, i, 2] == TRACK, TRACK_COLOUR, SEARCH_COLOUR)
+        colours = np.where(r[1:, i, 2] == Mode.TRACK, TRACK_COLOUR, SEARCH_COLOUR)
         ax.add_collection(LineCollection(seg, colors=colours, lw=1.3, zorder=4))
         ax.plot(*r[-1, i, :2], "o", color=colours[-1], ms=5, mec="white", zorder=5)
     draw_arena(ax, c)

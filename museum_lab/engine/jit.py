@@ -1,0 +1,59 @@
+"""How the engine compiles: numba options, the on-disk cache location, and the model's plain
+Python rules compiled from their own source.
+
+`compile_rules(module)` compiles every function the model module defines. Each is re-created over
+a copy of its module's namespace in which the model functions it calls (its own module's and the
+ones it imported from other model modules) are their compiled versions, so `new_leg` calling
+`u01` compiles to a call of compiled `u01`. Modules are compiled callees first (stream, rules,
+motion, metrics); each compiled function is cached on disk like any other.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import types
+from pathlib import Path
+from typing import Dict
+
+import numba
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+# The engine compiles the model and reads the config enums' codes: all of them key the cache.
+_SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "model").glob("*.py")) \
+    + [_PACKAGE / "config" / "schema.py"]
+
+
+def cache_dir() -> str:
+    """numba keys its cache on each file's timestamp only, so an edit to a model rule would load a
+    stale engine. A directory named by the hash of every source the engine compiles cannot."""
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in _SOURCES)).hexdigest()[:16]
+    root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(_PACKAGE / ".numba_cache")
+    return os.path.join(root, digest)
+
+
+numba.config.CACHE_DIR = cache_dir()
+
+# Nothing compiled here allocates, so none of it needs reference counting (`_nrt=False`).
+OPTS = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+leaf = numba.njit(**OPTS)  # scalar helpers: small enough for LLVM to inline
+stage = numba.njit(inline="always", **OPTS)  # take the state tuples: inlined as numba IR
+
+# plain model function -> its compiled version; filled once at import, read-only afterwards
+_COMPILED: Dict[types.FunctionType, numba.core.dispatcher.Dispatcher] = {}
+
+
+def compile_rules(module: types.ModuleType, stages: tuple = ()) -> types.SimpleNamespace:
+    """Every function `module` defines, compiled (those named in `stages` inlined as numba IR)."""
+    namespace = dict(vars(module))
+    for name, obj in vars(module).items():
+        if isinstance(obj, types.FunctionType) and obj in _COMPILED:
+            namespace[name] = _COMPILED[obj]
+    out = {}
+    for name, f in vars(module).items():
+        if isinstance(f, types.FunctionType) and f.__module__ == module.__name__:
+            clone = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
+            clone.__qualname__, clone.__module__ = f.__qualname__, f.__module__
+            compiled = (stage if name in stages else leaf)(clone)
+            namespace[name] = out[name] = _COMPILED[f] = compiled
+    return types.SimpleNamespace(**out)

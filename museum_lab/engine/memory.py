@@ -1,0 +1,122 @@
+"""Memory search: each robot's observable grids (kept while it cannot have changed them), the
+Section 1.2.1 update, Eq. 1 brought up to date only where F changed, and the goal choice.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config.schema import Memory, TieBreak
+from ..model.params import F, I, Mode
+from .jit import leaf, stage
+from .rules import argmax_cell, eq1, local_score, memory_update, u01
+from .space import cell_box
+
+
+@stage
+def observe(i, x, y, fp, ip, mem):
+    """Robot i's observable grids from (x, y) (centre within sensor range, box order as in the
+    reference), and how far it may move before that set can change: less than every box grid's
+    distance from the sensor edge (and half a grid: the box), minus a rounding margin."""
+    sensor2, rs, cell, g = fp[F.SENSOR2], fp[F.SENSOR], fp[F.CELL], ip[I.GRID]
+    r0, r1, c0, c1 = cell_box(x, y, rs, cell, g, mem.inv_cell, mem.edges)
+    n, slack = 0, 0.5 * cell
+    for row in range(r0, r1 + 1):
+        dy = (row + 0.5) * cell - y
+        for col in range(c0, c1 + 1):
+            dx = (col + 0.5) * cell - x
+            d2 = dx * dx + dy * dy
+            if d2 <= sensor2:
+                mem.obs_cells[i, n] = row * g + col
+                n += 1
+            slack = min(slack, abs(math.sqrt(d2) - rs))
+    slack -= 1e-9
+    mem.n_obs[i] = n
+    mem.obs_x[i], mem.obs_y[i] = x, y
+    mem.obs_r2[i] = slack * slack if slack > 0.0 else -1.0
+
+
+@stage
+def update_memory(t, fp, ip, rob, mem):
+    """Section 1.2.1 on each robot's observable grids only (kept from step to step while the
+    robot cannot have changed them). With shared memory the grids whose F changed are marked:
+    G, a function of F alone, is brought up to date when it is read."""
+    tau = float(t + 1)
+    add, sub = fp[F.ADD], fp[F.SUB]
+    shared = ip[I.MEMORY] == Memory.shared
+    F1, F2 = mem.F1, mem.F2
+    for i in range(rob.x.shape[0]):
+        x, y = rob.x[i], rob.y[i]
+        dx, dy = x - mem.obs_x[i], y - mem.obs_y[i]
+        if not dx * dx + dy * dy < mem.obs_r2[i]:
+            observe(i, x, y, fp, ip, mem)
+        for k in range(mem.n_obs[i]):
+            c = mem.obs_cells[i, k]
+            f1, f2 = F1[i, c], F2[i, c]
+            F1[i, c] = memory_update(f1, f2, mem.seen[i, c] == t, add, sub, tau)
+            F2[i, c] = tau
+            if shared and mem.stale[c] == 0:
+                mem.stale[c] = 1
+                mem.stale_list[mem.n_stale[0]] = c
+                mem.n_stale[0] += 1
+
+
+@stage
+def refresh_shared(mem):
+    """Eq. 1 for the grids whose F changed since G was last read."""
+    for k in range(mem.n_stale[0]):
+        c = mem.stale_list[k]
+        mem.G[c] = eq1(mem.F1, mem.F2, c)
+        mem.stale[c] = 0
+    mem.n_stale[0] = 0
+
+
+@stage
+def select_goals(t, fp, ip, rng, rob, mem):
+    memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], ip[I.GRID]
+    nearest = ip[I.TIE] == TieBreak.nearest
+    due = rob.due
+    n_due = 0
+    for i in range(rob.x.shape[0]):
+        if rob.mode[i] != Mode.SEARCH:
+            continue
+        dx, dy = rob.gx[i] - rob.x[i], rob.gy[i] - rob.y[i]
+        if t >= rob.next_select[i] or dx * dx + dy * dy < fp[F.ARRIVE2]:
+            due[n_due] = i
+            n_due += 1
+    if n_due == 0:
+        return
+    c = 0
+    if memory == Memory.shared:
+        # Shared memory: every searching robot goes to the one most promising grid.
+        n_due, cx, cy = 0, 0.0, 0.0
+        for i in range(rob.x.shape[0]):
+            if rob.mode[i] == Mode.SEARCH:
+                due[n_due] = i
+                n_due += 1
+                cx += rob.x[i]
+                cy += rob.y[i]
+        refresh_shared(mem)
+        c = argmax_cell(mem.G, cx / n_due, cy / n_due, cell, g, nearest)
+    tau = float(t + 1)
+    for k in range(n_due):
+        i = due[k]
+        if memory == Memory.none:
+            rob.gx[i] = L * u01(rng)
+            rob.gy[i] = L * u01(rng)
+        else:
+            if memory == Memory.local:
+                for q in range(mem.score.shape[0]):
+                    mem.score[q] = local_score(mem.F1[i, q], mem.F2[i, q], tau)
+                c = argmax_cell(mem.score, rob.x[i], rob.y[i], cell, g, nearest)
+            rob.gx[i] = (c % g + 0.5) * cell
+            rob.gy[i] = (c // g + 0.5) * cell
+        rob.next_select[i] = t + ip[I.RESELECT]
+
+
+@leaf
+def team_memory(F1, F2, out):
+    for c in range(out.shape[0]):
+        out[c] = eq1(F1, F2, c)

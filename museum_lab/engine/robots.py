@@ -1,0 +1,171 @@
+"""Robots: sensing (target by target, each target's Eq. 2 inputs complete before its terms are
+added), the drive force of Eq. 2 and the conditional rule, robot-robot repulsion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config.schema import Memory
+from ..model.params import A, F, I, Where
+from .jit import stage
+from .rules import attraction, repulsion, weight
+from .space import axis_cell, grid_cell
+
+
+@stage
+def locate(j, x, y, cell, g, tgt, mem):
+    """The memory grid of target j at (x, y), recomputed only when it crossed a grid line."""
+    if not (tgt.x0[j] <= x < tgt.x1[j] and tgt.y0[j] <= y < tgt.y1[j]):
+        col, tgt.x0[j], tgt.x1[j] = axis_cell(x, cell, g, mem.inv_cell, mem.edges)
+        row, tgt.y0[j], tgt.y1[j] = axis_cell(y, cell, g, mem.inv_cell, mem.edges)
+        tgt.cell[j] = row * g + col
+    return tgt.cell[j]
+
+
+@stage
+def sense_pair(i, x, y, n, dmin, sensor2, rob, tgt):
+    """Robot i senses the target at (x, y)? Then it is the target's robot n: return n + 1 and
+    the updated smallest distance."""
+    dx, dy = x - rob.x[i], y - rob.y[i]
+    d2 = dx * dx + dy * dy
+    if d2 <= sensor2:
+        d = math.sqrt(d2)
+        tgt.who[n], tgt.wd[n], tgt.wdx[n], tgt.wdy[n] = i, d, dx, dy
+        return n + 1, min(d, dmin)
+    return n, dmin
+
+
+@stage
+def sense(t, fp, ip, nb, rob, tgt, mem, acc):
+    """Which robots sense which targets, target by target in index order; each target's Eq. 2
+    terms go to its robots once dmin_j and n_j are known. The step sums over targets (P, inside,
+    sensed pairs, visits) are taken in the same pass; the robot-pair ones in `robot_pairs`."""
+    sensor2, cell, g = fp[F.SENSOR2], fp[F.CELL], ip[I.GRID]
+    n_obs, n_in, n_sensed = 0, 0, 0
+    stamp = ip[I.MEMORY] != Memory.none
+    for i in range(rob.x.shape[0]):
+        rob.nsensed[i], rob.good[i] = 0, 0
+        rob.near_d[i], rob.ax[i], rob.ay[i] = np.inf, 0.0, 0.0
+    for j in range(tgt.x.shape[0]):
+        if tgt.state[j] == Where.OUTSIDE:
+            continue
+        x, y = tgt.x[j], tgt.y[j]
+        c = locate(j, x, y, cell, g, tgt, mem)
+        n, dmin = np.int64(0), np.inf  # np.int64: a literal 0 would get its own compiled attract
+        if nb.n == 1:
+            for i in range(rob.x.shape[0]):
+                n, dmin = sense_pair(i, x, y, n, dmin, sensor2, rob, tgt)
+        else:
+            cx, cy = grid_cell(x, nb.n, nb.inv), grid_cell(y, nb.n, nb.inv)
+            for row in range(max(0, cy - 1), min(nb.n, cy + 2)):
+                for col in range(max(0, cx - 1), min(nb.n, cx + 2)):
+                    cc = row * nb.n + col
+                    for q in range(nb.start[cc], nb.start[cc + 1]):
+                        n, dmin = sense_pair(nb.order[q], x, y, n, dmin, sensor2, rob, tgt)
+        for s in range(n):
+            i = tgt.who[s]
+            attract(i, tgt.wd[s], tgt.wdx[s], tgt.wdy[s], dmin, n, fp, ip, rob)
+            if stamp:
+                mem.seen[i, c] = t
+        n_in += 1
+        mem.visits[c] += 1
+        if n > 0:
+            n_obs += 1
+            n_sensed += n
+    acc[A.OBSERVED] += n_obs
+    acc[A.INSIDE] += n_in
+    acc[A.SENSED] += n_sensed
+
+
+@stage
+def attract(i, d, dx, dy, dmin, n_sensing, fp, ip, rob):
+    """Add one sensed target to robot i's Eq. 2 sum and to what the conditional rule needs."""
+    rob.nsensed[i] += 1
+    if d * d <= fp[F.GOOD2]:
+        rob.good[i] = 1
+    if d < rob.near_d[i]:
+        rob.near_d[i], rob.near_dx[i], rob.near_dy[i] = d, dx, dy
+    if d > 0.0:
+        w = weight(d, dmin, n_sensing, ip[I.WEIGHTING], fp[F.RATIO])
+        a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR])
+        rob.ax[i] += w * a * dx / d
+        rob.ay[i] += w * a * dy / d
+
+
+@stage
+def drive_force(i, fp, ip, rob):
+    """Eq. 2 as summed in `sense`, or under the conditional rule with no target within good
+    range the nearest target alone (weight 1: what avoids "hesitation" between opposite
+    targets), or with nothing sensed the unit pull towards the search goal."""
+    fx, fy = 0.0, 0.0
+    if rob.nsensed[i] > 0:
+        if ip[I.CONDITIONAL] == 1 and rob.good[i] == 0:
+            d = rob.near_d[i]
+            if d > 0.0:
+                a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR])
+                fx += 1.0 * a * rob.near_dx[i] / d
+                fy += 1.0 * a * rob.near_dy[i] / d
+        else:
+            fx, fy = rob.ax[i], rob.ay[i]
+    else:
+        dx, dy = rob.gx[i] - rob.x[i], rob.gy[i] - rob.y[i]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > 0.0:
+            fx += dx / d
+            fy += dy / d
+    return fx, fy
+
+
+@stage
+def robot_pair(i, k, with_stats, fp, rob, acc, min_d2):
+    """Robot k's repulsion on robot i, and the pair's `account` statistics once (i < k)."""
+    if i == k:
+        return
+    dx, dy = rob.x[i] - rob.x[k], rob.y[i] - rob.y[k]
+    d2 = dx * dx + dy * dy
+    if with_stats and i < k:
+        if d2 < min_d2[0]:
+            min_d2[0] = d2
+        if d2 < fp[F.DIAM2]:
+            acc[A.CLOSE] += 1
+    rr2 = fp[F.RR2]
+    if 0.0 < d2 < rr2 * rr2:
+        d = math.sqrt(d2)
+        r = repulsion(d, fp[F.RR1], rr2)
+        rob.fx[i] += r * dx / d
+        rob.fy[i] += r * dy / d
+
+
+@stage
+def robot_pairs(fp, nb, rob, acc, min_d2):
+    """Add robot-robot repulsion to every robot's force partner by partner (index order, as the
+    reference sums it), and take `account`'s pair statistics from the same distances."""
+    R = rob.x.shape[0]
+    if nb.n == 1:
+        for k in range(R):
+            for i in range(R):
+                robot_pair(i, k, True, fp, rob, acc, min_d2)
+        return
+    # Grid: pairs in non-adjacent cells are beyond every interaction, and beyond the closest
+    # pair so far once that is within the reach; until then the statistics see all pairs.
+    stats_here = min_d2[0] <= nb.reach2
+    if not stats_here:
+        for i in range(R):
+            for k in range(i + 1, R):
+                dx, dy = rob.x[i] - rob.x[k], rob.y[i] - rob.y[k]
+                d2 = dx * dx + dy * dy
+                if d2 < min_d2[0]:
+                    min_d2[0] = d2
+                if d2 < fp[F.DIAM2]:
+                    acc[A.CLOSE] += 1
+    for k in range(R):
+        c = nb.cell[k]
+        cx, cy = c % nb.n, c // nb.n
+        for row in range(max(0, cy - 1), min(nb.n, cy + 2)):
+            for col in range(max(0, cx - 1), min(nb.n, cx + 2)):
+                cc = row * nb.n + col
+                for q in range(nb.start[cc], nb.start[cc + 1]):
+                    robot_pair(nb.order[q], k, stats_here, fp, rob, acc, min_d2)

@@ -1,0 +1,20 @@
+"""The model's rules (model/stream, rules, motion, metrics), compiled from their own source."""
+
+from __future__ import annotations
+
+from ..model import metrics, motion, rules, stream
+from .jit import compile_rules
+
+_stream = compile_rules(stream)
+u01, free_point = _stream.u01, _stream.free_point
+
+_rules = compile_rules(rules)
+attraction, repulsion, weight = _rules.attraction, _rules.repulsion, _rules.weight
+local_score, memory_update, eq1, argmax_cell = _rules.local_score, _rules.memory_update, _rules.eq1, _rules.argmax_cell
+
+_motion = compile_rules(motion, stages=("place_targets", "move_targets"))
+place_robots, place_targets, move_targets = _motion.place_robots, _motion.place_targets, _motion.move_targets
+boundary_force, step_robot = _motion.boundary_force, _motion.step_robot
+
+_metrics = compile_rules(metrics, stages=("switch_modes", "finish"))
+switch_modes, finish = _metrics.switch_modes, _metrics.finish

@@ -1,0 +1,133 @@
+"""The engine's episode state: named tuples of arrays, allocated once per episode by `new_state`.
+
+Grouped by what they describe (robots, targets, memory, the neighbour grid, outputs) so a stage
+takes the tuples it reads and writes; nothing here allocates during the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..model.params import F, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Mode, Where, n_frames
+from .space import grid_edges, neighbour_grid_size, NEIGHBOURS_AUTO
+
+
+class Robots(NamedTuple):
+    x: np.ndarray
+    y: np.ndarray
+    gx: np.ndarray  # search goal
+    gy: np.ndarray
+    mode: np.ndarray  # Mode.SEARCH / Mode.TRACK
+    search_start: np.ndarray
+    next_select: np.ndarray
+    nsensed: np.ndarray  # targets sensed this step
+    good: np.ndarray  # 1 if one of them is within good range (conditional rule)
+    near_d: np.ndarray  # the nearest of them (the first of equals): distance and offset
+    near_dx: np.ndarray
+    near_dy: np.ndarray
+    ax: np.ndarray  # Eq. 2 weighted attraction, summed over sensed targets in index order
+    ay: np.ndarray
+    fx: np.ndarray  # total force
+    fy: np.ndarray
+    due: np.ndarray  # scratch: robots choosing a goal this step
+
+
+class Targets(NamedTuple):
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    state: np.ndarray  # Where.OUTSIDE / Where.INSIDE / Where.EXITING
+    leg_end: np.ndarray
+    life_end: np.ndarray
+    cell: np.ndarray  # memory grid the target is in, valid while x0 <= x < x1 and y0 <= y < y1
+    x0: np.ndarray
+    x1: np.ndarray
+    y0: np.ndarray
+    y1: np.ndarray
+    who: np.ndarray  # scratch, one target at a time: robots sensing it, distance, offset
+    wd: np.ndarray
+    wdx: np.ndarray
+    wdy: np.ndarray
+
+
+class Tables(NamedTuple):
+    F1: np.ndarray  # (R, C) each robot's table (Section 1.2.1)
+    F2: np.ndarray
+    seen: np.ndarray  # (R, C) last step the robot sensed a target in the grid
+    G: np.ndarray  # (C,) shared table (Eq. 1), current except in the stale grids
+    stale: np.ndarray  # (C,) 1 = F changed since G was computed
+    stale_list: np.ndarray  # the stale grids, n_stale[0] of them
+    n_stale: np.ndarray
+    obs_cells: np.ndarray  # (R, K) each robot's observable grids, n_obs of them, as seen from
+    n_obs: np.ndarray  # (obs_x, obs_y) and valid within squared distance obs_r2 of it
+    obs_x: np.ndarray
+    obs_y: np.ndarray
+    obs_r2: np.ndarray
+    score: np.ndarray  # scratch for local-memory goal selection
+    visits: np.ndarray  # target-steps per grid
+    inv_cell: float  # 1 / cell
+    edges: np.ndarray  # edges[k] = smallest float v with v / cell >= k
+
+
+class Neighbours(NamedTuple):
+    n: int  # cells per side (1 = a single cell: every robot is everyone's candidate)
+    inv: float  # cells per metre
+    reach2: float  # squared interaction reach: farther pairs never interact
+    start: np.ndarray  # (n * n + 1,) cell c holds robots order[start[c]:start[c + 1]]
+    order: np.ndarray  # robots sorted by cell (counting sort: index order within a cell)
+    cell: np.ndarray  # each robot's cell
+
+
+class Outputs(NamedTuple):
+    metrics: np.ndarray
+    visits: np.ndarray
+    memory: np.ndarray
+    traj_robots: np.ndarray
+    traj_targets: np.ndarray
+    traj_memory: np.ndarray
+    acc: np.ndarray  # step sums, slots params.A
+    min_d2: np.ndarray
+
+
+def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
+    """Every array an episode touches, allocated once: (rng, trng, nb, rob, tgt, mem, out)."""
+    R, T, g = int(p.ip[I.ROBOTS]), int(p.ip[I.TARGETS]), int(p.ip[I.GRID])
+    C, cell, nf = g * g, float(p.fp[F.CELL]), n_frames(p)
+
+    def f(n=R):
+        return np.zeros(n)
+
+    def i(n=R, value=0):
+        return np.full(n, value, np.int64)
+
+    def index(n=R):  # unsigned: numba skips the negative-index wrap-around on these
+        return np.zeros(n, np.uint64)
+
+    rng = np.array([seed], np.uint64)  # robots' stream
+    trng = np.array([seed ^ TARGET_STREAM], np.uint64)  # targets' stream: the same for every policy
+    n = neighbour_grid_size(p.fp, p.ip, neighbours)
+    reach = max(p.fp[F.SENSOR], p.fp[F.RR2], math.sqrt(p.fp[F.DIAM2]))
+    nb = Neighbours(n=n, inv=n / float(p.fp[F.SIZE]), reach2=float(reach * reach),
+                    start=np.array([0] * (n * n) + [R], np.int64), order=np.arange(R, dtype=np.uint64),
+                    cell=i())
+    rob = Robots(x=f(), y=f(), gx=f(), gy=f(), mode=i(value=Mode.SEARCH), search_start=i(),
+                 next_select=i(), nsensed=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
+                 ax=f(), ay=f(), fx=f(), fy=f(), due=i())
+    tgt = Targets(x=f(T), y=f(T), vx=f(T), vy=f(T), state=i(T, Where.OUTSIDE), leg_end=i(T),
+                  life_end=i(T), cell=index(T), x0=np.full(T, np.inf), x1=f(T),
+                  y0=f(T), y1=f(T), who=index(), wd=f(), wdx=f(), wdy=f())
+    # Quotients up to the far side of a sensor box come from the table; beyond it floor_div divides.
+    n_edges = g + int(p.fp[F.SENSOR] / cell) + 3
+    mem = Tables(F1=np.zeros((R, C)), F2=np.zeros((R, C)), seen=np.full((R, C), -1, np.int64),
+                 G=f(C), stale=i(C), stale_list=index(C), n_stale=i(1),
+                 obs_cells=index((R, (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2)),
+                 n_obs=i(), obs_x=f(), obs_y=f(), obs_r2=np.full(R, -1.0), score=f(C), visits=i(C),
+                 inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges))
+    out = Outputs(metrics=np.full(N_METRICS, np.nan), visits=i(C), memory=f(C),
+                  traj_robots=np.zeros((nf, R, 3)), traj_targets=np.zeros((nf, T, 3)),
+                  traj_memory=np.zeros((nf, C)), acc=i(N_ACC), min_d2=np.full(1, np.inf))
+    return rng, trng, nb, rob, tgt, mem, out

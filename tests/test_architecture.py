@@ -1,0 +1,76 @@
+"""docs/architecture.md says which files a new target motion or a new metric touches. Check it on
+a copy of the package: add a throwaway variant of each by editing only those files, then the
+engine (compiled afresh) and the reference must still agree bit for bit, and the variant must
+change the numbers it should."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+# file -> (anchor, replacement); every edit of the recipe, nothing else
+EDITS = {
+    # a target motion: targets that stop at the end of their first leg ("halt")
+    "museum_lab/config/schema.py": [
+        ("    preference: float = 0.0", "    halt: bool = False\n    preference: float = 0.0"),
+        ('    "pf",  # measured preference factor', '    "observed_fraction",\n    "pf",  # measured preference factor'),
+    ],
+    "museum_lab/model/params.py": [
+        ("ADD SUB ARRIVE2", "ADD SUB ARRIVE2 HALT"),
+        ("    fp[F.ARRIVE2] = arrive * arrive", "    fp[F.ARRIVE2] = arrive * arrive\n    fp[F.HALT] = float(t.halt)"),
+    ],
+    "museum_lab/model/motion.py": [
+        ("    if u01(rng) < fp[F.PREF]:", "    if now > 0 and fp[F.HALT] > 0.0:\n        tvx[j] = 0.0\n        tvy[j] = 0.0\n"
+                                        "        leg_end[j] = NEVER\n        return\n    if u01(rng) < fp[F.PREF]:"),
+    ],
+    # a metric: the fraction of the targets inside that some robot observes
+    "museum_lab/model/metrics.py": [
+        ("    m[M.CLOSE_STEPS] = acc[A.CLOSE]", "    m[M.CLOSE_STEPS] = acc[A.CLOSE]\n    if acc[A.INSIDE] > 0:\n"
+                                              "        m[M.OBSERVED_FRACTION] = acc[A.OBSERVED] / acc[A.INSIDE]"),
+    ],
+}
+
+CHECK = textwrap.dedent("""
+    import numpy as np
+    from museum_lab.config import compose
+    from museum_lab.engine import kernel
+    from museum_lab.model import params, reference
+    from museum_lab.model.params import M
+
+    out = {}
+    for halt in ("false", "true"):
+        p = params.pack(compose.load(["steps=400", "targets.turn_rate=3.0", f"targets.halt={halt}", "metrics.trajectory_every=1"]))
+        k, r = kernel.run_episode(p, 5), reference.run_episode(p, 5)
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(k, r)), halt
+        out[halt] = k
+    moved = np.abs(np.diff(out["true"][4][-50:, :, :2], axis=0)).sum()
+    assert moved == 0.0, f"halted targets still move: {moved}"
+    assert not np.array_equal(out["true"][4], out["false"][4])
+    frac = out["false"][0][M.OBSERVED_FRACTION]
+    assert 0.0 < frac <= 1.0 and abs(frac - out["false"][0][M.P] / 9) < 1e-12, frac
+    print("ok")
+""")
+
+
+def test_a_new_target_motion_and_a_new_metric_touch_only_the_documented_files(tmp_path):
+    copy = tmp_path / "repo"
+    shutil.copytree(REPO / "museum_lab", copy / "museum_lab", ignore=shutil.ignore_patterns(".numba_cache", "__pycache__"))
+    shutil.copytree(REPO / "conf", copy / "conf")
+    for rel, edits in EDITS.items():
+        path = copy / rel
+        text = path.read_text()
+        for anchor, new in edits:
+            assert text.count(anchor) == 1, f"{rel}: the recipe's anchor {anchor!r} is gone; update docs/architecture.md"
+            text = text.replace(anchor, new)
+        path.write_text(text)
+    documented = (REPO / "docs" / "architecture.md").read_text()
+    assert all(f"`{rel.removeprefix('museum_lab/')}" in documented for rel in EDITS), "a touched file is not in the recipe"
+    env = dict(os.environ, PYTHONPATH=str(copy), MUSEUM_LAB_CACHE_DIR=str(tmp_path / "cache"))
+    res = subprocess.run([sys.executable, "-c", CHECK], cwd=copy, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr[-3000:]
