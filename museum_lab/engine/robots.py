@@ -11,7 +11,7 @@ import numpy as np
 from ..config.schema import Memory
 from ..model.params import A, F, I, Where
 from .jit import stage
-from .rules import attraction, repulsion, weight
+from .rules import attraction, goal_pull, repulsion, weight
 from .space import axis_cell, grid_cell
 
 
@@ -111,17 +111,13 @@ def drive_force(i, fp, ip, rob):
         else:
             fx, fy = rob.ax[i], rob.ay[i]
     else:
-        dx, dy = rob.gx[i] - rob.x[i], rob.gy[i] - rob.y[i]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d > 0.0:
-            fx += dx / d
-            fy += dy / d
+        fx, fy = goal_pull(rob.gx[i], rob.gy[i], rob.x[i], rob.y[i])
     return fx, fy
 
 
 @stage
 def robot_pair(i, k, with_stats, fp, rob, acc, min_d2):
-    """Robot k's repulsion on robot i, and the pair's `account` statistics once (i < k)."""
+    """Robot k's repulsion on robot i, and the pair's statistics once (i < k)."""
     if i == k:
         return
     dx, dy = rob.x[i] - rob.x[k], rob.y[i] - rob.y[k]

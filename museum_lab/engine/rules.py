@@ -11,6 +11,7 @@ u01, free_point = _stream.u01, _stream.free_point
 _rules = compile_rules(rules)
 attraction, repulsion, weight = _rules.attraction, _rules.repulsion, _rules.weight
 local_score, memory_update, eq1, argmax_cell = _rules.local_score, _rules.memory_update, _rules.eq1, _rules.argmax_cell
+goal_pull = _rules.goal_pull
 
 _motion = compile_rules(motion, stages=("place_targets", "move_targets"))
 place_robots, place_targets, move_targets = _motion.place_robots, _motion.place_targets, _motion.move_targets

@@ -21,7 +21,7 @@ from ..config.schema import Memory, TieBreak
 from . import metrics, motion
 from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Mode, Where,
                      n_frames)
-from .rules import argmax_cell, attraction, eq1, local_score, memory_update, repulsion, weight
+from .rules import argmax_cell, attraction, eq1, goal_pull, local_score, memory_update, repulsion, weight
 from .stream import MASK, u01
 
 
@@ -199,11 +199,7 @@ class Episode:
                     fx += w * a * dx / d
                     fy += w * a * dy / d
         else:
-            dx, dy = self.gx[i] - self.rx[i], self.gy[i] - self.ry[i]
-            d = math.sqrt(dx * dx + dy * dy)
-            if d > 0.0:
-                fx += dx / d
-                fy += dy / d
+            fx, fy = goal_pull(self.gx[i], self.gy[i], self.rx[i], self.ry[i])
         return fx, fy
 
     def robot_pairs(self, forces) -> None:

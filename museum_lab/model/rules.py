@@ -95,3 +95,12 @@ def argmax_cell(score, refx: float, refy: float, cell: float, g: int, nearest: b
             if v > best or d2 < best_d2:
                 best, best_c, best_d2 = v, c, d2
     return best_c
+
+
+def goal_pull(gx: float, gy: float, x: float, y: float):
+    """A searching robot's drive: a unit pull from (x, y) towards its goal (none at the goal)."""
+    dx, dy = gx - x, gy - y
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > 0.0:
+        return 0.0 + dx / d, 0.0 + dy / d  # 0.0 + : the sums the stages always made (no -0.0)
+    return 0.0, 0.0
