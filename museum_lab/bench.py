@@ -43,9 +43,8 @@ from .config.validate import validate
 from .engine import kernel
 from .model import reference
 from .model.params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
+from .report.paper import POLICY_ORDER, TRACKER_ORDER
 
-TRACKERS = ("pure", "weighted", "conditional", "parker")
-SEARCH_POLICIES = ("none", "local", "shared")
 SIZES = ((3, 9), (10, 30), (50, 150), (200, 600))
 EXPERIMENTS = ("search_memory", "tracking_algorithms", "tracking_goodrange")
 SEARCH_PREFERENCE = 0.3  # mid-range of the Fig. 3 sweep
@@ -129,8 +128,8 @@ def bench_models(quick: bool) -> Dict[str, Any]:
     steps = {"tracking": 5000 if quick else 45000, "search": 5000 if quick else 30000}
     ref_steps = 300 if quick else 3000
     repeats, ref_repeats = (5, 1) if quick else (15, 3)
-    configs = {("tracking", t): tracking_config(t) for t in TRACKERS}
-    configs.update({("search", s): search_config(s) for s in SEARCH_POLICIES})
+    configs = {("tracking", t): tracking_config(t) for t in TRACKER_ORDER}
+    configs.update({("search", s): search_config(s) for s in POLICY_ORDER})
     kernels = time_kernels({key: (with_steps(c, steps[key[0]]), kernel.NEIGHBOURS_AUTO)
                             for key, c in configs.items()}, repeats)
     out: Dict[str, Any] = {}

@@ -7,6 +7,7 @@ import json
 import math
 
 from museum_lab import bench
+from museum_lab.report import paper
 
 
 def _numbers(d):
@@ -26,8 +27,8 @@ def test_quick_bench_emits_complete_json(capsys):
     res = json.loads(capsys.readouterr().out)
 
     assert set(res["models"]) == {"tracking", "search"}
-    assert set(res["models"]["tracking"]) == set(bench.TRACKERS)
-    assert set(res["models"]["search"]) == set(bench.SEARCH_POLICIES)
+    assert set(res["models"]["tracking"]) == set(paper.TRACKER_ORDER)
+    assert set(res["models"]["search"]) == set(paper.POLICY_ORDER)
     for kind in res["models"].values():
         for row in kind.values():
             assert row["kernel"]["ns_per_step"] > 0 and row["reference"]["ns_per_step"] > 0

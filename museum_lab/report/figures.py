@@ -35,13 +35,10 @@ from ..config import compose  # noqa: E402
 from ..jobs import records  # noqa: E402
 from ..jobs.run import summarize  # noqa: E402
 from . import aggregate  # noqa: E402
+from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
+                    ordered)
 
 LEVEL = 0.95
-PAPER_BEST_P = 4.36  # paper 3.3: best conditional P
-PAPER_BEST_GOOD_FRACTION = 0.9  # paper 3.3: best good range is about 90 % of the sensor range
-POLICY_ORDER = ["none", "local", "shared"]
-POLICY_LABEL = {"none": "no memory", "local": "local memory (F)", "shared": "shared memory (G)"}
-TRACKER_ORDER = ["pure", "weighted", "conditional", "parker"]
 
 
 # ---------------------------------------------------------------- selection
@@ -143,11 +140,6 @@ def _pm(mean: float, ci: float, digits: int = 3) -> str:
 # ---------------------------------------------------------------- tables
 
 
-def _ordered(values, order: List[str]) -> List[str]:
-    present = list(dict.fromkeys(values))
-    return [v for v in order if v in present] + sorted(v for v in present if v not in order)
-
-
 def _jobs(g: pd.DataFrame) -> str:
     return ";".join(sorted(set(g["job_dir"])))
 
@@ -164,7 +156,7 @@ def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
                      "censored_fraction": open_ / (done + open_) if done + open_ else math.nan,
                      "censored_steps_mean": _mean_ci(g["censored_steps_mean"])[0], "jobs": _jobs(g)})
     t = pd.DataFrame(rows)
-    order = {p: i for i, p in enumerate(_ordered(t["search_policy"], POLICY_ORDER))}
+    order = {p: i for i, p in enumerate(ordered(t["search_policy"], POLICY_ORDER))}
     return t.sort_values(["search_policy", "preference"], key=lambda s: s.map(order) if s.name == "search_policy"
                          else s, ignore_index=True)
 
@@ -177,7 +169,7 @@ def fig4_table(ep: pd.DataFrame) -> pd.DataFrame:
                      "good_range": g["tracker.good_range"].iloc[0], "P_mean": p, "P_ci95": ci,
                      "n_episodes": len(g), "jobs": _jobs(g)})
     t = pd.DataFrame(rows)
-    order = _ordered(t["tracker"], TRACKER_ORDER)
+    order = ordered(t["tracker"], TRACKER_ORDER)
     return t.set_index("tracker").loc[order].reset_index()
 
 
@@ -224,7 +216,7 @@ def _save(fig, stem: Path) -> List[Path]:
 
 
 def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
-    policies = _ordered(t["search_policy"], POLICY_ORDER)
+    policies = ordered(t["search_policy"], POLICY_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     sns.lineplot(data=t, x="pf", y="ss_mean", hue="search_policy", hue_order=policies, palette=palette,
@@ -359,7 +351,7 @@ def claim_memory(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[s
     policies = set(t["search_policy"]) if t is not None else set()
     if "none" not in policies or len(policies) < 2:
         return _not_tested([c1, c2], "needs complete `search_memory` jobs with no memory and a memory policy")
-    memories = [p for p in _ordered(t["search_policy"], POLICY_ORDER) if p != "none"]
+    memories = [p for p in ordered(t["search_policy"], POLICY_ORDER) if p != "none"]
     prefs = sorted(set(t["preference"]))
     lo, hi = prefs[0], prefs[-1]
     pf = t[t["search_policy"] == "none"].set_index("preference")["pf"]
@@ -393,7 +385,7 @@ def claim_memory(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[s
         notes.append(f"- Caution: at preference {lo:g} the measured pf is {pf.get(lo, math.nan):.2f}, not ≈ 1.")
     cens = t.groupby("search_policy")["censored_fraction"].mean()
     notes.append("- Censored searches (still open at episode end, not in ss), mean fraction per policy: "
-                 + ", ".join(f"{p} {cens[p]:.1%}" for p in _ordered(cens.index, POLICY_ORDER)) + ".")
+                 + ", ".join(f"{p} {cens[p]:.1%}" for p in ordered(cens.index, POLICY_ORDER)) + ".")
     v1 = overall(parts)
     text1 = [c1, f"**Verdict: {v1}.**", "", "Search steps (mean ± 95 % CI over episodes) and the memory "
              "benefit ss(none) − ss(memory) (± 95 % Welch CI), per preference:", "", markdown(pd.DataFrame(rows)),

@@ -22,9 +22,9 @@ from matplotlib.figure import Figure
 from ..config.schema import MuseumConfig
 from ..jobs import records
 from . import animate
+from .paper import PAPER_BEST_GOOD_FRACTION
 
 NAME = "tune_goodrange"
-PAPER_FRACTION = 0.9  # paper 3.3: the best good range is about 90 % of the sensor range
 
 
 def _setting(c: MuseumConfig) -> str:
@@ -57,7 +57,7 @@ def report(exp_dir: Path, select: str = "") -> Dict:
     floor = best["mean"] - (best["ci"] if np.isfinite(best["ci"]) else 0.0)
     plateau = [t["good_range"] for t in ts if t["mean"] >= floor]
     sensor = best["sensor_range"]
-    paper = PAPER_FRACTION * sensor
+    paper = PAPER_BEST_GOOD_FRACTION * sensor
     near = min(ts, key=lambda t: abs(t["good_range"] - paper))
     return {"n_trials": len(ts), "best": best, "plateau": (min(plateau), max(plateau)),
             "fraction_of_sensor": best["good_range"] / sensor, "paper_good_range": paper,
@@ -74,7 +74,7 @@ def format_report(r: Dict) -> str:
         f"({sensor:g} m), reduction ratio {b['reduction_ratio']:.3g}: {m} = {b['mean']:.3f} ± {b['ci']:.3f}",
         f"within that CI of the best: good ranges {lo:.3f}-{hi:.3f} m "
         f"({100 * lo / sensor:.0f}-{100 * hi / sensor:.0f} % of the sensor range)",
-        f"paper: about {100 * PAPER_FRACTION:.0f} % = {r['paper_good_range']:.3f} m; nearest trial "
+        f"paper: about {100 * PAPER_BEST_GOOD_FRACTION:.0f} % = {r['paper_good_range']:.3f} m; nearest trial "
         f"{near['good_range']:.3f} m: {m} = {near['mean']:.3f} ± {near['ci']:.3f}"
         f" ({'within' if r['nearest_paper_on_plateau'] else 'below'} the best trial's CI)",
     ])
@@ -91,7 +91,8 @@ def plot(exp_dir: Path, path: Path, select: str = "") -> Path:
     ax.axvspan(*r["plateau"], color="0.9", label="within the best trial's CI")
     ax.errorbar(x, y, yerr=ci, fmt="o", ms=4, color="#2166ac", ecolor="#92c5de", label="trials (95 % CI)")
     ax.plot(b["good_range"], b["mean"], "*", ms=14, color="#b2182b", label=f"best: {b['good_range']:.3f} m")
-    ax.axvline(r["paper_good_range"], ls="--", color="black", lw=1, label="paper: 90 % of sensor range")
+    ax.axvline(r["paper_good_range"], ls="--", color="black", lw=1,
+               label=f"paper: {100 * PAPER_BEST_GOOD_FRACTION:.0f} % of sensor range")
     ax.set_xlabel("good range (m)")
     ax.set_ylabel(f"{b['metric']} (mean over {b['episodes']} episodes)")
     ax.set_title(f"Optuna search of the good range ({r['n_trials']} trials)", fontsize=10)
