@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from museum_lab.report import aggregate, figures
+from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
@@ -207,7 +208,7 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
 def test_welch_interval_and_verdict_words():
     rng = np.random.default_rng(0)
     a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 2.0, 30)
-    est, half = figures.lincomb([a, b], [1, -1])
+    est, half = lincomb([a, b], [1, -1])
     lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
     assert (est - half, est + half) == pytest.approx((lo, hi))
     Y, N, S = figures.YES, figures.NO, figures.NOT_SHOWN

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
@@ -29,16 +28,13 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
-from scipy import stats  # noqa: E402
 
 from ..config import compose  # noqa: E402
 from ..jobs import records  # noqa: E402
-from ..jobs.run import summarize  # noqa: E402
 from . import aggregate  # noqa: E402
 from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
                     ordered)
-
-LEVEL = 0.95
+from .stats import lincomb, mean_ci, sign  # noqa: E402
 
 
 # ---------------------------------------------------------------- selection
@@ -94,43 +90,6 @@ def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = 
     return Selection(experiment, episodes, steps, paper, expected, jobs.reset_index(drop=True), table)
 
 
-# ---------------------------------------------------------------- statistics
-
-
-def _finite(v) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    return v[np.isfinite(v)]
-
-
-def _mean_ci(v) -> Tuple[float, float, int]:
-    s = summarize(np.asarray(v, dtype=float), LEVEL)
-    return s["mean"], s["ci"], s["n"]
-
-
-def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[float, float]:
-    """Estimate and Welch t half-width of sum(c_i * mean_i) over independent samples."""
-    samples = [_finite(s) for s in samples]
-    if any(s.size < 2 for s in samples):
-        return math.nan, math.nan
-    est = float(sum(c * s.mean() for c, s in zip(coefs, samples)))
-    parts = [c * c * s.var(ddof=1) / s.size for c, s in zip(coefs, samples)]
-    var = sum(parts)
-    if var == 0:
-        return est, 0.0
-    df = var * var / sum(p * p / (s.size - 1) for p, s in zip(parts, samples))
-    return est, float(stats.t.ppf(0.5 + LEVEL / 2, df) * math.sqrt(var))
-
-
-def _sign(est: float, half: float) -> str:
-    if not math.isfinite(est) or not math.isfinite(half):
-        return "not enough data"
-    if est - half > 0:
-        return "higher"
-    if est + half < 0:
-        return "lower"
-    return "not distinguishable"
-
-
 def _pm(mean: float, ci: float, digits: int = 3) -> str:
     if not math.isfinite(mean):
         return "n/a"
@@ -147,14 +106,14 @@ def _jobs(g: pd.DataFrame) -> str:
 def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (policy, pref), g in ep.groupby(["search_policy.name", "targets.preference"]):
-        pf, pf_ci, _ = _mean_ci(g["pf"])
-        ss, ss_ci, n_ss = _mean_ci(g["ss_mean"])
+        pf, pf_ci, _ = mean_ci(g["pf"])
+        ss, ss_ci, n_ss = mean_ci(g["ss_mean"])
         done, open_ = float(g["n_searches"].sum()), float(g["n_censored"].sum())
         rows.append({"search_policy": policy, "preference": pref, "pf": pf, "pf_ci95": pf_ci,
                      "ss_mean": ss, "ss_ci95": ss_ci, "n_episodes": len(g), "n_ss_episodes": n_ss,
                      "searches": int(done), "censored": int(open_),
                      "censored_fraction": open_ / (done + open_) if done + open_ else math.nan,
-                     "censored_steps_mean": _mean_ci(g["censored_steps_mean"])[0], "jobs": _jobs(g)})
+                     "censored_steps_mean": mean_ci(g["censored_steps_mean"])[0], "jobs": _jobs(g)})
     t = pd.DataFrame(rows)
     order = {p: i for i, p in enumerate(ordered(t["search_policy"], POLICY_ORDER))}
     return t.sort_values(["search_policy", "preference"], key=lambda s: s.map(order) if s.name == "search_policy"
@@ -164,7 +123,7 @@ def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
 def fig4_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for tracker, g in ep.groupby("tracker.name"):
-        p, ci, _ = _mean_ci(g["P"])
+        p, ci, _ = mean_ci(g["P"])
         rows.append({"tracker": tracker, "weighting": g["tracker.weighting"].iloc[0],
                      "good_range": g["tracker.good_range"].iloc[0], "P_mean": p, "P_ci95": ci,
                      "n_episodes": len(g), "jobs": _jobs(g)})
@@ -176,7 +135,7 @@ def fig4_table(ep: pd.DataFrame) -> pd.DataFrame:
 def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for gr, g in ep.groupby("tracker.good_range"):
-        p, ci, _ = _mean_ci(g["P"])
+        p, ci, _ = mean_ci(g["P"])
         sensor = float(g["world.sensor_range"].iloc[0])
         rows.append({"good_range": gr, "good_range_fraction": gr / sensor, "P_mean": p, "P_ci95": ci,
                      "n_episodes": len(g), "jobs": _jobs(g)})
@@ -331,7 +290,7 @@ def _values(sel: Selection, column: str, **where) -> np.ndarray:
 
 def _diff(a: np.ndarray, b: np.ndarray) -> Tuple[float, float, str]:
     est, half = lincomb([a, b], [1, -1])
-    return est, half, _sign(est, half)
+    return est, half, sign(est, half)
 
 
 def _ordering(sign: str) -> str:
@@ -363,7 +322,7 @@ def claim_memory(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[s
     for pref in prefs:
         row = {"preference": pref, "pf (none)": pf.get(pref, math.nan)}
         for p in ["none", *memories]:
-            row[f"ss {p}"] = _pm(*_mean_ci(ss(p, pref))[:2], 1)
+            row[f"ss {p}"] = _pm(*mean_ci(ss(p, pref))[:2], 1)
         for p in memories:
             row[f"benefit {p}"] = _pm(*_diff(ss("none", pref), ss(p, pref))[:2], 1)
         rows.append(row)
@@ -373,7 +332,7 @@ def claim_memory(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[s
         grow = lincomb([ss("none", hi), ss(p, hi), ss("none", lo), ss(p, lo)], [1, -1, -1, 1])
         # "useless" is a null claim: it holds unless memory is better beyond the CI.
         useless = NO if b_lo[2] == "higher" else YES if b_lo[2] != "not enough data" else NOT_SHOWN
-        grows = _ordering(_sign(*grow))
+        grows = _ordering(sign(*grow))
         parts += [useless, grows]
         notes.append(
             f"- {POLICY_LABEL.get(p, p)}: benefit ss(none) − ss({p}) = {_pm(*b_lo[:2], 1)} steps at preference "
