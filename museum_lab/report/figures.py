@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
@@ -27,67 +26,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
 
-from ..config import compose  # noqa: E402
 from ..jobs import records  # noqa: E402
 from . import aggregate  # noqa: E402
 from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
                     ordered)
+from .select import Selection, select  # noqa: E402
 from .stats import lincomb, mean_ci, sign  # noqa: E402
-
-
-# ---------------------------------------------------------------- selection
-
-
-@dataclass
-class Selection:
-    experiment: str
-    episodes: int
-    steps: int
-    paper_scale: bool  # episodes/steps are the experiment file's own
-    expected: Dict[str, str]  # config_hash -> the sweep job's overrides
-    jobs: pd.DataFrame
-    table: pd.DataFrame  # episode rows of the selected jobs
-
-    @property
-    def missing(self) -> List[str]:
-        have = set(self.jobs["config_hash"]) if len(self.jobs) else set()
-        return [label for h, label in self.expected.items() if h not in have]
-
-    def source(self) -> str:
-        scale = "paper scale" if self.paper_scale else "quick run, NOT the paper's scale"
-        found = (f"{len(self.jobs)} of {len(self.expected)} sweep jobs complete" if self.expected
-                 else f"no complete jobs under outputs/{self.experiment}/")
-        return f"experiment `{self.experiment}`, episodes={self.episodes}, steps={self.steps} ({scale}); {found}"
-
-
-def experiment_scale(experiment: str) -> Tuple[int, int]:
-    cfg = OmegaConf.load(Path(compose.CONF_DIR) / "experiment" / f"{experiment}.yaml")
-    return int(cfg.episodes), int(cfg.steps)
-
-
-def expected_jobs(experiment: str, episodes: int, steps: int) -> Dict[str, str]:
-    """config_hash -> swept overrides, for every job `+experiment=NAME episodes=.. steps=.. -m` runs."""
-    base = [f"+experiment={experiment}", f"episodes={episodes}", f"steps={steps}"]
-    out = {}
-    for overrides in compose.sweep_jobs(base):
-        out[records.config_hash(compose.load(overrides))] = ",".join(o for o in overrides if o not in base)
-    return out
-
-
-def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = None,
-           steps: Optional[int] = None) -> Selection:
-    default_episodes, default_steps = experiment_scale(experiment)
-    episodes, steps = episodes or default_episodes, steps or default_steps
-    jobs = agg.jobs[agg.jobs["experiment"] == experiment] if len(agg.jobs) else agg.jobs
-    # Composing costs ~0.15 s per job: skip it when there is nothing to match.
-    expected = expected_jobs(experiment, episodes, steps) if len(jobs) else {}
-    jobs = jobs[jobs["config_hash"].isin(expected)] if len(jobs) else jobs
-    table = agg.episodes[(agg.episodes["experiment"] == experiment)
-                         & agg.episodes["config_hash"].isin(set(jobs["config_hash"]))] if len(jobs) else None
-    paper = (episodes, steps) == (default_episodes, default_steps)
-    return Selection(experiment, episodes, steps, paper, expected, jobs.reset_index(drop=True), table)
 
 
 def _pm(mean: float, ci: float, digits: int = 3) -> str:

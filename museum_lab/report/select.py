@@ -1,0 +1,67 @@
+"""Which jobs a figure uses: exactly the ones its experiment's sweep would run now, at the chosen
+scale. The experiment is composed with Hydra (the experiment file's episodes/steps, or others for
+a quick run) and each sweep job's config hash is looked up in the aggregate, so stale or off-scale
+results are never mixed in and missing jobs can be named."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+import pandas as pd
+from omegaconf import OmegaConf
+
+from ..config import compose
+from ..jobs import records
+from . import aggregate
+
+
+@dataclass
+class Selection:
+    experiment: str
+    episodes: int
+    steps: int
+    paper_scale: bool  # episodes/steps are the experiment file's own
+    expected: Dict[str, str]  # config_hash -> the sweep job's overrides
+    jobs: pd.DataFrame
+    table: Optional[pd.DataFrame]  # episode rows of the selected jobs; None when there are none
+
+    @property
+    def missing(self) -> List[str]:
+        have = set(self.jobs["config_hash"]) if len(self.jobs) else set()
+        return [label for h, label in self.expected.items() if h not in have]
+
+    def source(self) -> str:
+        scale = "paper scale" if self.paper_scale else "quick run, NOT the paper's scale"
+        found = (f"{len(self.jobs)} of {len(self.expected)} sweep jobs complete" if self.expected
+                 else f"no complete jobs under outputs/{self.experiment}/")
+        return f"experiment `{self.experiment}`, episodes={self.episodes}, steps={self.steps} ({scale}); {found}"
+
+
+def experiment_scale(experiment: str) -> Tuple[int, int]:
+    cfg = OmegaConf.load(Path(compose.CONF_DIR) / "experiment" / f"{experiment}.yaml")
+    return int(cfg.episodes), int(cfg.steps)
+
+
+def expected_jobs(experiment: str, episodes: int, steps: int) -> Dict[str, str]:
+    """config_hash -> swept overrides, for every job `+experiment=NAME episodes=.. steps=.. -m` runs."""
+    base = [f"+experiment={experiment}", f"episodes={episodes}", f"steps={steps}"]
+    out = {}
+    for overrides in compose.sweep_jobs(base):
+        out[records.config_hash(compose.load(overrides))] = ",".join(o for o in overrides if o not in base)
+    return out
+
+
+def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = None,
+           steps: Optional[int] = None) -> Selection:
+    default_episodes, default_steps = experiment_scale(experiment)
+    episodes, steps = episodes or default_episodes, steps or default_steps
+    jobs = agg.jobs[agg.jobs["experiment"] == experiment] if len(agg.jobs) else agg.jobs
+    # Composing costs ~0.15 s per job: skip it when there is nothing to match.
+    expected = expected_jobs(experiment, episodes, steps) if len(jobs) else {}
+    jobs = jobs[jobs["config_hash"].isin(expected)] if len(jobs) else jobs
+    table = agg.episodes[(agg.episodes["experiment"] == experiment)
+                         & agg.episodes["config_hash"].isin(set(jobs["config_hash"]))] if len(jobs) else None
+    paper = (episodes, steps) == (default_episodes, default_steps)
+    return Selection(experiment, episodes, steps, paper, expected, jobs.reset_index(drop=True), table)
