@@ -18,113 +18,22 @@ import math
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")  # files only; works without a display
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import seaborn as sns  # noqa: E402
-
-from ..jobs import records  # noqa: E402
-from . import aggregate  # noqa: E402
-from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, ordered  # noqa: E402
-from .select import Selection, select  # noqa: E402
-from .stats import lincomb, mean_ci, sign  # noqa: E402
-from .tables import fig3_table, fig4_table, fig5_table, figure_md, markdown  # noqa: E402
+from ..jobs import records
+from . import aggregate
+from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, ordered
+from .plots import fig3_plot, fig4_plot, fig5_plot, use_theme
+from .select import Selection, select
+from .stats import lincomb, mean_ci, sign
+from .tables import fig3_table, fig4_table, fig5_table, figure_md, markdown
 
 
 def _pm(mean: float, ci: float, digits: int = 3) -> str:
     if not math.isfinite(mean):
         return "n/a"
     return f"{mean:.{digits}f} ± {ci:.{digits}f}" if math.isfinite(ci) else f"{mean:.{digits}f} (no CI)"
-
-
-# ---------------------------------------------------------------- plots
-
-
-def _setting(sel: Selection) -> str:
-    j = sel.jobs.iloc[0]
-    return (f"{int(j['world.robots'])} robots, {int(j['targets.count'])} targets, "
-            f"sensor {j['world.sensor_range']:g} m, {sel.steps} steps/episode")
-
-
-def _n_text(n: pd.Series) -> str:
-    lo, hi = int(n.min()), int(n.max())
-    return f"n = {lo}" if lo == hi else f"n = {lo}–{hi}"
-
-
-def _legend(ax, labels: Optional[List[str]] = None, title: Optional[str] = None) -> None:
-    """Legend outside the axes (never over data), one entry per label."""
-    handles, names = ax.get_legend_handles_labels()
-    if labels is not None:
-        names = labels
-    keep = dict(zip(names, handles))  # stripplot adds one entry per category
-    ax.legend(keep.values(), keep.keys(), title=title, fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1),
-              borderaxespad=0)
-
-
-def _save(fig, stem: Path) -> List[Path]:
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], dpi=150, bbox_inches="tight")
-    fig.savefig(paths[1], bbox_inches="tight", metadata={"CreationDate": None})
-    plt.close(fig)
-    return paths
-
-
-def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
-    policies = ordered(t["search_policy"], POLICY_ORDER)
-    palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    sns.lineplot(data=t, x="pf", y="ss_mean", hue="search_policy", hue_order=policies, palette=palette,
-                 marker="o", markersize=7, errorbar=None, ax=ax)
-    for p in policies:
-        g = t[t["search_policy"] == p]
-        ax.errorbar(g["pf"], g["ss_mean"], yerr=g["ss_ci95"], fmt="none", ecolor=palette[p], capsize=4, lw=1.2)
-        ax.errorbar(g["pf"], g["ss_mean"], xerr=g["pf_ci95"], fmt="none", ecolor=palette[p], alpha=0.35, lw=1)
-    ax.axvline(1.0, ls=":", color="0.5", lw=1)
-    _legend(ax, [f"{POLICY_LABEL.get(p, p)}\n({_n_text(t.loc[t['search_policy'] == p, 'n_episodes'])} "
-                 "episodes/point)" for p in policies], title="search policy")
-    ax.set_xlabel("measured preference level pf (preferred-area visits / uniform expectation; 1 = none)")
-    ax.set_ylabel("search steps ss (simulation steps)")
-    ax.set_title(f"Fig. 3: search steps vs preference level (mean ± 95 % CI)\n{_setting(sel)}", fontsize=11)
-    return _save(fig, stem)
-
-
-def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
-    order = list(t["tracker"])
-    fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.name", y="P", order=order, color="0.6", alpha=0.5, size=3.5,
-                  jitter=0.2, ax=ax, label="one episode")
-    ax.errorbar(range(len(order)), t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=8,
-                lw=2, label="mean ± 95 % CI")
-    ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best conditional\nP = {PAPER_BEST_P}")
-    ax.set_xticks(range(len(order)), [f"{tr}\n(n = {n})" for tr, n in zip(order, t["n_episodes"])])
-    ax.set_xlabel("tracking algorithm (n = episodes)")
-    ax.set_ylabel("P: targets tracked (mean over steps)")
-    _legend(ax)
-    ax.set_title(f"Fig. 4: tracking performance per algorithm\n{_setting(sel)}", fontsize=11)
-    return _save(fig, stem)
-
-
-def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
-    sensor = float(sel.jobs["world.sensor_range"].iloc[0])
-    fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.good_range", y="P", native_scale=True, color="0.6", alpha=0.5,
-                  size=3.5, jitter=0.25, ax=ax, label="one episode")
-    sns.lineplot(data=t, x="good_range", y="P_mean", color="C3", errorbar=None, ax=ax)
-    ax.errorbar(t["good_range"], t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=6, lw=2,
-                label=f"mean ± 95 % CI\n({_n_text(t['n_episodes'])} episodes/point)")
-    ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best P = {PAPER_BEST_P}")
-    ax.axvline(PAPER_BEST_GOOD_FRACTION * sensor, ls=":", color="0.3", lw=1,
-               label=f"paper: best good range\n≈ {PAPER_BEST_GOOD_FRACTION:g} × sensor range")
-    ax.set_xlabel("good range (m)")
-    ax.set_ylabel("P: targets tracked (mean over steps)")
-    ax.set_xticks(t["good_range"])
-    _legend(ax)
-    ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
-    return _save(fig, stem)
 
 
 # ---------------------------------------------------------------- claims
@@ -311,7 +220,7 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     out = outputs / aggregate.FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
-    sns.set_theme(style="whitegrid", context="notebook")
+    use_theme()
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
     written: List[Path] = []
