@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from museum_lab.report import aggregate, figures
+from museum_lab.report.claims import NO, NOT_SHOWN, YES, overall
 from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
@@ -211,11 +212,10 @@ def test_welch_interval_and_verdict_words():
     est, half = lincomb([a, b], [1, -1])
     lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
     assert (est - half, est + half) == pytest.approx((lo, hi))
-    Y, N, S = figures.YES, figures.NO, figures.NOT_SHOWN
-    assert figures.overall([Y, Y]) == "REPRODUCES"
-    assert figures.overall([Y, N]).startswith("DOES NOT REPRODUCE")
-    assert figures.overall([Y, S]).startswith("PARTLY")
-    assert figures.overall([S, S]).startswith("NOT SHOWN")
+    assert overall([YES, YES]) == "REPRODUCES"
+    assert overall([YES, NO]).startswith("DOES NOT REPRODUCE")
+    assert overall([YES, NOT_SHOWN]).startswith("PARTLY")
+    assert overall([NOT_SHOWN, NOT_SHOWN]).startswith("NOT SHOWN")
 
 
 def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):
