@@ -15,7 +15,7 @@ import yaml
 import museum_lab
 from museum_lab.config import schema
 from museum_lab.jobs import records, run
-from museum_lab.report import aggregate, animate, pictures
+from museum_lab.report import aggregate, pictures, trajectory
 
 
 class Planted:
@@ -66,7 +66,7 @@ def test_no_reader_of_an_output_directory_unpickles_its_arrays(tmp_path):
     with pytest.raises(ValueError, match="allow_pickle"):
         pictures.memory_vs_visits(job, tmp_path / "figure.png")
     with pytest.raises(ValueError, match="allow_pickle"):
-        animate.from_job(job)
+        trajectory.from_job(job)
     assert not marker.exists()
 
 

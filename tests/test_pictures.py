@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from museum_lab.jobs import records
-from museum_lab.report import animate, pictures, tune
+from museum_lab.report import animate, pictures, trajectory, tune
 from museum_lab.jobs.run import run
 from museum_lab.config.validate import to_schema
 
@@ -45,8 +45,8 @@ def test_animate_cli_writes_a_small_gif(tmp_path, capsys):
 
 
 def test_stored_trajectory_equals_rerun_of_the_first_episode(tmp_path):
-    stored = animate.from_job(make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20", "episode_offset=3"))
-    rerun = animate.from_job(make_job(tmp_path, "s", *SEARCH, "episode_offset=3"), every=20)
+    stored = trajectory.from_job(make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20", "episode_offset=3"))
+    rerun = trajectory.from_job(make_job(tmp_path, "s", *SEARCH, "episode_offset=3"), every=20)
     assert stored.robots.shape == (25, 4, 3) and stored.has_memory
     for name in ("robots", "targets", "memory"):
         np.testing.assert_array_equal(getattr(rerun, name), getattr(stored, name))
@@ -67,8 +67,8 @@ def tiny_outputs(tmp_path_factory):
 
 def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monkeypatch):
     animated = []
-    from_job = animate.from_job
-    monkeypatch.setattr(animate, "from_job", lambda d, every=None: animated.append(Path(d).name) or from_job(d, every))
+    from_job = trajectory.from_job
+    monkeypatch.setattr(trajectory, "from_job", lambda d, every=None: animated.append(Path(d).name) or from_job(d, every))
     written = pictures.make_pictures(tiny_outputs, tmp_path)
     names = sorted(p.name for p in written if p.suffix != ".mp4")
     assert names == ["search_memory_episode.gif", "search_memory_memory_vs_visits.png",

@@ -13,11 +13,9 @@ Writes a GIF (Pillow, no extra dependency) and an MP4 when ffmpeg is on the PATH
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import subprocess
 import time
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import List, Optional, Sequence, Tuple
 
@@ -33,48 +31,16 @@ from matplotlib.patches import Circle, Rectangle
 from omegaconf import OmegaConf
 from PIL import Image
 
-from ..config import compose
-from ..config.schema import Memory, MuseumConfig, TargetKind
+from ..config.schema import MuseumConfig, TargetKind
 from ..config.validate import ConfigError
-from ..engine import kernel
 from ..jobs import records
-from ..model.params import EXITING, INSIDE, OUTSIDE, TRACK, episode_seed, pack
+from ..model.params import EXITING, INSIDE, OUTSIDE, TRACK
+from . import trajectory
+from .trajectory import Trajectory
 
-MAX_FRAMES = 300  # default sampling: about this many frames whatever the episode length
 SEARCH_COLOUR, TRACK_COLOUR = "#e66101", "#2166ac"
 DOOR_COLOUR, PREFERRED_COLOUR = "#8c510a", "#c51b7d"
 MEMORY_CMAP = "PRGn"  # G < 0: seen empty lately, G > 0: targets found there
-
-
-@dataclass
-class Trajectory:
-    """Frames of one episode: frame k is the state at step k * every."""
-
-    config: MuseumConfig
-    every: int
-    robots: np.ndarray  # (F, R, 3): x, y, mode
-    targets: np.ndarray  # (F, T, 3): x, y, state
-    memory: np.ndarray  # (F, C): team memory G (zeros without memory)
-
-    @property
-    def has_memory(self) -> bool:
-        return self.config.search_policy.memory is not Memory.none
-
-
-def default_every(c: MuseumConfig) -> int:
-    return c.metrics.trajectory_every or max(1, math.ceil(c.steps / MAX_FRAMES))
-
-
-def simulate(c: MuseumConfig, every: Optional[int] = None) -> Trajectory:
-    """Run the first episode of `c` (index episode_offset) recording every `every` steps."""
-    every = every or default_every(c)
-    c = replace(c, metrics=replace(c.metrics, trajectory_every=every))
-    out = kernel.run_episode(pack(c), episode_seed(c.seed, c.episode_offset))
-    return Trajectory(c, every, out[3], out[4], out[5])
-
-
-def from_overrides(overrides: Sequence[str], every: Optional[int] = None) -> Trajectory:
-    return simulate(compose.load(overrides), every)
 
 
 def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumConfig, dict]]:
@@ -95,18 +61,6 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumCon
         if all(OmegaConf.select(plain, k) == yaml.safe_load(v) for k, v in want):
             out.append((job_dir, c, record))
     return sorted(out, key=lambda j: -j[1].episodes * j[1].steps)
-
-
-def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:
-    """The job's stored trajectory of its first episode, or that episode re-run when it has none
-    (or a different sampling `every` is asked for)."""
-    c = records.read_config(job_dir)
-    stored = c.metrics.trajectory_every
-    if stored and every in (None, stored):
-        with np.load(Path(job_dir) / records.ARRAYS_FILE, allow_pickle=False) as a:
-            if "traj_robots" in a:
-                return Trajectory(c, stored, a["traj_robots"], a["traj_targets"], a["traj_memory"])
-    return simulate(c, every)
 
 
 def memory_norm(values: np.ndarray) -> colors.Normalize:
@@ -307,9 +261,9 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     if a.job_dir is not None:
         if overrides:
             ap.error("--job-dir takes no overrides except every=K")
-        tr, label = from_job(a.job_dir, every), a.job_dir.name
+        tr, label = trajectory.from_job(a.job_dir, every), a.job_dir.name
     else:
-        tr, label = from_overrides(overrides, every), _label(overrides)
+        tr, label = trajectory.from_overrides(overrides, every), _label(overrides)
     t1 = time.perf_counter()
     out = a.out or records.outputs_root() / "figures" / f"episode_{tr.config.name}_{label}.gif"
     written = save(tr, out, a.fps, a.trail, mp4=not a.no_mp4)

@@ -17,7 +17,7 @@ from scipy import stats
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records
 from ..model.params import OUTSIDE, TRACK
-from . import animate
+from . import animate, trajectory
 from .animate import SEARCH_COLOUR, TRACK_COLOUR, draw_arena
 
 WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
@@ -62,7 +62,7 @@ def memory_vs_visits(job_dir: Path, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _paths(ax, tr: animate.Trajectory) -> None:
+def _paths(ax, tr: trajectory.Trajectory) -> None:
     """Robot paths coloured by mode and target paths in grey over the last WINDOW_S seconds."""
     c = tr.config
     n = max(2, int(WINDOW_S / (c.world.dt * tr.every)))
@@ -83,7 +83,7 @@ def trajectories(job_dirs: Sequence[Path], path: Path, titles: Optional[Sequence
     fig = Figure(figsize=(3.6 * len(job_dirs), 4.2))
     axes = np.atleast_1d(fig.subplots(1, len(job_dirs)))
     for k, (ax, job_dir) in enumerate(zip(axes, job_dirs)):
-        tr = animate.from_job(job_dir, PATH_EVERY)
+        tr = trajectory.from_job(job_dir, PATH_EVERY)
         _paths(ax, tr)
         ax.set_title(titles[k] if titles else Path(job_dir).name, fontsize=9)
     c: MuseumConfig = tr.config
@@ -124,7 +124,7 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
         job_dir = next(j[0] for j in shared if j[1].targets.preference == top)
         gif = figures_dir / "search_memory_episode.gif"
         if _stale(gif, [job_dir]):  # rendering dominates a warm `make figures`: only when results changed
-            written += animate.save(animate.from_job(job_dir), gif)
+            written += animate.save(trajectory.from_job(job_dir), gif)
         written.append(memory_vs_visits(job_dir, figures_dir / "search_memory_memory_vs_visits.png"))
     jobs = animate.complete_jobs(outputs_dir / "tracking_algorithms", select)
     by_tracker = {}
