@@ -41,6 +41,7 @@ from .config import compose as config_compose
 from .config.schema import MuseumConfig
 from .config.validate import validate
 from .engine import kernel
+from .jobs import records
 from .model import reference
 from .model.params import I_ROBOTS, I_STEPS, KernelParams, episode_seed, pack
 from .report.paper import POLICY_ORDER, TRACKER_ORDER
@@ -185,7 +186,8 @@ def _probe(cache_dir: str, imports: str) -> Dict[str, float]:
 def bench_compile() -> Dict[str, Any]:
     """Cold compile in a fresh cache, then import + cache load from it, each in a new process.
     `kernel_only` imports just the kernel; `worker` first imports what a sweep job imports
-    (run.py: pandas, scipy), whose modules numba's first use would otherwise pull in itself."""
+    (museum_lab.jobs.run: pandas, scipy), whose modules numba's first use would otherwise pull in
+    itself."""
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_cache_") as cache:
         cold = _probe(cache, "import museum_lab.engine.kernel")
         warm_kernel = _probe(cache, "import museum_lab.engine.kernel")
@@ -201,9 +203,9 @@ def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
     """Per job: compute seconds (metrics.json provenance) and start/end times (Hydra writes
     .hydra/overrides.yaml when the job starts; metrics.json is the job's last write)."""
     jobs = []
-    for summary in sweep_dir.glob("*/metrics.json"):
+    for summary in sweep_dir.glob("*/" + records.SUMMARY_FILE):
         job = summary.parent
-        wall = json.loads(summary.read_text())["provenance"]["wall_s"]
+        wall = records.read_summary(job)["provenance"]["wall_s"]
         jobs.append({"wall_s": wall, "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime,
                      "end": summary.stat().st_mtime})
     return jobs
@@ -344,7 +346,7 @@ def table(res: Dict[str, Any]) -> str:
         lines += ["", "Compile and load (fresh interpreters)",
                   f"  cold compile (fresh cache):        {c['cold_compile_s']:.2f} s"]
         for key, label in (("kernel_only", "import kernel + cache load:"),
-                           ("worker", "import run.py + cache load:")):
+                           ("worker", "import jobs.run + cache load:")):
             lines.append(f"  {label:34s} {c[key]['total_s']:.2f} s (import {c[key]['import_s']:.2f} + "
                          f"load {c[key]['first_call_s']:.2f})")
     if "full" in res:

@@ -1,2 +1,6 @@
-"""Stage 5, the report: aggregation of job directories, statistics, Fig. 3-5 tables and plots,
-claims, pictures, animation and the tuning report. Reads jobs; never runs Hydra's app."""
+"""Stage 5, the report: reads job directories, never runs Hydra's app.
+
+aggregate (job directories -> job and episode tables), select (the jobs a figure uses), stats
+(intervals), tables, plots and claims (Fig. 3-5 and claims.md, driven by figures), paper (its
+reference numbers and variant order), trajectory (an episode's frames), animate and pictures
+(drawing them), tune (the good-range search)."""

@@ -47,7 +47,8 @@ FIGURES = [
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
     """Write fig3-5.{png,pdf,csv,md}, claims.md and (with `pictures`) the episode animation and
-    memory/trajectory pictures under outputs/figures; return the tables."""
+    memory/trajectory pictures under outputs/figures; return the tables, selections, verdicts and
+    the files written."""
     outputs = Path(outputs)
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     out = outputs / aggregate.FIGURES_DIR
