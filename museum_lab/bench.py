@@ -41,11 +41,11 @@ from .config import compose as config_compose
 from .config.schema import MuseumConfig
 from .config.validate import validate
 from .engine import kernel, space
+from .jobs import records
 from .model import reference
 from .model.params import I, KernelParams, episode_seed, pack
+from .report.paper import POLICY_ORDER, TRACKER_ORDER
 
-TRACKERS = ("pure", "weighted", "conditional", "parker")
-SEARCH_POLICIES = ("none", "local", "shared")
 SIZES = ((3, 9), (10, 30), (50, 150), (200, 600))
 EXPERIMENTS = ("search_memory", "tracking_algorithms", "tracking_goodrange")
 SEARCH_PREFERENCE = 0.3  # mid-range of the Fig. 3 sweep
@@ -129,8 +129,8 @@ def bench_models(quick: bool) -> Dict[str, Any]:
     steps = {"tracking": 5000 if quick else 45000, "search": 5000 if quick else 30000}
     ref_steps = 300 if quick else 3000
     repeats, ref_repeats = (5, 1) if quick else (15, 3)
-    configs = {("tracking", t): tracking_config(t) for t in TRACKERS}
-    configs.update({("search", s): search_config(s) for s in SEARCH_POLICIES})
+    configs = {("tracking", t): tracking_config(t) for t in TRACKER_ORDER}
+    configs.update({("search", s): search_config(s) for s in POLICY_ORDER})
     kernels = time_kernels({key: (with_steps(c, steps[key[0]]), space.NEIGHBOURS_AUTO)
                             for key, c in configs.items()}, repeats)
     out: Dict[str, Any] = {}
@@ -186,7 +186,8 @@ def _probe(cache_dir: str, imports: str) -> Dict[str, float]:
 def bench_compile() -> Dict[str, Any]:
     """Cold compile in a fresh cache, then import + cache load from it, each in a new process.
     `kernel_only` imports just the kernel; `worker` first imports what a sweep job imports
-    (run.py: pandas, scipy), whose modules numba's first use would otherwise pull in itself."""
+    (museum_lab.jobs.run: pandas, scipy), whose modules numba's first use would otherwise pull in
+    itself."""
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_cache_") as cache:
         cold = _probe(cache, "import museum_lab.engine.kernel")
         warm_kernel = _probe(cache, "import museum_lab.engine.kernel")
@@ -202,9 +203,9 @@ def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
     """Per job: compute seconds (metrics.json provenance) and start/end times (Hydra writes
     .hydra/overrides.yaml when the job starts; metrics.json is the job's last write)."""
     jobs = []
-    for summary in sweep_dir.glob("*/metrics.json"):
+    for summary in sweep_dir.glob("*/" + records.SUMMARY_FILE):
         job = summary.parent
-        wall = json.loads(summary.read_text())["provenance"]["wall_s"]
+        wall = records.read_summary(job)["provenance"]["wall_s"]
         jobs.append({"wall_s": wall, "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime,
                      "end": summary.stat().st_mtime})
     return jobs
@@ -345,7 +346,7 @@ def table(res: Dict[str, Any]) -> str:
         lines += ["", "Compile and load (fresh interpreters)",
                   f"  cold compile (fresh cache):        {c['cold_compile_s']:.2f} s"]
         for key, label in (("kernel_only", "import kernel + cache load:"),
-                           ("worker", "import run.py + cache load:")):
+                           ("worker", "import jobs.run + cache load:")):
             lines.append(f"  {label:34s} {c[key]['total_s']:.2f} s (import {c[key]['import_s']:.2f} + "
                          f"load {c[key]['first_call_s']:.2f})")
     if "full" in res:

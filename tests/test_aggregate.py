@@ -18,6 +18,8 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from museum_lab.report import aggregate, figures
+from museum_lab.report.claims import NO, NOT_SHOWN, YES, overall
+from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
@@ -207,14 +209,13 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
 def test_welch_interval_and_verdict_words():
     rng = np.random.default_rng(0)
     a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 2.0, 30)
-    est, half = figures.lincomb([a, b], [1, -1])
+    est, half = lincomb([a, b], [1, -1])
     lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
     assert (est - half, est + half) == pytest.approx((lo, hi))
-    Y, N, S = figures.YES, figures.NO, figures.NOT_SHOWN
-    assert figures.overall([Y, Y]) == "REPRODUCES"
-    assert figures.overall([Y, N]).startswith("DOES NOT REPRODUCE")
-    assert figures.overall([Y, S]).startswith("PARTLY")
-    assert figures.overall([S, S]).startswith("NOT SHOWN")
+    assert overall([YES, YES]) == "REPRODUCES"
+    assert overall([YES, NO]).startswith("DOES NOT REPRODUCE")
+    assert overall([YES, NOT_SHOWN]).startswith("PARTLY")
+    assert overall([NOT_SHOWN, NOT_SHOWN]).startswith("NOT SHOWN")
 
 
 def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):
