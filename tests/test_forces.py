@@ -13,8 +13,9 @@ from conftest import forces_now, hand_episode
 from museum_lab.model import params
 from museum_lab.model.rules import attraction, repulsion
 
-PAPER_RO = dict(ro1=0.1, ro2=0.3, ro3=0.4, sensor=0.5)  # paper 3.3, tracking sensor radius
-ODD_RO = dict(ro1=0.2, ro2=0.5, ro3=0.6, sensor=1.0)  # none of the paper's numbers: no hard-coding
+# paper 3.3 (tracking sensor radius), with the tail read as Parker's taper (edge pull 0)
+PAPER_RO = dict(ro1=0.1, ro2=0.3, ro3=0.4, sensor=0.5, edge=0.0)
+ODD_RO = dict(ro1=0.2, ro2=0.5, ro3=0.6, sensor=1.0, edge=0.0)  # none of the paper's numbers: no hard-coding
 C = 2.5  # arena centre: more than Rr2 from every wall, so walls add nothing
 
 
@@ -33,9 +34,23 @@ C = 2.5  # arena centre: more than Rr2 from every wall, so walls add nothing
     (ODD_RO, 1.0, 0.0), (ODD_RO, 1.2, 0.0),
     # search world: same breakpoints, sensor 0.8 m stretches the tail
     (dict(PAPER_RO, sensor=0.8), 0.6, 0.5), (dict(PAPER_RO, sensor=0.8), 0.8, 0.0),
+    # the tail held at full strength to the sensor edge (edge pull 1, the default) ...
+    (dict(PAPER_RO, edge=1.0), 0.45, 1.0), (dict(PAPER_RO, edge=1.0), 0.5, 1.0),
+    (dict(PAPER_RO, edge=1.0), 0.2, 0.5), (dict(PAPER_RO, edge=1.0), 0.5 + 1e-9, 0.0),
+    (dict(PAPER_RO, sensor=0.8, edge=1.0), 0.795, 1.0),
+    # ... and in between: linear from 1 at Ro3 to the edge pull at the sensor edge
+    (dict(PAPER_RO, edge=0.4), 0.45, 0.7), (dict(PAPER_RO, edge=0.4), 0.5, 0.4),
+    (dict(ODD_RO, edge=0.5), 0.8, 0.75), (dict(ODD_RO, edge=0.5), 1.0, 0.5),
 ])
 def test_attraction_fig1a_piecewise_linear_values(ro, d, expected):
-    assert attraction(d, ro["ro1"], ro["ro2"], ro["ro3"], ro["sensor"]) == pytest.approx(expected, abs=1e-12)
+    assert attraction(d, ro["ro1"], ro["ro2"], ro["ro3"], ro["sensor"], ro["edge"]) == pytest.approx(expected, abs=1e-12)
+
+
+def test_edge_pull_zero_is_the_taper_bit_for_bit():
+    """edge 0 must give Parker's (sensor - d) / (sensor - ro3) exactly: results of the taper
+    reading stay comparable with earlier runs."""
+    for d in np.linspace(0.4, 0.5, 101):
+        assert attraction(d, 0.1, 0.3, 0.4, 0.5, 0.0) == (0.5 - d) / (0.5 - 0.4) or d <= 0.4
 
 
 @pytest.mark.parametrize("rr1, rr2, d, expected", [
@@ -50,7 +65,7 @@ def test_repulsion_fig1b_piecewise_linear_values(rr1, rr2, d, expected):
 
 @pytest.mark.parametrize("ro", [PAPER_RO, ODD_RO])
 def test_attraction_is_continuous_and_shaped_rise_plateau_fall(ro):
-    f = lambda d: attraction(d, ro["ro1"], ro["ro2"], ro["ro3"], ro["sensor"])  # noqa: E731
+    f = lambda d: attraction(d, ro["ro1"], ro["ro2"], ro["ro3"], ro["sensor"], ro["edge"])  # noqa: E731
     for b in (ro["ro1"], ro["ro2"], ro["ro3"], ro["sensor"]):
         assert f(b - 1e-9) == pytest.approx(f(b + 1e-9), abs=1e-7), f"jump at breakpoint {b}"
     rise = [f(d) for d in np.linspace(0.0, ro["ro2"], 50)]
@@ -73,7 +88,7 @@ def test_attraction_points_to_target_and_away_inside_ro1(angle, d):
     ep = hand_episode("tracker=pure", robots=[(C, C)], targets=[(C + d * ux, C + d * uy, params.Where.INSIDE)])
     (fx, fy), = forces_now(ep)
     fp = ep.fp
-    a = attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR])
+    a = attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR], fp[params.F.EDGE])
     assert (fx, fy) == pytest.approx((a * ux, a * uy), abs=1e-9)
     # inside Ro1 the "attraction" is negative: the robot backs away from a target too close
     assert (fx * ux + fy * uy > 0) == (d > 0.1)

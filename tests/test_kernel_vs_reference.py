@@ -27,6 +27,18 @@ CASES = {
     "doors,shared,fixed times,robot_starts,reselect 1": (
         *SEARCH, "search_policy=shared", "search_policy.reselect_every=1", "targets.time_distribution=fixed",
         "world.robot_starts=[[0.1,0.1],[4.9,0.1],[4.9,4.9],[2.5,2.5]]"),
+    # the paper's unstated choices, each as an option (docs/model.md)
+    "taper tail (edge_pull=0)": (*TRACKING, "tracker.edge_pull=0"),
+    "doors,local,edge_pull=0.3,scaled breakpoints": (*SEARCH, "search_policy=local", "tracker.edge_pull=0.3",
+                                                      "tracker.scale_to_sensor=0.5"),
+    "constant speed": (*TRACKING, "world.speed_law=constant"),
+    "differential drive,obstacles": (*TRACKING, "world.kinematics=differential", "world.turn_rate_max=1.0", OBSTACLES),
+    "doors,shared,differential,constant": (*SEARCH, "search_policy=shared", "world.kinematics=differential",
+                                           "world.speed_law=constant"),
+    "stop-and-go targets": (*TRACKING, "targets=stopgo", "targets.pause_mean=100", "targets.turn_rate=2"),
+    "waypoint legs,clustered": (*TRACKING, "targets.legs=waypoint", "targets.preference=0.3"),
+    "doors,walk baseline,stop-and-go": (*SEARCH, "search_policy=walk", "targets.pause_prob=0.5",
+                                        "targets.pause_mean=50"),
 }
 
 

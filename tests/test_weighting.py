@@ -23,7 +23,7 @@ IN = params.Where.INSIDE
 
 def att(ep, d):
     fp = ep.fp
-    return attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR])
+    return attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR], fp[params.F.EDGE])
 
 
 def two_robots_one_target(*overrides):

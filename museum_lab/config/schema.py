@@ -37,6 +37,26 @@ class TieBreak(IntEnum):
     index = 1  # lowest grid index
 
 
+class SpeedLaw(IntEnum):
+    proportional = 0  # v_max * min(1, |F|) along F: slows down as the forces balance
+    constant = 1  # v_max whenever |F| > 0
+
+
+class Kinematics(IntEnum):
+    holonomic = 0  # moves along F directly
+    differential = 1  # differential-wheel (Webots): turns towards F at a bounded rate, drives forward
+
+
+class Legs(IntEnum):
+    heading = 0  # a random heading kept for an exponential time (Poisson heading changes)
+    waypoint = 1  # straight to a uniform random point of the arena
+
+
+class Baseline(IntEnum):
+    waypoint = 0  # a uniform random goal, a new one on arrival or after reselect_every steps
+    walk = 1  # a random walk like the targets': a heading changed at Poisson times, walls reflect
+
+
 class TimeDistribution(IntEnum):
     fixed = 0
     uniform = 1  # mean * U[1 - spread, 1 + spread]
@@ -61,6 +81,9 @@ class WorldConfig:
     doors: List[List[float]] = field(default_factory=_default_doors)  # [x, y] on a wall, m
     obstacles: List[List[float]] = field(default_factory=list)  # [x, y, radius], m
     robot_starts: List[List[float]] = field(default_factory=list)  # [x, y]; empty = uniform random
+    speed_law: SpeedLaw = SpeedLaw.proportional
+    kinematics: Kinematics = Kinematics.holonomic
+    turn_rate_max: float = 3.0  # rad/s, differential drive's largest turn rate
 
 
 @dataclass
@@ -68,7 +91,10 @@ class TargetsConfig:
     kind: TargetKind = TargetKind.random
     count: int = 9
     speed: float = 0.1  # m/s, constant
-    turn_rate: float = 0.1  # 1/s, Poisson rate of heading changes
+    turn_rate: float = 0.1  # 1/s, Poisson rate of heading changes (legs=heading)
+    legs: Legs = Legs.heading  # what a leg that does not head to the preferred area is
+    pause_prob: float = 0.0  # probability of a pause at the end of a leg (visitors stop at exhibits)
+    pause_mean: float = 800.0  # steps, mean of the exponential pause
     preference: float = 0.0  # probability that a leg heads to a waypoint in the preferred area
     preferred_area: List[int] = field(default_factory=lambda: [5, 7, 5, 7])  # row0,row1,col0,col1
     stay_mean: float = 1500.0  # steps inside before walking to a door
@@ -88,7 +114,13 @@ class TrackerConfig:
     ro3: float = 0.4
     rr1: float = 0.2  # m, repulsion breakpoints (Fig. 1b)
     rr2: float = 0.5
-    impl: Optional[str] = None  # "module:function": a user's weight rule (museum_lab/plugins.py)
+    # Fig. 1a's tail between ro3 and the sensor edge (the figure is missing): the pull at the edge,
+    # 1 = held at full strength to the edge, 0 = Parker's taper to 0; linear in between.
+    edge_pull: float = 1.0
+    # m: the sensor range ro1-ro3 and good_range are given for; with it they scale with
+    # world.sensor_range (null: absolute metres, as the paper gives them for its 0.5 m sensor)
+    scale_to_sensor: Optional[float] = None
+    impl: Optional[str] = None  # "module:function": a user's weight rule (museum_lab/engine/plugins.py)
 
 
 @dataclass
@@ -101,6 +133,8 @@ class SearchPolicyConfig:
     tie_break: TieBreak = TieBreak.nearest
     reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
+    baseline: Baseline = Baseline.waypoint  # what memory=none searches by
+    walk_turn_rate: float = 0.1  # 1/s, Poisson rate of heading changes of baseline=walk
     impl: Optional[str] = None  # "module:function": a user's local selection score (plugins.py)
 
 
@@ -117,6 +151,15 @@ METRIC_NAMES = (
     "n_censored",  # searches still open at episode end
     "censored_steps_mean",  # mean open duration of the censored searches
     "pf",  # measured preference factor from the targets' real positions
+    "ss_new",  # mean steps of the searches that ended on a target not tracked in the last track phase
+    "n_new",  # how many searches ended on such a new target
+    "reacquisitions",  # searches that ended on a target tracked in the robot's last track phase
+    "ss_exit",  # mean steps of the completed searches begun because a tracked target left
+    "losses_exit",  # track phases ended because a tracked target left the museum
+    "losses_drift",  # track phases ended with every tracked target still inside (out of range)
+    "drift_fraction",  # losses_drift / all losses
+    "track_phase_mean",  # mean steps of the completed track phases
+    "first_find_mean",  # mean step of each robot's first sensed target (robots that found one)
 )
 
 

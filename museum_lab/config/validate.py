@@ -66,7 +66,7 @@ def to_schema(cfg: Any) -> MuseumConfig:
 def validate(c: MuseumConfig) -> None:
     """Value checks a type cannot express. Raises ConfigError naming the key."""
     w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
-    for key in ("size", "dt", "sensor_range", "robot_speed", "robot_radius"):
+    for key in ("size", "dt", "sensor_range", "robot_speed", "robot_radius", "turn_rate_max"):
         _positive(f"world.{key}", getattr(w, key))
     # A memory cell smaller than the robot itself cannot be told apart by where the robot is.
     max_grid = math.floor(w.size / (2.0 * w.robot_radius))
@@ -111,6 +111,9 @@ def validate(c: MuseumConfig) -> None:
         _fail("targets.speed", f"{t.speed} m/s moves {t.speed * w.dt} m per step (world.dt), must be < world.size")
     _positive("targets.turn_rate", t.turn_rate)
     _unit("targets.preference", t.preference)
+    _unit("targets.pause_prob", t.pause_prob)
+    if t.pause_prob > 0.0:
+        _positive("targets.pause_mean", t.pause_mean)
     if len(t.preferred_area) != 4:
         _fail("targets.preferred_area", f"must be [row0, row1, col0, col1], got {t.preferred_area}")
     r0, r1, c0, c1 = t.preferred_area
@@ -127,14 +130,21 @@ def validate(c: MuseumConfig) -> None:
 
     for key in ("ro1", "ro2", "ro3", "rr1", "rr2"):
         _positive(f"tracker.{key}", getattr(tr, key))
-    if not tr.ro1 < tr.ro2 < tr.ro3 <= w.sensor_range:
-        _fail("tracker.ro1/ro2/ro3", f"need ro1 < ro2 < ro3 <= world.sensor_range ({w.sensor_range}), "
+    # With scale_to_sensor the breakpoints and the good range are given for that sensor range.
+    if tr.scale_to_sensor is not None:
+        _positive("tracker.scale_to_sensor", tr.scale_to_sensor)
+    k = 1.0 if tr.scale_to_sensor is None else w.sensor_range / tr.scale_to_sensor
+    scaled = "" if k == 1.0 else f" (scaled by world.sensor_range / tracker.scale_to_sensor = {k:g})"
+    if not tr.ro1 < tr.ro2 < tr.ro3 <= w.sensor_range / k:
+        _fail("tracker.ro1/ro2/ro3", f"need ro1 < ro2 < ro3 <= world.sensor_range ({w.sensor_range}){scaled}, "
               f"got {tr.ro1}, {tr.ro2}, {tr.ro3}")
+    _unit("tracker.edge_pull", tr.edge_pull)
     if not tr.rr1 < tr.rr2:
         _fail("tracker.rr1/rr2", f"need rr1 < rr2, got {tr.rr1}, {tr.rr2}")
     _unit("tracker.reduction_ratio", tr.reduction_ratio)
-    if tr.good_range is not None and not 0.0 < tr.good_range <= w.sensor_range:
-        _fail("tracker.good_range", f"must be in (0, world.sensor_range={w.sensor_range}] or null, got {tr.good_range}")
+    if tr.good_range is not None and not 0.0 < tr.good_range * k <= w.sensor_range:
+        _fail("tracker.good_range", f"must be in (0, world.sensor_range={w.sensor_range}]{scaled} or null, "
+              f"got {tr.good_range}")
 
     _positive("search_policy.preference_add", s.preference_add)
     _positive("search_policy.preference_sub", s.preference_sub)
@@ -142,6 +152,7 @@ def validate(c: MuseumConfig) -> None:
         _fail("search_policy.reselect_every", f"must be >= 0 steps (0 = only on arrival), got {s.reselect_every}")
     if s.arrive_radius is not None:
         _positive("search_policy.arrive_radius", s.arrive_radius)
+    _positive("search_policy.walk_turn_rate", s.walk_turn_rate)
     if s.impl is not None and s.memory is not Memory.local:
         _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
     for key, spec in (("tracker.impl", tr.impl), ("search_policy.impl", s.impl)):

@@ -47,7 +47,7 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, 
     """Run one episode in the given state (fresh from `new_state`), writing `out`. Robots draw
     from `rng`, targets from `trng` (params.TARGET_STREAM)."""
     L, every = fp[F.SIZE], ip[I.TRAJ_EVERY]
-    place_robots(starts, L, obstacles, rng, rob.x, rob.y)
+    place_robots(ip, starts, L, obstacles, rng, rob.x, rob.y, rob.th)
     for i in range(rob.x.shape[0]):
         rob.gx[i], rob.gy[i] = rob.x[i], rob.y[i]
     place_targets(fp, ip, obstacles, trng, tgt)
@@ -55,7 +55,8 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, 
         if nb.n > 1:
             bin_robots(rob, nb)
         sense(t, fp, ip, nb, rob, tgt, mem, out.acc)
-        switch_modes(t, rob.nsensed, rob.mode, rob.search_start, rob.next_select, out.acc)
+        switch_modes(t, rob.nsensed, rob.fresh, rob.mode, rob.search_start, rob.next_select, rob.phase,
+                     rob.phase_start, rob.cause, rob.first_find, rob.saw_step, tgt.state, out.acc)
         if every > 0 and t % every == 0:
             record(t // every, ip, rob, tgt, mem, out)
         if ip[I.MEMORY] != Memory.none:
@@ -67,9 +68,9 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, 
         for i in range(rob.x.shape[0]):
             x, y = rob.x[i], rob.y[i]
             fx, fy = boundary_force(x, y, rob.fx[i], rob.fy[i], fp[F.RR1], fp[F.RR2], L, obstacles)
-            rob.x[i], rob.y[i] = step_robot(x, y, fx, fy, fp[F.VMAX], L, obstacles)
+            rob.x[i], rob.y[i], rob.th[i] = step_robot(x, y, rob.th[i], fx, fy, ip, fp, obstacles)
         move_targets(t + 1, fp, ip, doors, obstacles, trng, tgt)
-    finish(ip, out.acc, out.min_d2[0], rob.mode, rob.search_start, mem.visits, out.metrics)
+    finish(ip, out.acc, out.min_d2[0], rob.mode, rob.search_start, rob.first_find, mem.visits, out.metrics)
     for c in range(mem.visits.shape[0]):
         out.visits[c] = mem.visits[c]
     if ip[I.MEMORY] != Memory.none:

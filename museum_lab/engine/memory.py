@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 
-from ..config.schema import Memory, TieBreak
+from ..config.schema import Baseline, Memory, TieBreak
 from ..model.params import F, I, Mode
 from .jit import leaf, stage
-from .rules import argmax_cell, eq1, local_score, memory_update, u01
+from .rules import argmax_cell, eq1, local_score, memory_update, u01, walk
 from .space import cell_box
 
 
@@ -76,6 +76,12 @@ def refresh_shared(mem):
 @stage
 def select_goals(t, fp, ip, rng, rob, mem):
     memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], ip[I.GRID]
+    if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
+        for i in range(rob.x.shape[0]):
+            if rob.mode[i] == Mode.SEARCH:
+                walk(t, i, fp, rng, rob.x[i], rob.y[i], rob.hx, rob.hy, rob.next_select)
+                rob.gx[i], rob.gy[i] = rob.x[i] + rob.hx[i], rob.y[i] + rob.hy[i]
+        return
     nearest = ip[I.TIE] == TieBreak.nearest
     due = rob.due
     n_due = 0

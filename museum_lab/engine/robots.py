@@ -11,7 +11,7 @@ import numpy as np
 from ..config.schema import Memory
 from ..model.params import A, F, I, Where
 from .jit import stage
-from .rules import attraction, goal_pull, repulsion, weight
+from .rules import attraction, goal_pull, note_sensed, repulsion, weight
 from .space import axis_cell, grid_cell
 
 
@@ -47,7 +47,7 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
     n_obs, n_in, n_sensed = 0, 0, 0
     stamp = ip[I.MEMORY] != Memory.none
     for i in range(rob.x.shape[0]):
-        rob.nsensed[i], rob.good[i] = 0, 0
+        rob.nsensed[i], rob.good[i], rob.fresh[i] = 0, 0, 0
         rob.near_d[i], rob.ax[i], rob.ay[i] = np.inf, 0.0, 0.0
     for j in range(tgt.x.shape[0]):
         if tgt.state[j] == Where.OUTSIDE:
@@ -68,6 +68,7 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
         for s in range(n):
             i = tgt.who[s]
             attract(i, tgt.wd[s], tgt.wdx[s], tgt.wdy[s], dmin, n, fp, ip, rob)
+            note_sensed(i, j, t, rob.mode, rob.phase, rob.saw_step, rob.saw_phase, rob.fresh)
             if stamp:
                 mem.seen[i, c] = t
         n_in += 1
@@ -90,7 +91,7 @@ def attract(i, d, dx, dy, dmin, n_sensing, fp, ip, rob):
         rob.near_d[i], rob.near_dx[i], rob.near_dy[i] = d, dx, dy
     if d > 0.0:
         w = weight(d, dmin, n_sensing, ip[I.WEIGHTING], fp[F.RATIO])
-        a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR])
+        a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
         rob.ax[i] += w * a * dx / d
         rob.ay[i] += w * a * dy / d
 
@@ -105,7 +106,7 @@ def drive_force(i, fp, ip, rob):
         if ip[I.CONDITIONAL] == 1 and rob.good[i] == 0:
             d = rob.near_d[i]
             if d > 0.0:
-                a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR])
+                a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
                 fx += 1.0 * a * rob.near_dx[i] / d
                 fy += 1.0 * a * rob.near_dy[i] / d
         else:

@@ -15,7 +15,7 @@ goal_pull = _rules.goal_pull
 
 _motion = compile_rules(motion, stages=("place_targets", "move_targets"))
 place_robots, place_targets, move_targets = _motion.place_robots, _motion.place_targets, _motion.move_targets
-boundary_force, step_robot = _motion.boundary_force, _motion.step_robot
+boundary_force, step_robot, walk = _motion.boundary_force, _motion.step_robot, _motion.walk
 
 _metrics = compile_rules(metrics, stages=("switch_modes", "finish"))
-switch_modes, finish = _metrics.switch_modes, _metrics.finish
+note_sensed, switch_modes, finish = _metrics.note_sensed, _metrics.switch_modes, _metrics.finish

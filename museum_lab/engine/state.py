@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model.params import F, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Mode, Where, n_frames
+from ..model.params import F, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Where, n_frames
 from .space import grid_edges, neighbour_grid_size, NEIGHBOURS_AUTO
 
 
@@ -33,6 +33,16 @@ class Robots(NamedTuple):
     fx: np.ndarray  # total force
     fy: np.ndarray
     due: np.ndarray  # scratch: robots choosing a goal this step
+    th: np.ndarray  # heading (differential drive)
+    hx: np.ndarray  # random-walk search direction (search_policy.baseline = walk)
+    hy: np.ndarray
+    fresh: np.ndarray  # 1 if a target sensed this step was not tracked in the last track phase
+    phase: np.ndarray  # track phases begun
+    phase_start: np.ndarray  # step the current track phase began
+    cause: np.ndarray  # params.Loss: why the current search began
+    first_find: np.ndarray  # step of the first sensed target (-1: none yet)
+    saw_step: np.ndarray  # (R, T) last step the robot sensed the target
+    saw_phase: np.ndarray  # (R, T) the track phase in which it last sensed it
 
 
 class Targets(NamedTuple):
@@ -48,6 +58,7 @@ class Targets(NamedTuple):
     x1: np.ndarray
     y0: np.ndarray
     y1: np.ndarray
+    paused: np.ndarray  # 1 while pausing at the end of a leg (stop-and-go visitors)
     who: np.ndarray  # scratch, one target at a time: robots sensing it, distance, offset
     wd: np.ndarray
     wdx: np.ndarray
@@ -116,10 +127,12 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
                     cell=i())
     rob = Robots(x=f(), y=f(), gx=f(), gy=f(), mode=i(value=Mode.SEARCH), search_start=i(),
                  next_select=i(), nsensed=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
-                 ax=f(), ay=f(), fx=f(), fy=f(), due=i())
+                 ax=f(), ay=f(), fx=f(), fy=f(), due=i(), th=f(), hx=f(), hy=f(), fresh=i(), phase=i(),
+                 phase_start=i(), cause=i(value=Loss.START), first_find=i(value=-1),
+                 saw_step=np.full((R, T), -1, np.int64), saw_phase=np.full((R, T), -1, np.int64))
     tgt = Targets(x=f(T), y=f(T), vx=f(T), vy=f(T), state=i(T, Where.OUTSIDE), leg_end=i(T),
                   life_end=i(T), cell=index(T), x0=np.full(T, np.inf), x1=f(T),
-                  y0=f(T), y1=f(T), who=index(), wd=f(), wdx=f(), wdy=f())
+                  y0=f(T), y1=f(T), paused=i(T), who=index(), wd=f(), wdx=f(), wdy=f())
     # Quotients up to the far side of a sensor box come from the table; beyond it floor_div divides.
     n_edges = g + int(p.fp[F.SENSOR] / cell) + 3
     mem = Tables(F1=np.zeros((R, C)), F2=np.zeros((R, C)), seen=np.full((R, C), -1, np.int64),

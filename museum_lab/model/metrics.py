@@ -5,19 +5,55 @@ from __future__ import annotations
 
 import math
 
-from .params import A, I, M, Mode
+from .params import A, I, Loss, M, Mode, Where
 
 
-def switch_modes(t, nsensed, mode, search_start, next_select, acc) -> None:
-    """A searching robot that senses a target tracks it, ending a search of t - start steps; a
-    tracking robot that senses none searches again from step t (choosing a goal at once)."""
+def note_sensed(i, j, t, mode, phase, saw_step, saw_phase, fresh) -> None:
+    """Robot i senses target j at step t. A searching robot that senses a target it did not track
+    in its last track phase has found a new one; otherwise it re-acquires. `phase[i]` counts the
+    track phases the robot has begun; `saw_phase[i, j]` is the last one in which it sensed j."""
+    if mode[i] == Mode.SEARCH:
+        if saw_phase[i, j] != phase[i]:
+            fresh[i] = 1
+        saw_phase[i, j] = phase[i] + 1  # the phase this sensing begins
+    else:
+        saw_phase[i, j] = phase[i]
+    saw_step[i, j] = t
+
+
+def switch_modes(t, nsensed, fresh, mode, search_start, next_select, phase, phase_start, cause,
+                 first_find, saw_step, state, acc) -> None:
+    """A searching robot that senses a target tracks it, ending a search of t - start steps
+    (counted as a new find or a re-acquisition, and apart if it began with an exit); a tracking
+    robot that senses none searches again from step t (choosing a goal at once). The loss is an
+    exit when a target it sensed in its last tracking step has left the museum, else a drift."""
     for i in range(len(mode)):
         if nsensed[i] > 0:
             if mode[i] == Mode.SEARCH:
-                acc[A.SEARCH_STEPS] += t - search_start[i]
+                steps = t - search_start[i]
+                acc[A.SEARCH_STEPS] += steps
                 acc[A.SEARCHES] += 1
+                if fresh[i] == 1:
+                    acc[A.NEW_STEPS] += steps
+                    acc[A.NEW_SEARCHES] += 1
+                else:
+                    acc[A.REACQUISITIONS] += 1
+                if cause[i] == Loss.EXIT:
+                    acc[A.EXIT_STEPS] += steps
+                    acc[A.EXIT_SEARCHES] += 1
+                if first_find[i] < 0:
+                    first_find[i] = t
                 mode[i] = Mode.TRACK
+                phase[i] += 1
+                phase_start[i] = t
         elif mode[i] == Mode.TRACK:
+            cause[i] = Loss.DRIFT
+            for j in range(len(state)):
+                if saw_step[i, j] == t - 1 and state[j] == Where.OUTSIDE:
+                    cause[i] = Loss.EXIT
+            acc[A.LOSSES_EXIT if cause[i] == Loss.EXIT else A.LOSSES_DRIFT] += 1
+            acc[A.PHASE_STEPS] += t - phase_start[i]
+            acc[A.PHASES] += 1
             mode[i] = Mode.SEARCH
             search_start[i] = t
             next_select[i] = t
@@ -25,9 +61,13 @@ def switch_modes(t, nsensed, mode, search_start, next_select, acc) -> None:
             acc[A.TRACKING] += 1
 
 
-def finish(ip, acc, min_d2, mode, search_start, visits, m) -> None:
-    """Write the episode's results into `m` (NaN where undefined: ss with no completed search,
-    pf with no target-steps, the minimum distance of a single robot)."""
+def _ratio(num, den):
+    return num / den if den > 0 else math.nan
+
+
+def finish(ip, acc, min_d2, mode, search_start, first_find, visits, m) -> None:
+    """Write the episode's results into `m` (NaN where undefined: a mean over no events, pf with
+    no target-steps, the minimum distance of a single robot)."""
     R, T, g, steps = ip[I.ROBOTS], ip[I.TARGETS], ip[I.GRID], ip[I.STEPS]
     m[M.P] = acc[A.OBSERVED] / steps
     m[M.A] = m[M.P] / T
@@ -37,18 +77,28 @@ def finish(ip, acc, min_d2, mode, search_start, visits, m) -> None:
     if R > 1:
         m[M.MIN_ROBOT_DIST] = math.sqrt(min_d2)
     m[M.CLOSE_STEPS] = acc[A.CLOSE]
-    if acc[A.SEARCHES] > 0:
-        m[M.SS_MEAN] = acc[A.SEARCH_STEPS] / acc[A.SEARCHES]
+    m[M.SS_MEAN] = _ratio(acc[A.SEARCH_STEPS], acc[A.SEARCHES])
     m[M.N_SEARCHES] = acc[A.SEARCHES]
     # Searches still open at the end are censored: counted apart, never mixed into ss.
-    n_open, open_sum = 0, 0
+    n_open, open_sum, n_found, found_sum = 0, 0, 0, 0
     for i in range(R):
         if mode[i] == Mode.SEARCH:
             n_open += 1
             open_sum += steps - search_start[i]
+        if first_find[i] >= 0:
+            n_found += 1
+            found_sum += first_find[i]
     m[M.N_CENSORED] = n_open
-    if n_open > 0:
-        m[M.CENSORED_STEPS_MEAN] = open_sum / n_open
+    m[M.CENSORED_STEPS_MEAN] = _ratio(open_sum, n_open)
+    m[M.SS_NEW] = _ratio(acc[A.NEW_STEPS], acc[A.NEW_SEARCHES])
+    m[M.N_NEW] = acc[A.NEW_SEARCHES]
+    m[M.REACQUISITIONS] = acc[A.REACQUISITIONS]
+    m[M.SS_EXIT] = _ratio(acc[A.EXIT_STEPS], acc[A.EXIT_SEARCHES])
+    m[M.LOSSES_EXIT] = acc[A.LOSSES_EXIT]
+    m[M.LOSSES_DRIFT] = acc[A.LOSSES_DRIFT]
+    m[M.DRIFT_FRACTION] = _ratio(acc[A.LOSSES_DRIFT], acc[A.LOSSES_EXIT] + acc[A.LOSSES_DRIFT])
+    m[M.TRACK_PHASE_MEAN] = _ratio(acc[A.PHASE_STEPS], acc[A.PHASES])
+    m[M.FIRST_FIND_MEAN] = _ratio(found_sum, n_found)
     # pf: visit frequency of the preferred grids over their uniform expectation (paper 3.2).
     total = 0
     for c in range(g * g):

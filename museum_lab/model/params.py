@@ -15,15 +15,19 @@ from ..config.schema import METRIC_NAMES, Memory, MuseumConfig
 
 # Slots of the arrays the engine and the reference share (IntEnum members compile to constants).
 F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY1 STAY ABSENCE SPREAD
-                    RO1 RO2 RO3 SENSOR RR1 RR2 RATIO GOOD2 ADD SUB ARRIVE2""", start=0)  # float parameters
+                    RO1 RO2 RO3 SENSOR RR1 RR2 RATIO GOOD2 ADD SUB ARRIVE2
+                    EDGE PAUSE_PROB PAUSE_MEAN TURN_MAX WALK_TURN""", start=0)  # float parameters
 # integer parameters; the codes stored in them are the config enums' values
 I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
-                    TRAJ_EVERY PR0 PR1 PC0 PC1""", start=0)  # noqa: E741
+                    TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE""", start=0)  # noqa: E741
 M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
 # Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
 # robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
-# diameter, steps of the completed searches, completed searches.
-A = IntEnum("A", "OBSERVED INSIDE SENSED TRACKING CLOSE SEARCH_STEPS SEARCHES", start=0)
+# diameter, steps and count of the completed searches, of those ending on a new target, of those
+# begun by an exit; re-acquisitions; losses by cause; steps and count of completed track phases.
+A = IntEnum("A", """OBSERVED INSIDE SENSED TRACKING CLOSE SEARCH_STEPS SEARCHES NEW_STEPS NEW_SEARCHES
+                    EXIT_STEPS EXIT_SEARCHES REACQUISITIONS LOSSES_EXIT LOSSES_DRIFT PHASE_STEPS PHASES""",
+            start=0)
 N_FP, N_IP, N_METRICS, N_ACC = len(F), len(I), len(M), len(A)
 
 
@@ -31,6 +35,13 @@ class Mode(IntEnum):
     """A robot's state (paper 1.1: a robot that senses a target tracks it)."""
     SEARCH = 0
     TRACK = 1
+
+
+class Loss(IntEnum):
+    """Why a robot's current search began."""
+    START = 0  # the episode's start
+    EXIT = 1  # a target it tracked left the museum
+    DRIFT = 2  # every target it tracked is still inside, out of sensor range
 
 
 class Where(IntEnum):
@@ -66,7 +77,9 @@ def pack(c: MuseumConfig) -> KernelParams:
     if memory == Memory.shared and not s.communication:
         memory = Memory.local  # shared memory needs communication; without it each robot keeps its own F
     arrive = s.arrive_radius if s.arrive_radius is not None else 0.5 * cell
-    good2 = -1.0 if tr.good_range is None else tr.good_range * tr.good_range
+    k = 1.0 if tr.scale_to_sensor is None else w.sensor_range / tr.scale_to_sensor
+    good = None if tr.good_range is None else tr.good_range * k
+    good2 = -1.0 if good is None else good * good
 
     fp = np.zeros(N_FP)
     fp[F.SIZE] = w.size
@@ -83,12 +96,16 @@ def pack(c: MuseumConfig) -> KernelParams:
     fp[F.STAY] = t.stay_mean
     fp[F.ABSENCE] = t.absence_mean
     fp[F.SPREAD] = t.time_spread
-    fp[F.RO1], fp[F.RO2], fp[F.RO3] = tr.ro1, tr.ro2, tr.ro3
+    fp[F.RO1], fp[F.RO2], fp[F.RO3] = tr.ro1 * k, tr.ro2 * k, tr.ro3 * k
     fp[F.RR1], fp[F.RR2] = tr.rr1, tr.rr2
     fp[F.RATIO] = tr.reduction_ratio
     fp[F.GOOD2] = good2
     fp[F.ADD], fp[F.SUB] = s.preference_add, s.preference_sub
     fp[F.ARRIVE2] = arrive * arrive
+    fp[F.EDGE] = tr.edge_pull
+    fp[F.PAUSE_PROB], fp[F.PAUSE_MEAN] = t.pause_prob, t.pause_mean
+    fp[F.TURN_MAX] = w.turn_rate_max * w.dt  # rad per step
+    fp[F.WALK_TURN] = s.walk_turn_rate * w.dt  # heading changes per step
 
     ip = np.zeros(N_IP, dtype=np.int64)
     ip[I.ROBOTS] = w.robots
@@ -105,6 +122,8 @@ def pack(c: MuseumConfig) -> KernelParams:
     ip[I.STEPS] = c.steps
     ip[I.TRAJ_EVERY] = m.trajectory_every
     ip[I.PR0], ip[I.PR1], ip[I.PC0], ip[I.PC1] = r0, r1, c0, c1
+    ip[I.SPEED_LAW], ip[I.KINEMATICS] = w.speed_law, w.kinematics
+    ip[I.LEGS], ip[I.BASELINE] = t.legs, s.baseline
 
     return KernelParams(
         fp=fp,

@@ -17,9 +17,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..config.schema import Memory, TieBreak
+from ..config.schema import Baseline, Memory, TieBreak
 from . import metrics, motion
-from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Mode, Where,
+from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Where,
                      n_frames)
 from .rules import argmax_cell, attraction, eq1, goal_pull, local_score, memory_update, repulsion, weight
 from .stream import MASK, u01
@@ -45,15 +45,21 @@ class Episode:
         self.C = self.grid * self.grid
         R, T, C = self.R, self.T, self.C
 
-        self.rx, self.ry = [0.0] * R, [0.0] * R
-        motion.place_robots(p.starts, fp[F.SIZE], self.obstacles, self.rng, self.rx, self.ry)
+        self.rx, self.ry, self.th = [0.0] * R, [0.0] * R, [0.0] * R
+        motion.place_robots(ip, p.starts, fp[F.SIZE], self.obstacles, self.rng, self.rx, self.ry, self.th)
         self.mode = [Mode.SEARCH] * R
         self.search_start = [0] * R
         self.next_select = [0] * R
         self.gx, self.gy = list(self.rx), list(self.ry)
+        self.hx, self.hy = [0.0] * R, [0.0] * R
+        # what the search metrics count (model/metrics.py)
+        self.fresh, self.phase, self.phase_start = [0] * R, [0] * R, [0] * R
+        self.cause, self.first_find = [Loss.START] * R, [-1] * R
+        self.saw_step, self.saw_phase = np.full((R, T), -1, np.int64), np.full((R, T), -1, np.int64)
 
         self.tgt = SimpleNamespace(x=[0.0] * T, y=[0.0] * T, vx=[0.0] * T, vy=[0.0] * T,
-                                   state=[Where.OUTSIDE] * T, leg_end=[0] * T, life_end=[0] * T)
+                                   state=[Where.OUTSIDE] * T, leg_end=[0] * T, life_end=[0] * T,
+                                   paused=[0] * T)
         motion.place_targets(fp, ip, self.obstacles, self.trng, self.tgt)
 
         self.F1, self.F2 = np.zeros((R, C)), np.zeros((R, C))  # each robot's table (Section 1.2.1)
@@ -75,6 +81,7 @@ class Episode:
         sensed = [[] for _ in range(self.R)]
         count, dmin = [0] * self.T, [math.inf] * self.T
         tgt = self.tgt
+        self.fresh = [0] * self.R
         for i in range(self.R):
             for j in range(self.T):
                 if tgt.state[j] == Where.OUTSIDE:
@@ -84,6 +91,7 @@ class Episode:
                 if d2 <= self.fp[F.SENSOR2]:
                     d = math.sqrt(d2)
                     sensed[i].append((j, d, dx, dy))
+                    metrics.note_sensed(i, j, t, self.mode, self.phase, self.saw_step, self.saw_phase, self.fresh)
                     count[j] += 1
                     dmin[j] = min(d, dmin[j])
         acc = self.acc
@@ -96,8 +104,9 @@ class Episode:
         return sensed, count, dmin
 
     def switch_modes(self, t: int, sensed) -> None:
-        metrics.switch_modes(t, [len(s) for s in sensed], self.mode, self.search_start, self.next_select,
-                             self.acc)
+        metrics.switch_modes(t, [len(s) for s in sensed], self.fresh, self.mode, self.search_start,
+                             self.next_select, self.phase, self.phase_start, self.cause, self.first_find,
+                             self.saw_step, self.tgt.state, self.acc)
 
     def record(self, frame: int, traj_r, traj_t, traj_g) -> None:
         tgt = self.tgt
@@ -147,6 +156,12 @@ class Episode:
         random point (no memory), their own argmax p (local), or together the argmax g (shared)."""
         fp, ip = self.fp, self.ip
         memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], self.grid
+        if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
+            for i in range(self.R):
+                if self.mode[i] == Mode.SEARCH:
+                    motion.walk(t, i, fp, self.rng, self.rx[i], self.ry[i], self.hx, self.hy, self.next_select)
+                    self.gx[i], self.gy[i] = self.rx[i] + self.hx[i], self.ry[i] + self.hy[i]
+            return
         due = []
         for i in range(self.R):
             if self.mode[i] != Mode.SEARCH:
@@ -195,7 +210,7 @@ class Episode:
             for j, d, dx, dy in use:
                 if d > 0.0:
                     w = 1.0 if follow_nearest else self.weight(d, dmin[j], count[j], ip[I.WEIGHTING], fp[F.RATIO])
-                    a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR])
+                    a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
                     fx += w * a * dx / d
                     fy += w * a * dy / d
         else:
@@ -233,10 +248,9 @@ class Episode:
                                       self.obstacles) for i, (fx, fy) in enumerate(forces)]
 
     def step_robots(self, forces) -> None:
-        fp = self.fp
         for i, (fx, fy) in enumerate(forces):
-            self.rx[i], self.ry[i] = motion.step_robot(self.rx[i], self.ry[i], fx, fy, fp[F.VMAX], fp[F.SIZE],
-                                                       self.obstacles)
+            self.rx[i], self.ry[i], self.th[i] = motion.step_robot(self.rx[i], self.ry[i], self.th[i], fx, fy,
+                                                                   self.ip, self.fp, self.obstacles)
 
     def step(self, t: int, traj=None) -> None:
         sensed, count, dmin = self.sense(t)
@@ -252,7 +266,8 @@ class Episode:
 
     def finish(self) -> np.ndarray:
         out = np.full(N_METRICS, np.nan)
-        metrics.finish(self.ip, self.acc, self.min_d2, self.mode, self.search_start, self.visits, out)
+        metrics.finish(self.ip, self.acc, self.min_d2, self.mode, self.search_start, self.first_find, self.visits,
+                       out)
         return out
 
 

@@ -12,9 +12,10 @@ import math
 from ..config.schema import Weighting
 
 
-def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float) -> float:
-    """Fig. 1a (Parker's piecewise-linear form): -1 -> 0 on [0, Ro1] (too close pushes away),
-    0 -> 1 on [Ro1, Ro2], 1 on [Ro2, Ro3], 1 -> 0 on [Ro3, sensor range], 0 beyond."""
+def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float, edge: float) -> float:
+    """Fig. 1a (piecewise linear): -1 -> 0 on [0, Ro1] (too close pushes away), 0 -> 1 on
+    [Ro1, Ro2], 1 on [Ro2, Ro3], then linear from 1 at Ro3 to `edge` at the sensor edge (the
+    figure is missing: 0 is Parker's taper, 1 holds the pull to the edge), 0 beyond."""
     if d <= ro1:
         return d / ro1 - 1.0
     if d <= ro2:
@@ -22,7 +23,7 @@ def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float) -> f
     if d <= ro3:
         return 1.0
     if d <= sensor:
-        return (sensor - d) / (sensor - ro3)
+        return (sensor - d) / (sensor - ro3) * (1.0 - edge) + edge
     return 0.0
 
 
