@@ -8,6 +8,12 @@ which must exit non-zero and leave the outputs root empty.
 
 from __future__ import annotations
 
+import copy
+import functools
+import math
+import typing
+from dataclasses import fields, is_dataclass
+
 import pytest
 from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import HydraException
@@ -127,6 +133,9 @@ BAD = {
     "ci level of 1": (["metrics.ci_level=1.0"], ["metrics.ci_level", "(0, 1)"]),
     "negative trajectory period": (["metrics.trajectory_every=-1"], ["metrics.trajectory_every", ">= 0"]),
     "name with a slash": (["name=a/b"], ["name", "directory name"]),
+    # values whose arithmetic in the checks overflowed (an OverflowError, and a job folder left behind)
+    "subnormal robot radius": (["world.robot_radius=1e-320"], ["world.robot_radius", ">= 1e-06 m"]),
+    "astronomic arena": (["world.doors=[]", "world.size=1e308"], ["world.size", "<= 10000 m"]),
 }
 
 
@@ -136,6 +145,52 @@ def rejection(overrides) -> str:
         to_schema(compose_cfg(*overrides))
     e = info.value
     return f"{e}\n{e.__cause__ or ''}"
+
+
+def _numeric_keys(cls=schema.MuseumConfig, prefix=""):
+    """(key, type) of every number in the schema."""
+    hints = typing.get_type_hints(cls)
+    for f in fields(cls):
+        if is_dataclass(hints[f.name]):
+            yield from _numeric_keys(hints[f.name], f"{prefix}{f.name}.")
+        elif hints[f.name] in (int, float, typing.Optional[float]):
+            yield f"{prefix}{f.name}", int if hints[f.name] is int else float
+
+
+def _set(c: schema.MuseumConfig, key: str, value) -> schema.MuseumConfig:
+    c = copy.deepcopy(c)
+    *path, name = key.split(".")
+    setattr(functools.reduce(getattr, path, c), name, value)
+    return c
+
+
+EXTREMES = {float: (1e-320, 5e-324, 1e308, -1e308, math.inf, -math.inf), int: (10 ** 30, -(10 ** 30), 2 ** 63)}
+# Lists of numbers: each extreme as every coordinate, and as a radius.
+LIST_EXTREMES = {"world.doors": (float, lambda v: [[v, 0.0]]), "world.obstacles": (float, lambda v: [[2.5, 2.5, v]]),
+                 "world.robot_starts": (float, lambda v: [[v, v]] * 3),
+                 "targets.preferred_area": (int, lambda v: [0, v, 0, v])}
+
+
+def test_extreme_numbers_anywhere_are_rejected_as_config_errors():
+    """Nothing but a ConfigError leaves validation (Preflight stops a job only on that), whatever
+    the number in whichever key, with and without doors. The values are typed as the schema merge
+    leaves them."""
+    keys = dict(_numeric_keys())
+    assert {"world.robot_radius", "tracker.good_range", "steps"} <= set(keys)
+    cases = [(k, v) for k, kind in keys.items() for v in EXTREMES[kind]]
+    cases += [(k, make(v)) for k, (kind, make) in LIST_EXTREMES.items() for v in EXTREMES[kind]]
+    no_doors = _set(schema.MuseumConfig(), "world.doors", [])
+    escaped = []
+    for key, value in cases:
+        for base in (schema.MuseumConfig(), no_doors):
+            try:
+                to_schema(_set(base, key, value))
+            except ConfigError:
+                pass
+            except Exception as e:  # noqa: BLE001 - the point: nothing else may escape
+                doors = "default" if base.world.doors else "[]"
+                escaped.append(f"{key}={value!r} (doors={doors}): {type(e).__name__}: {e}")
+    assert not escaped, "\n".join(escaped)
 
 
 @pytest.mark.parametrize("case", list(BAD))
@@ -162,6 +217,8 @@ CLI = {
                                     "good range beyond sensor"),
     "sweep, one group option unknown": (["-m", "tracker=pure,bogus"], "unknown tracker option"),
     "sweep, plus key": (["-m", "hydra/launcher=basic", "+metrics.extra=1,2"], "plus new key metrics"),
+    "single run, subnormal robot radius": (["world.robot_radius=1e-320"], "subnormal robot radius"),
+    "single run, astronomic arena": (["world.size=1e308", "world.doors=[]"], "astronomic arena"),
 }
 
 
@@ -182,6 +239,8 @@ def test_cli_exits_nonzero_naming_the_key_and_writes_nothing(case, cli_runs):
     assert key in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
     assert list(outputs.iterdir()) == []  # no job dir, no multirun.yaml, no log
+    if CLI[case][1] != "typo world":  # Hydra's own composition error exits 1
+        assert done.returncode == 2, done.stderr
     if "-m" in CLI[case][0]:
         # Preflight rejected the sweep (exit 2) before Hydra's sweeper wrote anything
         assert done.returncode == 2 and "[sweep job:" in done.stderr, done.stderr

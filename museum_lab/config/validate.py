@@ -18,6 +18,12 @@ from .plugins import check as check_plugin
 from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 
 
+# Bounds that keep every check's arithmetic finite: Preflight stops a job only on a ConfigError, and
+# Hydra turns any other exception in a callback (an OverflowError) into a warning and runs the job.
+MAX_SIZE = 1e4  # m: far beyond any building
+MIN_ROBOT_RADIUS = 1e-6  # m: world.size / (2 * robot_radius) stays finite
+
+
 class ConfigError(ValueError):
     """A config value that cannot be simulated; the message names the key."""
 
@@ -68,6 +74,10 @@ def validate(c: MuseumConfig) -> None:
     w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
     for key in ("size", "dt", "sensor_range", "robot_speed", "robot_radius"):
         _positive(f"world.{key}", getattr(w, key))
+    if w.size > MAX_SIZE:
+        _fail("world.size", f"must be <= {MAX_SIZE:g} m, got {w.size}")
+    if w.robot_radius < MIN_ROBOT_RADIUS:
+        _fail("world.robot_radius", f"must be >= {MIN_ROBOT_RADIUS:g} m, got {w.robot_radius}")
     # A memory cell smaller than the robot itself cannot be told apart by where the robot is.
     max_grid = math.floor(w.size / (2.0 * w.robot_radius))
     if not 1 <= w.grid <= max_grid:
