@@ -136,6 +136,8 @@ BAD = {
     # values whose arithmetic in the checks overflowed (an OverflowError, and a job folder left behind)
     "subnormal robot radius": (["world.robot_radius=1e-320"], ["world.robot_radius", ">= 1e-06 m"]),
     "astronomic arena": (["world.doors=[]", "world.size=1e308"], ["world.size", "<= 10000 m"]),
+    # a headline that is not recorded (the job ran, then failed on the missing summary entry)
+    "headline not recorded": (["metrics.record=[pf]"], ["metrics.headline", "metrics.record=['pf']"]),
 }
 
 
@@ -219,6 +221,7 @@ CLI = {
     "sweep, plus key": (["-m", "hydra/launcher=basic", "+metrics.extra=1,2"], "plus new key metrics"),
     "single run, subnormal robot radius": (["world.robot_radius=1e-320"], "subnormal robot radius"),
     "single run, astronomic arena": (["world.size=1e308", "world.doors=[]"], "astronomic arena"),
+    "single run, headline not recorded": (["metrics.record=[pf]"], "headline not recorded"),
 }
 
 

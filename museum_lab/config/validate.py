@@ -165,6 +165,9 @@ def validate(c: MuseumConfig) -> None:
         _fail("metrics.record", f"unknown metric(s) {unknown}; allowed: {list(METRIC_NAMES)}")
     if m.headline not in METRIC_NAMES:
         _fail("metrics.headline", f"unknown metric {m.headline!r}; allowed: {list(METRIC_NAMES)}")
+    if m.headline not in m.record:
+        _fail("metrics.headline", f"{m.headline!r} is printed for every job, so metrics.record must "
+              f"include it, got metrics.record={list(m.record)}")
     if not 0.0 < m.ci_level < 1.0:
         _fail("metrics.ci_level", f"must be in (0, 1), got {m.ci_level}")
     if m.trajectory_every < 0:
