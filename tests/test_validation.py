@@ -19,7 +19,8 @@ from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import HydraException
 
 from museum_lab.config import schema
-from museum_lab.config.validate import ConfigError, to_schema, validate
+from museum_lab.config.validate import FIGURES_DIR, ConfigError, to_schema, validate
+from museum_lab.report import aggregate
 
 DOOR_IN_ROOM = "world.doors=[[2.0,2.0]]"
 # id -> (overrides, substrings the message must contain: the key first, then the allowed range)
@@ -138,6 +139,15 @@ BAD = {
     "astronomic arena": (["world.doors=[]", "world.size=1e308"], ["world.size", "<= 10000 m"]),
     # a headline that is not recorded (the job ran, then failed on the missing summary entry)
     "headline not recorded": (["metrics.record=[pf]"], ["metrics.headline", "metrics.record=['pf']"]),
+    # names that leave the outputs root or that aggregation skips
+    "name dot dot": (["name=.."], ["name", "directory name"]),
+    "name dot": (["name=."], ["name", "directory name"]),
+    "hidden name": (["name=.hidden"], ["name", "not starting with '.'"]),
+    "name of the figures folder": (["name=figures"], ["name", "'figures'"]),
+    "name of the figures folder, capitalised": (["name=Figures"], ["name", "'figures'"]),
+    "empty name": (["name=''"], ["name", "directory name"]),
+    "name with a space": (["name='my run'"], ["name", "letters, digits"]),
+    "name too long": ([f"name={'a' * 101}"], ["name", "1-100"]),
 }
 
 
@@ -147,6 +157,15 @@ def rejection(overrides) -> str:
         to_schema(compose_cfg(*overrides))
     e = info.value
     return f"{e}\n{e.__cause__ or ''}"
+
+
+def test_plain_names_are_accepted():
+    for name in ("tracking_goodrange", "run-2", "v1.5", "_scratch", "A" * 100):
+        assert to_schema(compose_cfg(f"name={name}")).name == name
+
+
+def test_the_reserved_name_is_the_figures_folder():
+    assert FIGURES_DIR == aggregate.FIGURES_DIR
 
 
 def _numeric_keys(cls=schema.MuseumConfig, prefix=""):
@@ -222,6 +241,10 @@ CLI = {
     "single run, subnormal robot radius": (["world.robot_radius=1e-320"], "subnormal robot radius"),
     "single run, astronomic arena": (["world.size=1e308", "world.doors=[]"], "astronomic arena"),
     "single run, headline not recorded": (["metrics.record=[pf]"], "headline not recorded"),
+    "single run, name ..": (["name=.."], "name dot dot"),
+    "sweep, name ..": (["-m", "name=..", "seed=1,2"], "name dot dot"),
+    "single run, name figures": (["name=figures"], "name of the figures folder"),
+    "single run, hidden name": (["name=.hidden"], "hidden name"),
 }
 
 
@@ -242,6 +265,7 @@ def test_cli_exits_nonzero_naming_the_key_and_writes_nothing(case, cli_runs):
     assert key in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
     assert list(outputs.iterdir()) == []  # no job dir, no multirun.yaml, no log
+    assert sorted(p.name for p in outputs.parent.iterdir()) == sorted(str(i) for i in range(len(CLI)))  # name=..
     if CLI[case][1] != "typo world":  # Hydra's own composition error exits 1
         assert done.returncode == 2, done.stderr
     if "-m" in CLI[case][0]:

@@ -8,6 +8,7 @@ geometry. Every error is a ConfigError whose message starts with the full key pa
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import fields, is_dataclass
 from typing import Any, List
 
@@ -22,6 +23,10 @@ from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 # Hydra turns any other exception in a callback (an OverflowError) into a warning and runs the job.
 MAX_SIZE = 1e4  # m: far beyond any building
 MIN_ROBOT_RADIUS = 1e-6  # m: world.size / (2 * robot_radius) stays finite
+# One folder level under the outputs root: no separators, no '.'/'..', nothing hidden (aggregation
+# skips dot-folders), no leading '-' (read as an option by shell tools).
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
+FIGURES_DIR = "figures"  # as report.aggregate.FIGURES_DIR: the figures' own folder, never aggregated
 
 
 class ConfigError(ValueError):
@@ -181,8 +186,9 @@ def validate(c: MuseumConfig) -> None:
         _fail("episode_offset", f"must be >= 0, got {c.episode_offset}")
     if c.seed < 0:
         _fail("seed", f"must be >= 0, got {c.seed}")
-    if not c.name or "/" in c.name:
-        _fail("name", f"must be a non-empty directory name, got {c.name!r}")
+    if not _NAME.fullmatch(c.name) or c.name.lower() == FIGURES_DIR:  # lower: case-insensitive file systems
+        _fail("name", f"must be a plain directory name of 1-100 letters, digits, '_', '.' or '-', not starting "
+              f"with '.' or '-' and not {FIGURES_DIR!r} (the figures' folder), got {c.name!r}")
 
 
 def _check_point(key: str, p: List[float], size: float) -> None:
