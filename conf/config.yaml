@@ -18,6 +18,7 @@ steps: 45000
 seed: 0
 force: false          # true = recompute even if complete results exist
 progress: true        # progress bar over episodes on a terminal
+max_memory_gb: 4.0    # a job whose arrays would need more is refused before it starts
 
 hydra:
   job:
@@ -25,7 +26,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [experiment, force, progress, name, hydra.launcher.n_jobs]
+        exclude_keys: [experiment, force, progress, max_memory_gb, name, hydra.launcher.n_jobs]
   run:
     dir: ${ml_outputs:}/${name}/${ml_dirname:${hydra.job.override_dirname}}
   sweep:

@@ -14,12 +14,16 @@ import math
 import typing
 from dataclasses import fields, is_dataclass
 
+import numpy as np
 import pytest
 from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import HydraException
 
 from museum_lab.config import schema
-from museum_lab.config.validate import FIGURES_DIR, ConfigError, to_schema, validate
+from museum_lab.config.validate import FIGURES_DIR, ConfigError, memory_bytes, to_schema, validate
+from museum_lab.engine import kernel
+from museum_lab.jobs import records
+from museum_lab.model import params
 from museum_lab.report import aggregate
 
 DOOR_IN_ROOM = "world.doors=[[2.0,2.0]]"
@@ -148,6 +152,19 @@ BAD = {
     "empty name": (["name=''"], ["name", "directory name"]),
     "name with a space": (["name='my run'"], ["name", "letters, digits"]),
     "name too long": ([f"name={'a' * 101}"], ["name", "1-100"]),
+    # counts the engine's int64 parameters cannot hold
+    "steps beyond int64": (["steps=1000000000000000000000000"], ["steps", "< 2**62"]),
+    "trajectory period beyond int64": (["metrics.trajectory_every=100000000000000000000000"],
+                                       ["metrics.trajectory_every", "< 2**62"]),
+    # swarms whose cost explodes, and jobs whose arrays do not fit the memory limit
+    "too many robots": (["world.robots=100000"], ["world.robots", "<= 1000"]),
+    "too many targets": (["targets.count=100000"], ["targets.count", "<= 10000"]),
+    "memory grid too fine": (["world.robot_radius=1e-5", "world.grid=100000"],
+                             ["max_memory_gb", "world.grid^2", "above max_memory_gb=4"]),
+    "trajectory too long": (["metrics.trajectory_every=1", "steps=100000000"],
+                            ["max_memory_gb", "metrics.trajectory_every"]),
+    "too many episodes kept": (["episodes=100000000"], ["max_memory_gb", "episodes x world.grid^2"]),
+    "zero memory limit": (["max_memory_gb=0"], ["max_memory_gb", "> 0"]),
 }
 
 
@@ -166,6 +183,16 @@ def test_plain_names_are_accepted():
 
 def test_the_reserved_name_is_the_figures_folder():
     assert FIGURES_DIR == aggregate.FIGURES_DIR
+
+
+def test_a_job_above_the_memory_limit_runs_when_the_limit_is_raised():
+    assert to_schema(compose_cfg("metrics.trajectory_every=1", "steps=100000000", "max_memory_gb=1000"))
+
+
+def test_the_memory_limit_is_not_part_of_what_a_job_simulates():
+    """Not hashed, so results computed before the key existed, or under another limit, still count."""
+    default, raised = to_schema(compose_cfg()), to_schema(compose_cfg("max_memory_gb=64"))
+    assert records.config_hash(default) == records.config_hash(raised)
 
 
 def _numeric_keys(cls=schema.MuseumConfig, prefix=""):
@@ -192,12 +219,12 @@ LIST_EXTREMES = {"world.doors": (float, lambda v: [[v, 0.0]]), "world.obstacles"
                  "targets.preferred_area": (int, lambda v: [0, v, 0, v])}
 
 
-def test_extreme_numbers_anywhere_are_rejected_as_config_errors():
+def test_extreme_numbers_anywhere_are_rejected_as_config_errors_or_pack():
     """Nothing but a ConfigError leaves validation (Preflight stops a job only on that), whatever
-    the number in whichever key, with and without doors. The values are typed as the schema merge
-    leaves them."""
+    the number in whichever key, with and without doors; a config that passes packs for the engine.
+    The values are typed as the schema merge leaves them."""
     keys = dict(_numeric_keys())
-    assert {"world.robot_radius", "tracker.good_range", "steps"} <= set(keys)
+    assert {"world.robot_radius", "tracker.good_range", "steps", "max_memory_gb"} <= set(keys)
     cases = [(k, v) for k, kind in keys.items() for v in EXTREMES[kind]]
     cases += [(k, make(v)) for k, (kind, make) in LIST_EXTREMES.items() for v in EXTREMES[kind]]
     no_doors = _set(schema.MuseumConfig(), "world.doors", [])
@@ -205,13 +232,23 @@ def test_extreme_numbers_anywhere_are_rejected_as_config_errors():
     for key, value in cases:
         for base in (schema.MuseumConfig(), no_doors):
             try:
-                to_schema(_set(base, key, value))
+                params.pack(to_schema(_set(base, key, value)))
             except ConfigError:
                 pass
             except Exception as e:  # noqa: BLE001 - the point: nothing else may escape
                 doors = "default" if base.world.doors else "[]"
                 escaped.append(f"{key}={value!r} (doors={doors}): {type(e).__name__}: {e}")
     assert not escaped, "\n".join(escaped)
+
+
+def test_the_memory_estimate_covers_what_an_episode_allocates():
+    """memory_bytes counts at least every array kernel.new_state allocates, and not wildly more."""
+    c = to_schema(compose_cfg("world.grid=71", "world.robots=20", "metrics.trajectory_every=10", "steps=1000"))
+    allocated = sum(a.nbytes for part in kernel.new_state(params.pack(c), 0)
+                    for a in (part if isinstance(part, tuple) else (part,)) if isinstance(a, np.ndarray))
+    kept = 16 * c.episodes * c.world.grid ** 2  # run.run keeps every episode's visits and memory
+    estimate = sum(memory_bytes(c).values())
+    assert allocated + kept <= estimate < 3 * (allocated + kept)
 
 
 @pytest.mark.parametrize("case", list(BAD))
@@ -245,14 +282,23 @@ CLI = {
     "sweep, name ..": (["-m", "name=..", "seed=1,2"], "name dot dot"),
     "single run, name figures": (["name=figures"], "name of the figures folder"),
     "single run, hidden name": (["name=.hidden"], "hidden name"),
+    "single run, memory grid too fine": (["world.robot_radius=1e-5", "world.grid=100000"], "memory grid too fine"),
+    "single run, trajectory too long": (["metrics.trajectory_every=1", "steps=100000000"], "trajectory too long"),
+    "single run, too many robots": (["world.robots=100000"], "too many robots"),
 }
+
+
+def _command(args):
+    """The row's arguments plus TINY's overrides of keys the row leaves alone (short if not rejected)."""
+    own = {a.split("=")[0] for a in args}
+    return [*args, *(t for t in TINY if t.split("=")[0] not in own)]
 
 
 @pytest.fixture(scope="module")
 def cli_runs(tmp_path_factory):
     """All command lines at once (each is an interpreter start-up), each with its own outputs root."""
     root = tmp_path_factory.mktemp("validation_cli")
-    started = {case: (start_cli([*args, *TINY], root / str(i)), root / str(i))
+    started = {case: (start_cli(_command(args), root / str(i)), root / str(i))
                for i, (case, (args, _)) in enumerate(CLI.items())}
     return {case: (finish_cli(proc), out) for case, (proc, out) in started.items()}
 

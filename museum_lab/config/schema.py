@@ -140,6 +140,7 @@ class MuseumConfig:
     seed: int = 0
     force: bool = False  # recompute even when complete results exist
     progress: bool = True  # progress bar over episodes on a terminal
+    max_memory_gb: float = 4.0  # refuse a job whose arrays would take more (validate.memory_bytes)
 
 
 GROUPS = {"world": WorldConfig, "targets": TargetsConfig, "search_policy": SearchPolicyConfig,

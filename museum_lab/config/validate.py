@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import fields, is_dataclass
-from typing import Any, List
+from typing import Any, Dict, List
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
@@ -23,6 +23,11 @@ from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 # Hydra turns any other exception in a callback (an OverflowError) into a warning and runs the job.
 MAX_SIZE = 1e4  # m: far beyond any building
 MIN_ROBOT_RADIUS = 1e-6  # m: world.size / (2 * robot_radius) stays finite
+# Cost per step grows with the square of the swarm in a crowded arena (5 m: 1.6 ms a step at 1000
+# robots, 0.14 s at 10000, i.e. hours per episode); targets cost linearly (21 ms at 10000).
+MAX_ROBOTS = 1_000
+MAX_TARGETS = 10_000
+MAX_COUNT = 1 << 62  # step counts and periods are int64 in the kernel, where 1 << 62 means "never"
 # One folder level under the outputs root: no separators, no '.'/'..', nothing hidden (aggregation
 # skips dot-folders), no leading '-' (read as an option by shell tools).
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
@@ -88,8 +93,8 @@ def validate(c: MuseumConfig) -> None:
     if not 1 <= w.grid <= max_grid:
         _fail("world.grid", f"must be in [1, {max_grid}] (cells of world.size/grid at least a robot diameter, "
               f"2 * world.robot_radius = {2.0 * w.robot_radius} m), got {w.grid}")
-    if w.robots < 1:
-        _fail("world.robots", f"must be >= 1, got {w.robots}")
+    if not 1 <= w.robots <= MAX_ROBOTS:
+        _fail("world.robots", f"must be >= 1 and <= {MAX_ROBOTS}, got {w.robots}")
     if w.sensor_range > w.size * math.sqrt(2):
         _fail("world.sensor_range",
               f"must be <= the arena diagonal ({w.size * math.sqrt(2):.3f} m), got {w.sensor_range}")
@@ -119,8 +124,8 @@ def validate(c: MuseumConfig) -> None:
     elif _obstacle_area(w.obstacles) >= 0.9 * w.size * w.size:
         _fail("world.obstacles", "cover (almost) the whole arena: no room for random start positions")
 
-    if t.count < 1:
-        _fail("targets.count", f"must be >= 1 (P needs targets), got {t.count}")
+    if not 1 <= t.count <= MAX_TARGETS:
+        _fail("targets.count", f"must be >= 1 (P needs targets) and <= {MAX_TARGETS}, got {t.count}")
     _positive("targets.speed", t.speed)
     if t.speed * w.dt >= w.size:
         _fail("targets.speed", f"{t.speed} m/s moves {t.speed * w.dt} m per step (world.dt), must be < world.size")
@@ -186,9 +191,43 @@ def validate(c: MuseumConfig) -> None:
         _fail("episode_offset", f"must be >= 0, got {c.episode_offset}")
     if c.seed < 0:
         _fail("seed", f"must be >= 0, got {c.seed}")
+    for key, value in (("steps", c.steps), ("episodes", c.episodes), ("episode_offset", c.episode_offset),
+                       ("search_policy.reselect_every", s.reselect_every),
+                       ("metrics.trajectory_every", m.trajectory_every)):
+        if value >= MAX_COUNT:
+            _fail(key, f"must be < 2**62, got {value}")
     if not _NAME.fullmatch(c.name) or c.name.lower() == FIGURES_DIR:  # lower: case-insensitive file systems
         _fail("name", f"must be a plain directory name of 1-100 letters, digits, '_', '.' or '-', not starting "
               f"with '.' or '-' and not {FIGURES_DIR!r} (the figures' folder), got {c.name!r}")
+    _positive("max_memory_gb", c.max_memory_gb)
+    need = memory_bytes(c)
+    total = sum(need.values())
+    if total > c.max_memory_gb * 1e9:
+        part = max(need, key=need.get)
+        _fail("max_memory_gb", f"the job needs about {total / 1e9:.3g} GB of arrays, above max_memory_gb="
+              f"{c.max_memory_gb:g} ({part}: {need[part] / 1e9:.3g} GB); reduce them or raise max_memory_gb")
+
+
+def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
+    """The largest arrays a job holds at once, in bytes, by what sizes them: one episode's state
+    (kernel.new_state) plus the first episode's trajectory and every episode's visits and memory,
+    which run.run keeps and stacks. Vectors of robots and targets are left out: within the bounds
+    on world.robots and targets.count they are a few MB."""
+    w, C = c.world, c.world.grid ** 2
+    every = c.metrics.trajectory_every
+    frames = 0 if every == 0 else (c.steps - 1) // every + 1  # as params.n_frames
+    box = 2 * int(w.sensor_range / (w.size / w.grid)) + 3  # cells a robot may observe, per side
+    reach = max(w.sensor_range, c.tracker.rr2, 2.0 * w.robot_radius)
+    return {
+        # F1, F2, seen per robot and cell, the observable-cell lists; ~7 arrays per cell
+        "memory grids (world.robots x world.grid^2)": 8 * (w.robots * (3 * C + box * box) + 7 * C),
+        # robot cells a reach wide: a list, then an array (counted also where small swarms skip it)
+        "robot neighbour grid ((world.size / sensor or repulsion reach)^2)": 16 * int(w.size / reach) ** 2,
+        # positions of robots and targets, and the memory grid, per frame: being filled and kept
+        "trajectory (steps / metrics.trajectory_every frames)":
+            16 * frames * (3 * (w.robots + c.targets.count) + C),
+        "per-episode visits and memory (episodes x world.grid^2)": 32 * c.episodes * C,
+    }
 
 
 def _check_point(key: str, p: List[float], size: float) -> None:

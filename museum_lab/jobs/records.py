@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 # Bump when the model's numbers change for the same config, so old results are not resumed.
 MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
-_NOT_HASHED = ("force", "progress", "name")  # where and how to run, not what is simulated
+_NOT_HASHED = ("force", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
 
 
 def outputs_root() -> Path:
