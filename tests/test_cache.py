@@ -1,5 +1,6 @@
-"""numba cache faults: a damaged on-disk cache is recovered from (warning, delete, recompile) and
-never changes a number.
+"""numba cache faults: a damaged on-disk cache is recovered from (warning, delete, recompile), a
+cache that cannot be written is switched off (one warning, compiled in memory), and neither changes
+a number.
 
 What numba 0.68 does by itself with a damaged entry (each case below was tried): a truncated or
 empty `.nbi` raises `UnpicklingError`/`EOFError` from `_load_index`, a truncated or empty `.nbc`
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import numba
 import pytest
+from conftest import finish_cli, start_cli
 
 from museum_lab.engine import cache, kernel
 from museum_lab.engine.warm import warm
@@ -100,6 +102,62 @@ def test_errors_that_are_not_cache_faults_pass_through_and_delete_nothing(tmp_pa
     assert entry.exists()
 
 
+# -- a cache that cannot be written: one warning, then compiled without a disk cache --------------
+# Two functions, so a failed save of the first (compiled while typing the second) must not end the call.
+WRITE = textwrap.dedent("""
+    import os, numba
+    from museum_lab.engine.cache import recover
+    numba.config.CACHE_DIR = os.environ["MUSEUM_LAB_CACHE_DIR"]
+
+    @numba.njit(cache=True)
+    def inner(x):
+        return x * 2.5
+
+    @numba.njit(cache=True)
+    def outer(x):
+        return inner(x) + inner(x + 1.0)
+
+    @recover(numba.config.CACHE_DIR)
+    def call(x):
+        return outer(x)
+
+    print(call(3.0), call(4.0))
+    """)
+# A disk that fills up after the first call's check: every numba cache write fails with ENOSPC.
+DISK_FULL = textwrap.dedent("""
+    import errno
+    from numba.core import caching
+
+    def full(self, path):
+        raise OSError(errno.ENOSPC, "No space left on device", path)
+
+    caching.IndexDataCacheFile._open_for_write = full
+    """)
+UNWRITABLE = "cannot write the numba cache"
+
+
+def test_a_cache_dir_that_cannot_be_made_warns_once_and_compiles_without_a_cache(tmp_path):
+    """numba by itself would quietly cache in a `__pycache__` beside the sources instead."""
+    (tmp_path / "writekernels.py").write_text(WRITE)
+    (tmp_path / "not_a_dir").write_text("")  # as a read-only or missing mount: makedirs fails
+    done = python("import writekernels", tmp_path / "not_a_dir" / "cache", tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["17.5", "22.5"]
+    assert done.stderr.count(UNWRITABLE) == 1 and "NotADirectoryError" in done.stderr, done.stderr
+    assert list(tmp_path.rglob("*.nb[ic]")) == []
+
+
+def test_a_full_disk_while_saving_warns_once_and_compiles_without_a_cache(tmp_path):
+    """Without the switch, deleting and retrying failed the same way: every run failed."""
+    (tmp_path / "writekernels.py").write_text(WRITE)
+    done = python(DISK_FULL + "import writekernels", tmp_path / "cache", tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["17.5", "22.5"]
+    assert done.stderr.count(UNWRITABLE) == 1 and "No space left on device" in done.stderr, done.stderr
+    assert "damaged" not in done.stderr
+    assert list(tmp_path.rglob("*.nb[ic]")) == []
+
+
 def test_the_kernel_entry_point_is_guarded():
     """kernel.run_episode must stay wrapped by cache.recover (the hook is one decorator line)."""
     assert kernel.run_episode.__code__.co_filename == cache.__file__
@@ -137,3 +195,26 @@ def test_kernel_with_a_truncated_cache_warns_recompiles_and_gives_the_same_numbe
     assert "damaged numba cache" in after.stderr and "simulate_episode" in after.stderr
     assert after.stdout == before.stdout
     assert cache.damaged_files(str(warm_cache_copy)) == []
+
+
+@pytest.mark.slow
+def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(tmp_path, monkeypatch):
+    package = Path(kernel.__file__).resolve().parent.parent
+    before = set(package.rglob("*.nb[ic]"))
+    warm()
+    runs = {}
+    for label, cache_root in (("cached", None), ("uncached", tmp_path / "not_a_dir" / "cache")):
+        if cache_root is None:
+            monkeypatch.delenv("MUSEUM_LAB_CACHE_DIR", raising=False)
+        else:
+            (tmp_path / "not_a_dir").write_text("")
+            monkeypatch.setenv("MUSEUM_LAB_CACHE_DIR", str(cache_root))
+        runs[label] = (start_cli(["episodes=2", "steps=300"], tmp_path / label), tmp_path / label)
+    out = {}
+    for label, (proc, outputs) in runs.items():
+        done = finish_cli(proc)
+        assert done.returncode == 0, done.stderr
+        assert done.stderr.count(UNWRITABLE) == (label == "uncached"), done.stderr
+        out[label] = next(outputs.rglob("episodes.csv")).read_text()
+    assert out["uncached"] == out["cached"]
+    assert set(package.rglob("*.nb[ic]")) <= before | set(Path(numba.config.CACHE_DIR).rglob("*.nb[ic]"))

@@ -9,6 +9,12 @@ data damaged inside. `recover` catches exactly the errors raised from numba's ca
 the entries whose pickles are incomplete (all entries if none is, i.e. the damage is inside a
 pickle), warns, and compiles once more. Damage that still loads cleanly cannot be seen (numba
 stores no checksums): `make clean-cache` deletes every cache by hand.
+
+A cache that cannot be written (read-only, full disk, over quota) is not damage: numba would skip an
+unwritable directory for the timestamp-keyed `__pycache__` beside the sources, and a save that fails
+on a full disk fails the call every time. `recover` therefore checks on the first call that the
+directory takes a cache's worth of bytes and, if not (or if a save fails later), warns once and
+compiles the rest of the process without a disk cache.
 """
 
 from __future__ import annotations
@@ -18,19 +24,24 @@ import io
 import os
 import pickletools
 import re
+import tempfile
 import traceback
 import warnings
 from pathlib import Path
-from typing import Callable, List, TypeVar
+from typing import Callable, List, Optional, TypeVar
+
+from numba.core.caching import NullCache
+from numba.core.dispatcher import Dispatcher
 
 F = TypeVar("F", bound=Callable)
 
 _CACHE_MODULE = os.path.join("numba", "core", "caching.py")
 _PICKLES = {".nbi": 2, ".nbc": 1}
+_PROBE_BYTES = 1 << 20  # a little more than the kernel's whole cache (~0.8 MB)
 
 
-def _raised_by_cache(exc: BaseException) -> bool:
-    """True if `exc`, or an exception it was raised from, passed through numba's cache module."""
+def _cache_fault(exc: BaseException) -> Optional[BaseException]:
+    """`exc`, or an exception it was raised from, that passed through numba's cache module."""
     seen, todo = set(), [exc]
     while todo:
         e = todo.pop()
@@ -38,9 +49,29 @@ def _raised_by_cache(exc: BaseException) -> bool:
             continue
         seen.add(id(e))
         if any(f.filename.endswith(_CACHE_MODULE) for f in traceback.extract_tb(e.__traceback__)):
-            return True
+            return e
         todo += [e.__cause__, e.__context__]
-    return False
+    return None
+
+
+def _unwritable(cache_dir: str) -> Optional[str]:
+    """Why a cache cannot be written under `cache_dir`, or None if it can."""
+    try:
+        os.makedirs(cache_dir, exist_ok=True)
+        with tempfile.TemporaryFile(dir=cache_dir) as f:
+            f.write(bytes(_PROBE_BYTES))
+    except OSError as e:
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
+def _uncached(fn: Callable, cache_dir: str, reason: str) -> None:
+    """Every numba function of `fn`'s module compiles from now on without a disk cache."""
+    for obj in list(fn.__globals__.values()):
+        if isinstance(obj, Dispatcher):
+            obj._cache = NullCache()  # what a function compiled without cache=True has
+    warnings.warn(f"museum_lab: cannot write the numba cache in {cache_dir} ({reason}); compiling without "
+                  f"a disk cache, so every process compiles the kernel again", RuntimeWarning, stacklevel=3)
 
 
 def _complete(path: Path) -> bool:
@@ -71,16 +102,30 @@ def damaged_files(cache_dir: str) -> List[Path]:
 
 def recover(cache_dir: str) -> Callable[[F], F]:
     """Decorate the kernel's entry point: a cache-load failure deletes the damaged entries under
-    `cache_dir` (or the whole cache if no file is visibly damaged) and calls once more."""
+    `cache_dir` (or the whole cache if no file is visibly damaged) and calls once more; a cache
+    that cannot be written (checked on the first call) or fails to save is switched off."""
 
     def wrap(fn: F) -> F:
+        probed = False
+
         @functools.wraps(fn)
         def call(*args, **kwargs):
+            nonlocal probed
+            if not probed:
+                probed = True
+                reason = _unwritable(cache_dir)
+                if reason:
+                    _uncached(fn, cache_dir, reason)
             try:
                 return fn(*args, **kwargs)
             except Exception as e:
-                if not _raised_by_cache(e):
+                fault = _cache_fault(e)
+                if fault is None:
                     raise
+                if isinstance(fault, OSError):
+                    # numba keeps what it compiled before the failed save, so the call resumes there.
+                    _uncached(fn, cache_dir, f"{type(fault).__name__}: {fault}")
+                    return fn(*args, **kwargs)
                 doomed = damaged_files(cache_dir) or list(Path(cache_dir).rglob("*.nb[ic]*"))
                 for p in doomed:
                     p.unlink(missing_ok=True)
