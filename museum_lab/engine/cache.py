@@ -28,7 +28,7 @@ import tempfile
 import traceback
 import warnings
 from pathlib import Path
-from typing import Callable, List, Optional, TypeVar
+from typing import Callable, Iterable, List, Optional, TypeVar
 
 from numba.core.caching import NullCache
 from numba.core.dispatcher import Dispatcher
@@ -65,9 +65,9 @@ def _unwritable(cache_dir: str) -> Optional[str]:
     return None
 
 
-def _uncached(fn: Callable, cache_dir: str, reason: str) -> None:
-    """Every numba function of `fn`'s module compiles from now on without a disk cache."""
-    for obj in list(fn.__globals__.values()):
+def _uncached(functions: Iterable, cache_dir: str, reason: str) -> None:
+    """These numba functions compile from now on without a disk cache."""
+    for obj in functions:
         if isinstance(obj, Dispatcher):
             obj._cache = NullCache()  # what a function compiled without cache=True has
     warnings.warn(f"museum_lab: cannot write the numba cache in {cache_dir} ({reason}); compiling without "
@@ -100,13 +100,15 @@ def damaged_files(cache_dir: str) -> List[Path]:
     return [p for p in files if _entry(p) in bad]
 
 
-def recover(cache_dir: str) -> Callable[[F], F]:
+def recover(cache_dir: str, functions: Optional[Callable[[], Iterable]] = None) -> Callable[[F], F]:
     """Decorate the kernel's entry point: a cache-load failure deletes the damaged entries under
     `cache_dir` (or the whole cache if no file is visibly damaged) and calls once more; a cache
-    that cannot be written (checked on the first call) or fails to save is switched off."""
+    that cannot be written (checked on the first call) or fails to save is switched off for
+    `functions()` (every compiled function of the engine; default: those of `fn`'s module)."""
 
     def wrap(fn: F) -> F:
         probed = False
+        compiled = functions or (lambda: list(fn.__globals__.values()))
 
         @functools.wraps(fn)
         def call(*args, **kwargs):
@@ -115,7 +117,7 @@ def recover(cache_dir: str) -> Callable[[F], F]:
                 probed = True
                 reason = _unwritable(cache_dir)
                 if reason:
-                    _uncached(fn, cache_dir, reason)
+                    _uncached(compiled(), cache_dir, reason)
             try:
                 return fn(*args, **kwargs)
             except Exception as e:
@@ -124,7 +126,7 @@ def recover(cache_dir: str) -> Callable[[F], F]:
                     raise
                 if isinstance(fault, OSError):
                     # numba keeps what it compiled before the failed save, so the call resumes there.
-                    _uncached(fn, cache_dir, f"{type(fault).__name__}: {fault}")
+                    _uncached(compiled(), cache_dir, f"{type(fault).__name__}: {fault}")
                     return fn(*args, **kwargs)
                 doomed = damaged_files(cache_dir) or list(Path(cache_dir).rglob("*.nb[ic]*"))
                 for p in doomed:

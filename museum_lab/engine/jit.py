@@ -14,7 +14,7 @@ import hashlib
 import os
 import types
 from pathlib import Path
-from typing import Dict
+from typing import Dict, List
 
 import numba
 
@@ -36,11 +36,30 @@ numba.config.CACHE_DIR = cache_dir()
 
 # Nothing compiled here allocates, so none of it needs reference counting (`_nrt=False`).
 OPTS = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
-leaf = numba.njit(**OPTS)  # scalar helpers: small enough for LLVM to inline
-stage = numba.njit(inline="always", **OPTS)  # take the state tuples: inlined as numba IR
 
-# plain model function -> its compiled version; filled once at import, read-only afterwards
+# Every function the engine compiles (filled once at import, read-only afterwards): what the cache
+# guard switches off when the cache cannot be written.
+_ALL: List[numba.core.dispatcher.Dispatcher] = []
+# plain model function -> its compiled version
 _COMPILED: Dict[types.FunctionType, numba.core.dispatcher.Dispatcher] = {}
+
+
+def _compiler(**options):
+    def compile_(f):
+        dispatcher = numba.njit(**OPTS, **options)(f)
+        _ALL.append(dispatcher)
+        return dispatcher
+
+    return compile_
+
+
+entry = _compiler()  # the episode's one compiled call
+leaf = _compiler()  # scalar helpers: small enough for LLVM to inline
+stage = _compiler(inline="always")  # take the state tuples: inlined as numba IR
+
+
+def compiled_functions() -> List[numba.core.dispatcher.Dispatcher]:
+    return list(_ALL)
 
 
 def compile_rules(module: types.ModuleType, stages: tuple = ()) -> types.SimpleNamespace:

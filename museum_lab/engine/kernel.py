@@ -20,7 +20,7 @@ from ..config.schema import Memory
 from ..model.params import F, I, KernelParams
 from . import memory, robots, space
 from .cache import recover
-from .jit import OPTS, stage
+from .jit import compiled_functions, entry, stage
 from .memory import select_goals, team_memory, update_memory
 from .robots import drive_force, robot_pairs, sense
 from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, step_robot,
@@ -42,7 +42,7 @@ def record(f, ip, rob, tgt, mem, out):
         team_memory(mem.F1, mem.F2, out.traj_memory[f])
 
 
-@numba.njit(**OPTS)
+@entry
 def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, mem, out):
     """Run one episode in the given state (fresh from `new_state`), writing `out`. Robots draw
     from `rng`, targets from `trng` (params.TARGET_STREAM)."""
@@ -77,7 +77,7 @@ def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, 
         team_memory(mem.F1, mem.F2, out.memory)
 
 
-@recover(numba.config.CACHE_DIR)  # a damaged cache entry: warn, delete, recompile
+@recover(numba.config.CACHE_DIR, compiled_functions)  # a damaged or unwritable cache: warn, recover
 def run_episode(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
     """Same outputs as reference.run_episode: (metrics, visits, memory, traj_robots, traj_targets,
     traj_memory). `neighbours` forces the robot grid on (NEIGHBOURS_GRID, where the arena allows
