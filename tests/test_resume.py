@@ -8,8 +8,10 @@ file (`.metrics.json.XXXX.tmp`) and a rename; a job counts as complete only thro
 
 from __future__ import annotations
 
+import os
 import re
 import signal
+import stat
 import time
 import warnings
 from pathlib import Path
@@ -82,6 +84,18 @@ def test_a_write_killed_after_its_temp_file_leaves_nothing_complete(tmp_path, mo
     records.clear_results(tmp_path)
     records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
     assert records.is_complete(tmp_path, c)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077], ids=oct)
+def test_result_files_get_the_mode_the_umask_gives_any_new_file(tmp_path, tiny, umask):
+    c, res = tiny
+    previous = os.umask(umask)
+    try:
+        records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
+    finally:
+        os.umask(previous)
+    assert {name: oct(stat.S_IMODE((tmp_path / name).stat().st_mode)) for name in RESULT_FILES} == \
+        {name: oct(0o666 & ~umask) for name in RESULT_FILES}
 
 
 DAMAGE = {
