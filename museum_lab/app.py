@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any, List
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -79,7 +79,7 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
         if stamp.stat().st_mtime < t0:
             continue
         job_dir = stamp.parent.parent
-        if records.read_summary(job_dir) is None:
+        if not records.check(job_dir).complete:
             failed += 1
         elif (job_dir / records.SUMMARY_FILE).stat().st_mtime >= t0:
             computed += 1
@@ -103,9 +103,13 @@ def execute(cfg: DictConfig) -> dict:
     c = to_schema(cfg)
     job_dir = Path(HydraConfig.get().runtime.output_dir)
     label = HydraConfig.get().job.override_dirname or "default"
-    if not c.force and records.is_complete(job_dir, c):
-        print(f"[{c.name}] {label}: complete, skipped", flush=True)
-        return records.read_summary(job_dir)["summary"]
+    if not c.force:
+        status = records.check(job_dir, c)
+        if status.complete:
+            print(f"[{c.name}] {label}: complete, skipped", flush=True)
+            return status.job.record["summary"]
+        if records.has_results(job_dir):
+            print(f"[{c.name}] {label}: incomplete ({status.reason}), recomputing", flush=True)
     from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
 
     records.clear_results(job_dir)

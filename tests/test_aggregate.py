@@ -119,7 +119,7 @@ def test_damaged_stale_and_foreign_dirs_are_skipped_with_a_warning_naming_them(t
     with pytest.warns(aggregate.SkippedJobWarning) as caught:
         agg = aggregate.collect(out)
     messages = [str(w.message) for w in caught]
-    expect = [(g[0], "episodes.csv"), (g[1], "corrupted metrics.json"), (g[2], "incomplete"),
+    expect = [(g[0], "episodes.csv"), (g[1], "corrupted metrics.json"), (g[2], "no metrics.json"),
               (a[0], "row count"), (a[1], "stale"), (a[2], "complete=true"), (notes, "foreign"),
               (other.parent, "not a museum_lab config"), (empty, "foreign")]
     for d, why in expect:

@@ -74,7 +74,7 @@ def test_the_package_has_no_unsafe_loader_at_all():
     """A source scan, so a new reader cannot quietly load pickles or run YAML tags."""
     unsafe = re.compile(r"\bpickle\.loads?\(|read_pickle|yaml\.(unsafe_|full_)?load\(|allow_pickle=True"
                         r"|torch\.load|joblib\.load|\beval\(|\bexec\(")
-    for src in Path(museum_lab.__file__).parent.glob("*.py"):
+    for src in Path(museum_lab.__file__).parent.rglob("*.py"):  # every layer, not just the top
         text = src.read_text()
         assert not unsafe.search(text), f"{src.name}: {unsafe.search(text).group()}"
         for call in re.findall(r"np\.load\(.*", text):  # one call per line

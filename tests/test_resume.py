@@ -3,11 +3,12 @@ rerunning the same sweep command computes only what is missing.
 
 `records` writes episodes.csv, arrays.npz and then metrics.json, each through a dot-prefixed temp
 file (`.metrics.json.XXXX.tmp`) and a rename; a job counts as complete only through
-`records.is_complete` (summary written last, hash of this config, row count).
+`records.check`, which resume, aggregation, pictures and the sweep summary all ask.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -17,11 +18,13 @@ import warnings
 from pathlib import Path
 from typing import List
 
+import pandas as pd
 import pytest
 from conftest import finish_cli, start_cli
 
+from museum_lab import app
 from museum_lab.config import schema
-from museum_lab.jobs import records, run
+from museum_lab.jobs import records, run, tree
 from museum_lab.report import aggregate
 from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
 
@@ -36,7 +39,7 @@ def job_dirs(sweep_dir: Path) -> List[Path]:
 
 
 def complete(job: Path) -> bool:
-    return records.is_complete(job, records.read_config(job))
+    return records.check(job).complete
 
 
 def console(done, what: str) -> List[str]:
@@ -73,7 +76,7 @@ def test_a_write_killed_after_its_temp_file_leaves_nothing_complete(tmp_path, mo
     monkeypatch.setattr(records, "_atomic_write", killed_after_temp_file)
     with pytest.raises(KeyboardInterrupt):
         records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
-    assert not records.is_complete(tmp_path, c)
+    assert not records.check(tmp_path, c).complete
     assert not (tmp_path / dying).exists() and not (tmp_path / SUMMARY_FILE).exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # temp file removed
     # Only the files before the dying one were written, each whole.
@@ -83,7 +86,7 @@ def test_a_write_killed_after_its_temp_file_leaves_nothing_complete(tmp_path, mo
     monkeypatch.undo()  # the rerun: clear and write again
     records.clear_results(tmp_path)
     records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
-    assert records.is_complete(tmp_path, c)
+    assert records.check(tmp_path, c).complete
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o002, 0o077], ids=oct)
@@ -98,15 +101,43 @@ def test_result_files_get_the_mode_the_umask_gives_any_new_file(tmp_path, tiny, 
         {name: oct(0o666 & ~umask) for name in RESULT_FILES}
 
 
+def cut(path: Path, n_bytes: int) -> None:
+    path.write_bytes(path.read_bytes()[:-n_bytes])
+
+
+def edit_summary(job: Path, edit) -> None:
+    record = json.loads((job / SUMMARY_FILE).read_text())
+    edit(record)
+    (job / SUMMARY_FILE).write_text(json.dumps(record))
+
+
+def edit_episodes(job: Path, edit) -> None:
+    table = pd.read_csv(job / EPISODES_FILE, dtype={"seed": str})
+    edit(table)
+    table.to_csv(job / EPISODES_FILE, index=False)
+
+
+def add_one_to_the_first_p(table: pd.DataFrame) -> None:
+    table.loc[0, "P"] += 1.0
+
+
+# damage -> (what it does to a complete job directory, what the verdict must name)
 DAMAGE = {
-    "summary cut short": lambda d: (d / SUMMARY_FILE).write_text((d / SUMMARY_FILE).read_text()[:40]),
-    "summary not complete": lambda d: (d / SUMMARY_FILE).write_text(
-        (d / SUMMARY_FILE).read_text().replace('"complete": true', '"complete": false')),
-    "summary of another config": lambda d: (d / SUMMARY_FILE).write_text(
-        re.sub(r'"config_hash": "\w+"', '"config_hash": "0000000000000000"', (d / SUMMARY_FILE).read_text())),
-    "episode table missing a row": lambda d: (d / EPISODES_FILE).write_text(
-        "\n".join((d / EPISODES_FILE).read_text().splitlines()[:-1]) + "\n"),
-    "episode table missing": lambda d: (d / EPISODES_FILE).unlink(),
+    "summary missing": (lambda d: (d / SUMMARY_FILE).unlink(), "no metrics.json"),
+    "summary cut short": (lambda d: cut(d / SUMMARY_FILE, 40), "corrupted metrics.json"),
+    "summary not complete": (lambda d: edit_summary(d, lambda r: r.update(complete=False)), "complete=true"),
+    "summary of another config": (
+        lambda d: edit_summary(d, lambda r: r.update(config_hash="0000000000000000")), "stale results"),
+    "summary mean edited": (lambda d: edit_summary(d, lambda r: r["summary"]["P"].update(mean=9.0)),
+                            "episodes.csv disagrees with metrics.json on 'P'"),
+    "episode table cut by a few bytes": (lambda d: cut(d / EPISODES_FILE, 3), "episodes.csv is cut off"),
+    "episode table missing its last line": (lambda d: (d / EPISODES_FILE).write_text(
+        "\n".join((d / EPISODES_FILE).read_text().splitlines()[:-1]) + "\n"), "row count mismatch"),
+    "episode value edited": (lambda d: edit_episodes(d, add_one_to_the_first_p),
+                             "episodes.csv disagrees with metrics.json on 'P'"),
+    "episode table missing": (lambda d: (d / EPISODES_FILE).unlink(), "missing or corrupted episodes.csv"),
+    "arrays cut short": (lambda d: cut(d / ARRAYS_FILE, 10), "missing or corrupted arrays.npz"),
+    "arrays missing": (lambda d: (d / ARRAYS_FILE).unlink(), "missing or corrupted arrays.npz"),
 }
 
 
@@ -114,9 +145,11 @@ DAMAGE = {
 def test_damaged_or_foreign_results_do_not_count_as_complete(tmp_path, tiny, damage):
     c, res = tiny
     records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
-    assert records.is_complete(tmp_path, c)
-    DAMAGE[damage](tmp_path)
-    assert not records.is_complete(tmp_path, c)
+    assert records.check(tmp_path, c).complete
+    spoil, named = DAMAGE[damage]
+    spoil(tmp_path)
+    status = records.check(tmp_path, c)
+    assert not status.complete and named in status.reason, status
 
 
 # -- resume through the CLI -----------------------------------------------------------------------
@@ -152,6 +185,49 @@ def test_rerun_computes_only_missing_jobs_and_force_recomputes_all(tmp_path):
     for j in jobs:
         assert (j / SUMMARY_FILE).stat().st_mtime_ns > mtime[j]
         assert complete(j) and (j / EPISODES_FILE).read_text() == table[j]
+
+
+# -- one verdict: resume, aggregation, pictures and the sweep summary agree on every damage --------
+# One damage per file (each is checked in-process above; a CLI job costs a second or so).
+SPOILED = {k: DAMAGE[k] for k in ("summary missing", "summary mean edited", "episode table cut by a few bytes",
+                                  "episode table missing its last line", "arrays cut short")}
+VERDICT = ["-m", "hydra/launcher=basic", "name=verdict", "episodes=2", "steps=300",
+           "seed=" + ",".join(str(s) for s in range(len(SPOILED) + 1))]
+
+
+def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_complete(tmp_path):
+    out = tmp_path / "outputs"
+    first = finish_cli(start_cli(VERDICT, out))
+    assert first.returncode == 0, first.stderr
+    jobs = job_dirs(out / "verdict")
+    *damaged, intact = jobs
+    tables = {j: (j / EPISODES_FILE).read_bytes() for j in jobs}
+    t0 = time.time()
+    for job, (spoil, _) in zip(damaged, SPOILED.values()):
+        spoil(job)
+    verdicts = {j.name: records.check(j).reason for j in damaged}
+    assert all(named in verdicts[j.name] for j, (_, named) in zip(damaged, SPOILED.values())), verdicts
+
+    with pytest.warns(aggregate.SkippedJobWarning):
+        agg = aggregate.collect(out)
+    assert dict(agg.skipped) == {f"verdict/{name}": reason for name, reason in verdicts.items()}
+    assert list(agg.jobs["job_dir"]) == [f"verdict/{intact.name}"]
+    assert [j.dir for j in tree.complete_jobs(out / "verdict")] == [intact]
+    for stamp in (out / "verdict").glob("*/.hydra/overrides.yaml"):
+        os.utime(stamp)  # as a rerun's job start does
+    assert app.sweep_summary(out / "verdict", t0).startswith(
+        f"sweep done: {len(jobs)} jobs, 0 computed, 1 skipped, {len(damaged)} incomplete")
+
+    rerun = finish_cli(start_cli(VERDICT, out))
+    assert rerun.returncode == 0, rerun.stderr
+    said = dict(re.findall(r"^\[verdict\] (\S+): incomplete \((.*)\), recomputing$", rerun.stdout, re.M))
+    assert said == verdicts
+    assert console(rerun, "complete, skipped") == [f"[verdict] {intact.name}: complete, skipped"]
+    assert f"sweep done: {len(jobs)} jobs, {len(damaged)} computed, 1 skipped," in rerun.stdout
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", aggregate.SkippedJobWarning)
+        assert len(aggregate.collect(out).jobs) == len(jobs)
+    assert {j: (j / EPISODES_FILE).read_bytes() for j in jobs} == tables  # the same numbers again
 
 
 # -- SIGKILL a real sweep part-way, then rerun it ---------------------------------------------------

@@ -4,8 +4,8 @@ looks complete.
 A job directory holds Hydra's `.hydra/config.yaml`, `episodes.csv` (one row per episode),
 `arrays.npz` (per-grid visits and memory; plain arrays, never pickles) and `metrics.json`
 (summary + provenance + config hash). `metrics.json` is written last; every file goes through a
-temp file and an atomic rename, so a job is complete exactly when `metrics.json` exists and its
-hash matches the config.
+temp file and an atomic rename. Whether a directory holds a complete result is decided here
+only (`check`, `read_job`), for every reader: resume, aggregation, pictures, the sweep summary.
 """
 
 from __future__ import annotations
@@ -14,15 +14,18 @@ import dataclasses
 import enum
 import hashlib
 import json
+import math
 import os
 import platform
 import secrets
 import subprocess
 import time
+import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Dict, Optional
 
 import numpy as np
+import yaml
 
 from ..config.schema import MuseumConfig
 from ..config.validate import ConfigError, to_schema
@@ -33,6 +36,7 @@ if TYPE_CHECKING:
 # Bump when the model's numbers change for the same config, so old results are not resumed.
 MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
+RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
 _NOT_HASHED = ("force", "progress", "name")  # where and how to run, not what is simulated
 
 
@@ -121,36 +125,148 @@ def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary:
 def read_config(job_dir: Path) -> MuseumConfig:
     """The job's validated config from Hydra's `.hydra/config.yaml`, read with a safe YAML loader.
     Raises OSError/yaml.YAMLError when unreadable, ConfigError when it is not a museum_lab config."""
-    import yaml
-
     raw = yaml.safe_load((Path(job_dir) / ".hydra" / "config.yaml").read_text())
     if not isinstance(raw, dict):
         raise ConfigError("config: not a museum_lab config (not a mapping)")
     return to_schema(raw)
 
 
-def read_summary(job_dir: Path) -> Optional[Dict[str, Any]]:
+class NotComplete(Exception):
+    """A job directory holds no result to trust; the message says why."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    dir: Path
+    config: MuseumConfig
+    record: Dict[str, Any]  # metrics.json: summary, n_episodes, config_hash, provenance
+    episodes: "pd.DataFrame"  # episodes.csv as written (seed as text), checked against the record
+
+
+@dataclasses.dataclass(frozen=True)
+class Status:
+    complete: bool
+    reason: str = ""  # why not, when not
+    job: Optional[Job] = None  # when complete
+
+
+def check(job_dir: Path, c: Optional[MuseumConfig] = None) -> Status:
+    """The one verdict on a job directory, asked by resume, aggregation, pictures and the sweep
+    summary alike: see `read_job`."""
     try:
-        record = json.loads((Path(job_dir) / SUMMARY_FILE).read_text())
-    except (OSError, ValueError):
-        return None
-    return record if isinstance(record, dict) and record.get("complete") is True else None
+        return Status(True, job=read_job(job_dir, c))
+    except NotComplete as e:
+        return Status(False, str(e))
 
 
-def is_complete(job_dir: Path, c: MuseumConfig) -> bool:
-    """Complete = summary written last, for this exact config, and its episode table readable."""
-    record = read_summary(job_dir)
-    if record is None or record.get("config_hash") != config_hash(c):
+def read_job(job_dir: Path, c: Optional[MuseumConfig] = None) -> Job:
+    """The job's config, summary and episode table, each checked against the others; raises
+    NotComplete saying why not. Complete = metrics.json (written last) says complete for the hash
+    of `c`, episodes.csv holds exactly the rows and values it summarises, arrays.npz is there.
+
+    `c` is the config the directory should hold: resume passes the command's; by default it is
+    the one stored in `.hydra/config.yaml`.
+    """
+    job_dir = Path(job_dir)
+    c = _stored_config(job_dir) if c is None else c
+    record = _read_record(job_dir, c)
+    episodes = _read_episodes(job_dir, c, record)
+    _check_arrays(job_dir)
+    return Job(job_dir, c, record, episodes)
+
+
+def _stored_config(job_dir: Path) -> MuseumConfig:
+    try:
+        return read_config(job_dir)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise NotComplete(f"unreadable .hydra/config.yaml ({type(e).__name__})") from None
+    except Exception as e:  # whatever a foreign or edited file makes validation raise: never crash a reader
+        raise NotComplete(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
+
+
+def _read_record(job_dir: Path, c: MuseumConfig) -> Dict[str, Any]:
+    path = job_dir / SUMMARY_FILE
+    if not path.exists():
+        raise NotComplete(f"no {SUMMARY_FILE} (still running, killed or failed)")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        raise NotComplete(f"corrupted {SUMMARY_FILE} (not valid JSON)") from None
+    if not isinstance(record, dict) or record.get("complete") is not True:
+        raise NotComplete(f"{SUMMARY_FILE} does not say complete=true")
+    expected = config_hash(c)
+    if record.get("config_hash") != expected:
+        raise NotComplete(f"stale results: {SUMMARY_FILE} has config_hash {record.get('config_hash')!r}, "
+                          f"the config (and model version) now hash to {expected!r}")
+    summary = record.get("summary")
+    if (not isinstance(summary, dict) or not all(isinstance(s, dict) for s in summary.values())
+            or not isinstance(record.get("n_episodes"), int)):
+        raise NotComplete(f"corrupted {SUMMARY_FILE} (no summary or n_episodes)")
+    return record
+
+
+def _same(a: float, b: Any) -> bool:
+    if not isinstance(b, (int, float)):
         return False
+    return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _read_episodes(job_dir: Path, c: MuseumConfig, record: Dict[str, Any]) -> "pd.DataFrame":
     import pandas as pd  # only here: keeps the start-up of a config check light
 
+    path = job_dir / EPISODES_FILE
     try:
-        return len(pd.read_csv(Path(job_dir) / EPISODES_FILE)) == record.get("n_episodes") == c.episodes
-    except (OSError, ValueError, pd.errors.ParserError):
-        return False
+        with open(path, "rb") as f:
+            f.seek(-1, os.SEEK_END)
+            # The writer ends every row with a newline: without one, the last row lost its tail,
+            # maybe only digits that still parse (and average) to nearly the same numbers.
+            if f.read(1) != b"\n":
+                raise NotComplete(f"{EPISODES_FILE} is cut off (its last line has no newline)")
+        df = pd.read_csv(path, dtype={"seed": str})
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        raise NotComplete(f"missing or corrupted {EPISODES_FILE}") from None
+    n = record["n_episodes"]
+    if not len(df) == n == c.episodes:
+        raise NotComplete(f"row count mismatch: {EPISODES_FILE} has {len(df)} rows, "
+                          f"{SUMMARY_FILE} says {n}, the config says episodes={c.episodes}")
+    summary = record["summary"]
+    missing = [col for col in ["episode", "seed", *summary] if col not in df.columns]
+    if missing:
+        raise NotComplete(f"{EPISODES_FILE} lacks columns {missing}")
+    episodes = pd.to_numeric(df["episode"], errors="coerce")
+    if not np.array_equal(episodes.to_numpy(), np.arange(c.episode_offset, c.episode_offset + n)):
+        raise NotComplete(f"{EPISODES_FILE} episode column is not {c.episode_offset}..{c.episode_offset + n - 1}")
+    # An edited value, or a row cut so that fields went missing (NaN), still parses: check the
+    # values against the summary that was computed from them before they were written.
+    for m, s in summary.items():
+        v = pd.to_numeric(df[m], errors="coerce").to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        mean = float(v.mean()) if v.size else math.nan
+        if v.size != s.get("n") or not _same(mean, s.get("mean")):
+            raise NotComplete(f"{EPISODES_FILE} disagrees with {SUMMARY_FILE} on {m!r} (truncated or edited)")
+        df[m] = pd.to_numeric(df[m], errors="coerce")
+    return df
+
+
+def _check_arrays(job_dir: Path) -> None:
+    """Reads only the zip directory at the file's end (a cut file has none), never the arrays
+    themselves: the tables never need them, pictures do."""
+    try:
+        with zipfile.ZipFile(job_dir / ARRAYS_FILE) as z:
+            names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        raise NotComplete(f"missing or corrupted {ARRAYS_FILE}") from None
+    missing = [k for k in ("visits", "memory") if f"{k}.npy" not in names]
+    if missing:
+        raise NotComplete(f"{ARRAYS_FILE} lacks {missing}")
+
+
+def has_results(job_dir: Path) -> bool:
+    """Whether any result file is there, complete or not (a job never run has none)."""
+    return any((Path(job_dir) / name).exists() for name in RESULT_FILES)
 
 
 def clear_results(job_dir: Path) -> None:
     """Remove a previous (possibly partial) result before recomputing; summary first."""
-    for name in (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE):
+    for name in RESULT_FILES:
         (Path(job_dir) / name).unlink(missing_ok=True)

@@ -14,33 +14,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
-import sys
 import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
-import numpy as np
 import pandas as pd
-import yaml
 
-from ..config import schema
-from ..config.validate import ConfigError
-from ..jobs import records
+from ..jobs import records, tree
+from ..jobs.tree import FIGURES_DIR
 
-FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
 JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit"]
 
 
 class SkippedJobWarning(UserWarning):
     """A directory under outputs/ was not aggregated; the message names it and says why."""
-
-
-class _Skip(Exception):
-    pass
 
 
 @dataclass
@@ -64,22 +53,6 @@ def flatten(d: Dict[str, Any], prefix: str = "") -> Dict[str, Any]:
     return out
 
 
-def _job_dirs(top: Path) -> Tuple[List[Path], List[Path]]:
-    """Job directories under `top`, and the directories holding no job at all (foreign)."""
-    jobs: List[Path] = []
-    for dirpath, dirnames, _ in os.walk(top):
-        if (Path(dirpath) / ".hydra" / "config.yaml").is_file():
-            jobs.append(Path(dirpath))
-            dirnames[:] = []  # a job's own subfolders are its business
-        else:
-            dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
-    if not jobs:
-        return [], [top]
-    children = [d for d in top.iterdir() if d.is_dir() and not d.name.startswith(".")]
-    foreign = [d for d in children if not any(j == d or d in j.parents for j in jobs)]
-    return sorted(jobs), sorted(foreign)
-
-
 def _finished(record: Dict[str, Any], job_dir: Path) -> datetime:
     try:
         return datetime.strptime(record["provenance"]["finished"], "%Y-%m-%dT%H:%M:%S%z")
@@ -88,83 +61,20 @@ def _finished(record: Dict[str, Any], job_dir: Path) -> datetime:
         return datetime.fromtimestamp(mtime, timezone.utc)
 
 
-def _read_config(job_dir: Path) -> schema.MuseumConfig:
-    try:
-        return records.read_config(job_dir)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise _Skip(f"unreadable .hydra/config.yaml ({type(e).__name__})") from None
-    except (ConfigError, TypeError, ValueError) as e:
-        raise _Skip(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
-
-
-def _read_record(job_dir: Path, c: schema.MuseumConfig) -> Dict[str, Any]:
-    path = job_dir / records.SUMMARY_FILE
-    if not path.exists():
-        raise _Skip(f"incomplete job: no {records.SUMMARY_FILE} (still running, killed or failed)")
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
-        raise _Skip(f"corrupted {records.SUMMARY_FILE} (not valid JSON)") from None
-    if not isinstance(record, dict) or record.get("complete") is not True:
-        raise _Skip(f"incomplete job: {records.SUMMARY_FILE} does not say complete=true")
-    expected = records.config_hash(c)
-    if record.get("config_hash") != expected:
-        raise _Skip(f"stale results: {records.SUMMARY_FILE} has config_hash {record.get('config_hash')!r}, "
-                    f"the config (and model version) now hash to {expected!r}")
-    if not isinstance(record.get("summary"), dict) or not isinstance(record.get("n_episodes"), int):
-        raise _Skip(f"corrupted {records.SUMMARY_FILE} (no summary or n_episodes)")
-    return record
-
-
-def _same(a: float, b: Any) -> bool:
-    if not isinstance(b, (int, float)):
-        return False
-    return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
-
-
-def _read_episodes(job_dir: Path, c: schema.MuseumConfig, record: Dict[str, Any]) -> pd.DataFrame:
-    try:
-        df = pd.read_csv(job_dir / records.EPISODES_FILE, dtype={"seed": str})
-    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
-        raise _Skip(f"missing or corrupted {records.EPISODES_FILE}") from None
-    n = record["n_episodes"]
-    if not len(df) == n == c.episodes:
-        raise _Skip(f"row count mismatch: {records.EPISODES_FILE} has {len(df)} rows, "
-                    f"{records.SUMMARY_FILE} says {n}, the config says episodes={c.episodes}")
-    summary = record["summary"]
-    missing = [col for col in ["episode", "seed", *summary] if col not in df.columns]
-    if missing:
-        raise _Skip(f"{records.EPISODES_FILE} lacks columns {missing}")
-    episodes = pd.to_numeric(df["episode"], errors="coerce")
-    if not np.array_equal(episodes.to_numpy(), np.arange(c.episode_offset, c.episode_offset + n)):
-        raise _Skip(f"{records.EPISODES_FILE} episode column is not {c.episode_offset}..{c.episode_offset + n - 1}")
-    # A cut-off last line still parses (missing fields become NaN), so check the values against
-    # the summary that was computed from them before they were written.
-    for m, s in summary.items():
-        v = pd.to_numeric(df[m], errors="coerce").to_numpy(dtype=float)
-        v = v[np.isfinite(v)]
-        mean = float(v.mean()) if v.size else math.nan
-        if v.size != s.get("n") or not _same(mean, s.get("mean")):
-            raise _Skip(f"{records.EPISODES_FILE} disagrees with {records.SUMMARY_FILE} on {m!r} "
-                        "(truncated or edited)")
-        df[m] = pd.to_numeric(df[m], errors="coerce")
-    return df.rename(columns={"seed": "episode_seed"})
-
-
-def _read_job(job_dir: Path, outputs: Path) -> Tuple[Dict[str, Any], pd.DataFrame, datetime]:
-    c = _read_config(job_dir)
-    record = _read_record(job_dir, c)
-    episodes = _read_episodes(job_dir, c, record)
+def _tables(job: records.Job, outputs: Path) -> Tuple[Dict[str, Any], pd.DataFrame, datetime]:
+    """The job's row of the jobs table and its rows of the episodes table."""
+    record = job.record
     prov = record.get("provenance") or {}
-    rel = job_dir.relative_to(outputs)
+    rel = job.dir.relative_to(outputs)
     base = {"experiment": rel.parts[0], "job_dir": str(rel), "config_hash": record["config_hash"]}
-    config = flatten(records.config_dict(c))
+    config = flatten(records.config_dict(job.config))
     row = {**base, "n_episodes": record["n_episodes"], "finished": prov.get("finished"),
            "wall_s": prov.get("wall_s"), "git_commit": prov.get("git_commit"), **config}
     for m, s in record["summary"].items():
         row.update({f"{m}_mean": s.get("mean"), f"{m}_ci": s.get("ci"), f"{m}_n": s.get("n")})
+    episodes = job.episodes.rename(columns={"seed": "episode_seed"})
     episodes = pd.concat([pd.DataFrame([{**base, **config}] * len(episodes)), episodes], axis=1)
-    return row, episodes, _finished(record, job_dir)
+    return row, episodes, _finished(record, job.dir)
 
 
 def _skip(skipped: List[Tuple[str, str]], rel: str, reason: str) -> None:
@@ -180,22 +90,18 @@ def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggrega
     experiment folders is kept in both: one simulation may serve two figures.
     """
     outputs = Path(outputs_dir)
-    wanted = None if experiments is None else set(experiments)
     skipped: List[Tuple[str, str]] = []
     found: Dict[Tuple[str, str], List[Tuple[datetime, Dict[str, Any], pd.DataFrame]]] = {}
-    tops = sorted(d for d in outputs.iterdir() if d.is_dir()) if outputs.is_dir() else []
-    for top in tops:
-        if top.name.startswith(".") or top.name == FIGURES_DIR or (wanted is not None and top.name not in wanted):
-            continue
-        jobs, foreign = _job_dirs(top)
+    for top in tree.experiment_dirs(outputs, experiments):
+        jobs, foreign = tree.job_dirs(top)
         for d in foreign:
             _skip(skipped, str(d.relative_to(outputs)), "foreign directory: no .hydra/config.yaml (not a job)")
         for d in jobs:
-            try:
-                row, episodes, finished = _read_job(d, outputs)
-            except _Skip as e:
-                _skip(skipped, str(d.relative_to(outputs)), str(e))
+            status = records.check(d)
+            if not status.complete:
+                _skip(skipped, str(d.relative_to(outputs)), status.reason)
                 continue
+            row, episodes, finished = _tables(status.job, outputs)
             found.setdefault((row["experiment"], row["config_hash"]), []).append((finished, row, episodes))
     rows, tables = [], []
     for (experiment, h), versions in sorted(found.items()):

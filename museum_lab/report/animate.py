@@ -19,23 +19,20 @@ import subprocess
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import matplotlib
 import numpy as np
-import yaml
 from matplotlib import colors
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
-from omegaconf import OmegaConf
 from PIL import Image
 
 from ..config import compose
 from ..config.schema import Memory, MuseumConfig, TargetKind
-from ..config.validate import ConfigError
 from ..engine import kernel
 from ..jobs import records
 from ..model.params import EXITING, INSIDE, OUTSIDE, TRACK, episode_seed, pack
@@ -75,26 +72,6 @@ def simulate(c: MuseumConfig, every: Optional[int] = None) -> Trajectory:
 
 def from_overrides(overrides: Sequence[str], every: Optional[int] = None) -> Trajectory:
     return simulate(compose.load(overrides), every)
-
-
-def complete_jobs(exp_dir: Path, select: str = "") -> List[Tuple[Path, MuseumConfig, dict]]:
-    """(job dir, config, metrics.json record) of every complete job under `exp_dir` whose config
-    matches `select` ("key=value key=value", e.g. "episodes=4 steps=3000"), most work first."""
-    want = [kv.split("=", 1) for kv in select.split()]
-    out = []
-    for stamp in sorted(Path(exp_dir).glob("*/" + records.SUMMARY_FILE)):
-        job_dir = stamp.parent
-        record = records.read_summary(job_dir)
-        if record is None or not (job_dir / ".hydra" / "config.yaml").exists():
-            continue
-        try:
-            c = records.read_config(job_dir)
-        except ConfigError:  # not a museum_lab job (or from an older schema): not ours to draw
-            continue
-        plain = OmegaConf.create(records.config_dict(c))
-        if all(OmegaConf.select(plain, k) == yaml.safe_load(v) for k, v in want):
-            out.append((job_dir, c, record))
-    return sorted(out, key=lambda j: -j[1].episodes * j[1].steps)
 
 
 def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:

@@ -15,7 +15,7 @@ from matplotlib.lines import Line2D
 from scipy import stats
 
 from ..config.schema import Memory, MuseumConfig
-from ..jobs import records
+from ..jobs import records, tree
 from ..model.params import OUTSIDE, TRACK
 from . import animate
 from .animate import SEARCH_COLOUR, TRACK_COLOUR, draw_arena
@@ -97,8 +97,9 @@ def trajectories(job_dirs: Sequence[Path], path: Path, titles: Optional[Sequence
     return _save(fig, path)
 
 
-def _headline(record: dict, c: MuseumConfig) -> str:
-    s = record["summary"][c.metrics.headline]
+def _headline(job: records.Job) -> str:
+    c = job.config
+    s = job.record["summary"][c.metrics.headline]
     return f"{c.metrics.headline} = {s['mean']:.2f} ± {s['ci']:.2f}"
 
 
@@ -112,24 +113,26 @@ def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
 
 def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> List[Path]:
     """Per experiment with complete jobs under `outputs_dir` (matching `select`, see
-    animate.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
+    tree.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
     highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
     against the good range. Returns the files written."""
     outputs_dir, figures_dir = Path(outputs_dir), Path(figures_dir)
     written: List[Path] = []
-    jobs = animate.complete_jobs(outputs_dir / "search_memory", select)
-    shared = [j for j in jobs if j[1].search_policy.memory is Memory.shared and j[1].search_policy.communication]
+    jobs = tree.complete_jobs(outputs_dir / "search_memory", select)
+    shared = [j for j in jobs
+              if j.config.search_policy.memory is Memory.shared and j.config.search_policy.communication]
     if shared:
-        top = max(j[1].targets.preference for j in shared)
-        job_dir = next(j[0] for j in shared if j[1].targets.preference == top)
+        top = max(j.config.targets.preference for j in shared)
+        job_dir = next(j.dir for j in shared if j.config.targets.preference == top)
         gif = figures_dir / "search_memory_episode.gif"
         if _stale(gif, [job_dir]):  # rendering dominates a warm `make figures`: only when results changed
             written += animate.save(animate.from_job(job_dir), gif)
         written.append(memory_vs_visits(job_dir, figures_dir / "search_memory_memory_vs_visits.png"))
-    jobs = animate.complete_jobs(outputs_dir / "tracking_algorithms", select)
+    jobs = tree.complete_jobs(outputs_dir / "tracking_algorithms", select)
     by_tracker = {}
-    for job_dir, c, record in jobs:  # most work first: keep the fullest run of each tracker
-        by_tracker.setdefault(c.tracker.name, (job_dir, f"{c.tracker.name}: {_headline(record, c)}"))
+    for job in jobs:  # most work first: keep the fullest run of each tracker
+        name = job.config.tracker.name
+        by_tracker.setdefault(name, (job.dir, f"{name}: {_headline(job)}"))
     if by_tracker:
         order = sorted(by_tracker)
         written.append(trajectories([by_tracker[k][0] for k in order],

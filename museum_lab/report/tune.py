@@ -20,8 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..config.schema import MuseumConfig
-from ..jobs import records
-from . import animate
+from ..jobs import records, tree
 
 NAME = "tune_goodrange"
 PAPER_FRACTION = 0.9  # paper 3.3: the best good range is about 90 % of the sensor range
@@ -33,18 +32,19 @@ def _setting(c: MuseumConfig) -> str:
 
 
 def trials(exp_dir: Path, select: str = "") -> List[Dict]:
-    jobs = [j for j in animate.complete_jobs(exp_dir, select) if j[1].tracker.good_range is not None]
+    jobs = [j for j in tree.complete_jobs(exp_dir, select) if j.config.tracker.good_range is not None]
     if not jobs:
         return []
-    key = _setting(jobs[0][1])
+    key = _setting(jobs[0].config)
     out = []
-    for job_dir, c, record in jobs:
+    for job in jobs:
+        c = job.config
         if _setting(c) == key:
-            s = record["summary"][c.metrics.headline]
+            s = job.record["summary"][c.metrics.headline]
             out.append({"good_range": c.tracker.good_range, "reduction_ratio": c.tracker.reduction_ratio,
                         "mean": s["mean"], "ci": s["ci"], "n": s["n"], "metric": c.metrics.headline,
                         "sensor_range": c.world.sensor_range, "episodes": c.episodes, "steps": c.steps,
-                        "job_dir": str(job_dir)})
+                        "job_dir": str(job.dir)})
     return sorted(out, key=lambda t: t["good_range"])
 
 

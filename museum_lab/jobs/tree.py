@@ -1,0 +1,61 @@
+"""The outputs tree: `<outputs>/<experiment>/.../<job dir>`, walked the same way by every reader.
+
+A job directory is any directory holding `.hydra/config.yaml`; whether it is complete is
+`records.check`'s call. Dot directories and the figures stage's own folder are never jobs.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable, List, Optional, Tuple
+
+import yaml
+from omegaconf import OmegaConf
+
+from . import records
+
+FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
+
+
+def experiment_dirs(outputs: Path, wanted: Optional[Iterable[str]] = None) -> List[Path]:
+    """The experiment folders directly under `outputs` (optionally only those named `wanted`)."""
+    outputs = Path(outputs)
+    wanted = None if wanted is None else set(wanted)
+    if not outputs.is_dir():
+        return []
+    return sorted(d for d in outputs.iterdir() if d.is_dir() and not d.name.startswith(".")
+                  and d.name != FIGURES_DIR and (wanted is None or d.name in wanted))
+
+
+def job_dirs(top: Path) -> Tuple[List[Path], List[Path]]:
+    """Job directories under `top`, and the directories directly under it holding no job at all
+    (foreign)."""
+    top = Path(top)
+    jobs: List[Path] = []
+    for dirpath, dirnames, _ in os.walk(top):
+        if (Path(dirpath) / ".hydra" / "config.yaml").is_file():
+            jobs.append(Path(dirpath))
+            dirnames[:] = []  # a job's own subfolders are its business
+        else:
+            dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+    if not jobs:
+        return [], [top]
+    children = [d for d in top.iterdir() if d.is_dir() and not d.name.startswith(".")]
+    foreign = [d for d in children if not any(j == d or d in j.parents for j in jobs)]
+    return sorted(jobs), sorted(foreign)
+
+
+def complete_jobs(exp_dir: Path, select: str = "") -> List[records.Job]:
+    """Every complete job under `exp_dir` whose config matches `select` ("key=value key=value",
+    e.g. "episodes=4 steps=3000"), most work first."""
+    want = [kv.split("=", 1) for kv in select.split()]
+    out = []
+    for job_dir in job_dirs(exp_dir)[0]:
+        status = records.check(job_dir)
+        if not status.complete:
+            continue
+        plain = OmegaConf.create(records.config_dict(status.job.config))
+        if all(OmegaConf.select(plain, k) == yaml.safe_load(v) for k, v in want):
+            out.append(status.job)
+    return sorted(out, key=lambda j: -j.config.episodes * j.config.steps)
