@@ -13,8 +13,7 @@ import pytest
 from museum_lab.config import schema
 from museum_lab.engine import kernel
 from museum_lab.model import params, reference
-from museum_lab.jobs.run import run
-from museum_lab.config.validate import ConfigError
+from museum_lab.config.validate import ConfigError, validate
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -58,12 +57,12 @@ def test_plugin_changes_the_result_and_kernel_matches_reference(hook):
 ])
 def test_bad_plugin_is_rejected_naming_the_key(spec, message):
     with pytest.raises(ConfigError, match=rf"tracker.impl: .*{message}"):
-        run(config(tracker__impl=spec))
+        validate(config(tracker__impl=spec))
 
 
 def test_score_plugin_needs_local_memory():
     with pytest.raises(ConfigError, match="search_policy.impl: .*memory=local"):
-        run(config(search_policy__impl="custom_rules:recency_score", search_policy__memory=schema.Memory.shared))
+        validate(config(search_policy__impl="custom_rules:recency_score", search_policy__memory=schema.Memory.shared))
 
 
 def test_plugin_selected_from_a_yaml_file_on_the_cli(tmp_path):

@@ -20,7 +20,7 @@ from typing import List
 
 import pandas as pd
 import pytest
-from conftest import finish_cli, start_cli
+from conftest import compose_cfg, finish_cli, start_cli
 
 from museum_lab import app
 from museum_lab.config import schema
@@ -59,6 +59,11 @@ def assert_nothing_half_done_looks_complete(job: Path) -> None:
 def tiny():
     c = schema.MuseumConfig(episodes=2, steps=50, progress=False)
     return c, run.run(c)
+
+
+def test_run_takes_a_validated_config_not_a_raw_dictconfig():
+    with pytest.raises(TypeError, match="validated MuseumConfig"):
+        run.run(compose_cfg("episodes=1", "steps=10"))
 
 
 @pytest.mark.parametrize("dying", RESULT_FILES)

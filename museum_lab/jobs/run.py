@@ -1,20 +1,20 @@
 """Run one job: validated config -> kernel parameters -> episodes -> tables. No Hydra in here, so
-tests, launchers and notebooks call `run(cfg)` directly."""
+tests, launchers and notebooks call `run(c)` directly with a typed config (`config.compose.load`
+or `config.validate.to_schema` make one from overrides or a composed config)."""
 
 from __future__ import annotations
 
 import math
 import sys
 import time
-from dataclasses import dataclass
-from typing import Any, Dict, Optional
+from dataclasses import dataclass, replace
+from typing import Dict, Optional
 
 import numpy as np
 import pandas as pd
 from scipy import stats
 
 from ..config.schema import METRIC_NAMES, MuseumConfig
-from ..config.validate import to_schema
 from ..engine import kernel
 from ..model.params import episode_seed, pack
 
@@ -52,11 +52,12 @@ def _progress(c: MuseumConfig):
     return None
 
 
-def run(cfg: Any, progress: Optional[bool] = None) -> Results:
-    """Validate `cfg` (DictConfig, dict or MuseumConfig), run its episodes, return the tables."""
-    c = to_schema(cfg)
+def run(c: MuseumConfig, progress: Optional[bool] = None) -> Results:
+    """Run the episodes of the validated config `c`, return the tables."""
+    if not isinstance(c, MuseumConfig):  # the boundary (app, compose.load) validates; a DictConfig never was
+        raise TypeError(f"run() takes a validated MuseumConfig, got {type(c).__name__}")
     if progress is not None:
-        c.progress = progress
+        c = replace(c, progress=progress)
     p = pack(c)
     t0 = time.perf_counter()
     rows, visits, memory = [], [], []
