@@ -3,10 +3,11 @@ whole sweep and warms the numba cache before any job starts."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -34,7 +35,7 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        _or_exit(lambda: to_schema(config))
+        _or_exit(lambda: records.claim(Path(config.hydra.run.dir), to_schema(config)))
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
@@ -56,10 +57,12 @@ class Preflight(Callback):
         jobs = compose.sweep_job_overrides(config)
         for overrides in jobs:
             try:
-                compose.load(overrides)
+                job = compose.compose(overrides, hydra_config=True)
+                c = to_schema(job)
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
                 raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
+            records.claim(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c)
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
 
 
@@ -73,58 +76,76 @@ def _compose_error(e: Exception) -> str:
 
 def sweep_summary(sweep_dir: Path, t0: float) -> str:
     """Count the job directories this sweep touched (Hydra rewrites `.hydra/` in each at job start,
-    under any launcher) by whether their result was written now, kept from before, or is missing."""
-    computed = skipped = failed = 0
+    under any launcher) by whether their result was written now, kept from before, is being
+    written by another process, or is missing."""
+    computed = skipped = running = failed = 0
     for stamp in sweep_dir.glob("*/.hydra/overrides.yaml"):
         if stamp.stat().st_mtime < t0:
             continue
         job_dir = stamp.parent.parent
         if not records.check(job_dir).complete:
-            failed += 1
+            with records.lock(job_dir) as free:  # this sweep's own jobs are over: a holder is someone else
+                running += not free
+                failed += free
         elif (job_dir / records.SUMMARY_FILE).stat().st_mtime >= t0:
             computed += 1
         else:
             skipped += 1
-    n = computed + skipped + failed
+    n = computed + skipped + running + failed
     return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
+            f"{f', {running} running elsewhere' if running else ''}"
             f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
 
 
 def _or_exit(check) -> None:
+    """Run the check; a user error leaves as one line on stderr and exit code 2."""
     try:
         check()
     except ConfigError as e:
-        print(f"museum_lab: invalid config: {e}", file=sys.stderr, flush=True)
-        raise SystemExit(2) from None
+        _exit(f"invalid config: {e}")
+    except records.FolderTaken as e:
+        _exit(str(e))
 
 
-def execute(cfg: DictConfig) -> dict:
-    """One Hydra job: skip if complete for this exact config, else run and write atomically."""
+def _exit(message: str) -> None:
+    print(f"museum_lab: {message}", file=sys.stderr, flush=True)
+    raise SystemExit(2) from None
+
+
+def execute(cfg: DictConfig) -> Optional[dict]:
+    """One Hydra job: skip if complete for this exact config or being run by another process,
+    else run and write atomically. Returns the summary, None when another process runs the job."""
     c = to_schema(cfg)
     job_dir = Path(HydraConfig.get().runtime.output_dir)
-    label = HydraConfig.get().job.override_dirname or "default"
-    if not c.force:
-        status = records.check(job_dir, c)
-        if status.complete:
-            print(f"[{c.name}] {label}: complete, skipped", flush=True)
-            return status.job.record["summary"]
-        if records.has_results(job_dir):
-            print(f"[{c.name}] {label}: incomplete ({status.reason}), recomputing", flush=True)
-    from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
+    label = f"[{c.name}] {HydraConfig.get().job.override_dirname or 'default'}"
+    with records.lock(job_dir) as mine:
+        if not mine:
+            print(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped",
+                  flush=True)
+            return None
+        if not c.force:
+            status = records.check(job_dir, c)
+            if status.complete:
+                print(f"{label}: complete, skipped", flush=True)
+                return status.job.record["summary"]
+            if records.has_results(job_dir):
+                print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
+        from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
 
-    records.clear_results(job_dir)
-    t0 = time.perf_counter()
-    res = run(c)
-    records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
-    print(f"[{c.name}] {label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
-    return res.summary
+        records.clear_results(job_dir)
+        t0 = time.perf_counter()
+        res = run(c)
+        records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
+        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
+        return res.summary
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> float:
     """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
-    (the full summary is in the job's metrics.json)."""
-    return execute(cfg)[cfg.metrics.headline]["mean"]
+    (the full summary is in the job's metrics.json); NaN when another process runs the job."""
+    summary = execute(cfg)
+    return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
 def cli() -> None:

@@ -30,7 +30,7 @@ from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
 
 RESULT_FILES = (EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE)
 TEMP_FILE = re.compile(r"^\.(episodes\.csv|arrays\.npz|metrics\.json)\..+\.tmp$")
-HYDRA_FILES = {".hydra", "museum_lab.log"}
+HYDRA_FILES = {".hydra", "museum_lab.log", records.LOCK_FILE}
 
 
 def job_dirs(sweep_dir: Path) -> List[Path]:

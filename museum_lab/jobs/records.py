@@ -6,12 +6,16 @@ A job directory holds Hydra's `.hydra/config.yaml`, `episodes.csv` (one row per 
 (summary + provenance + config hash). `metrics.json` is written last; every file goes through a
 temp file and an atomic rename. Whether a directory holds a complete result is decided here
 only (`check`, `read_job`), for every reader: resume, aggregation, pictures, the sweep summary.
+The process running a job holds its `.lock` (`lock`); a folder holding another config's complete
+results is not taken over (`claim`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
+import fcntl
 import hashlib
 import json
 import math
@@ -22,7 +26,7 @@ import subprocess
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Dict, Optional
+from typing import TYPE_CHECKING, Any, Callable, Dict, Iterator, Optional
 
 import numpy as np
 import yaml
@@ -37,6 +41,7 @@ if TYPE_CHECKING:
 MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
 RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
+LOCK_FILE = ".lock"  # held by the process running the job
 _NOT_HASHED = ("force", "progress", "name")  # where and how to run, not what is simulated
 
 
@@ -259,6 +264,48 @@ def _check_arrays(job_dir: Path) -> None:
     missing = [k for k in ("visits", "memory") if f"{k}.npy" not in names]
     if missing:
         raise NotComplete(f"{ARRAYS_FILE} lacks {missing}")
+
+
+class FolderTaken(Exception):
+    """Running would replace another config's complete results; the message names the folder."""
+
+
+def claim(job_dir: Path, c: MuseumConfig) -> None:
+    """Raise FolderTaken when `job_dir` holds the complete results of a config other than `c`
+    and `c` does not say force=true. One folder name can stand for several configs (two
+    `+experiment=` under the same `name=`, edited defaults, another search path): running would
+    silently replace the other's results. Hydra rewrites `.hydra/` as a job starts, so the app
+    asks this before any job starts. Results of the same config under an older MODEL_VERSION
+    are not protected: they are stale, and resume recomputes them."""
+    if c.force:
+        return
+    try:
+        theirs = _stored_config(job_dir)
+    except NotComplete:
+        return  # no config there (a new job) or none of ours: no result of ours to lose
+    theirs_hash, ours_hash = config_hash(theirs), config_hash(c)
+    if theirs_hash != ours_hash and check(job_dir, theirs).complete:
+        raise FolderTaken(f"{job_dir} holds the complete results of another config (config_hash {theirs_hash}, "
+                          f"this command's is {ours_hash}); pass force=true to replace them, or another "
+                          "name= to keep both")
+
+
+@contextlib.contextmanager
+def lock(job_dir: Path) -> Iterator[bool]:
+    """Hold the job's lock file while the job is checked, run and written; yields False (and
+    holds nothing) when another process holds it. An flock dies with its process, so a killed
+    job never leaves a stale lock behind; the file itself stays."""
+    Path(job_dir).mkdir(parents=True, exist_ok=True)
+    fd = os.open(Path(job_dir) / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            mine = True
+        except BlockingIOError:
+            mine = False
+        yield mine
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def has_results(job_dir: Path) -> bool:

@@ -1,0 +1,76 @@
+"""Job folders on the real CLI: a folder holding another config's complete results is refused
+before anything is written, two runs of one job never both compute it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict
+
+import yaml
+from conftest import finish_cli, start_cli
+
+from museum_lab.config import compose
+from museum_lab.jobs import records, run
+
+TINY = ["episodes=1", "steps=300"]
+
+
+def files(job: Path) -> Dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in [job / ".hydra" / "config.yaml", *(job / f for f in records.RESULT_FILES)]}
+
+
+def test_another_experiment_under_the_same_name_is_refused_naming_the_folder_unless_forced(tmp_path):
+    out = tmp_path / "outputs"
+    job = out / "c" / "episodes=1,steps=300"  # the experiment is not part of the folder name
+    first = finish_cli(start_cli(["+experiment=search_memory", "name=c", *TINY], out))
+    assert first.returncode == 0, first.stderr
+    kept = files(job)
+
+    second = finish_cli(start_cli(["+experiment=tracking_goodrange", "name=c", *TINY], out))
+    assert second.returncode == 2, second.stdout + second.stderr
+    assert second.stderr.splitlines() == [second.stderr.strip()]  # one line
+    assert f"{job} holds the complete results of another config" in second.stderr
+    assert "force=true" in second.stderr
+    assert files(job) == kept, "refused, yet something in the folder changed"
+
+    forced = finish_cli(start_cli(["+experiment=tracking_goodrange", "name=c", *TINY, "force=true"], out))
+    assert forced.returncode == 0, forced.stderr
+    tracking = compose.load(["+experiment=tracking_goodrange", "name=c", *TINY])
+    assert records.check(job).job.record["config_hash"] == records.config_hash(tracking)
+
+
+def test_a_sweep_is_refused_before_any_job_starts_when_one_folder_holds_another_config(tmp_path):
+    out = tmp_path / "outputs"
+    sweep = ["-m", "hydra/launcher=basic", "name=c", "seed=0,1", *TINY]
+    first = finish_cli(start_cli(sweep, out))
+    assert first.returncode == 0, first.stderr
+    # Another config's complete results in the folder of job seed=1.
+    taken = out / "c" / "episodes=1,seed=1,steps=300"
+    other = compose.load(["name=c", "seed=1", *TINY, "world.robots=4"])
+    res = run.run(other)
+    (taken / ".hydra" / "config.yaml").write_text(yaml.safe_dump(records.config_dict(other)))
+    records.write_job(taken, other, res.episodes, res.summary, res.arrays, res.wall_s)
+    before = {j: files(j) | {"overrides": (j / ".hydra" / "overrides.yaml").stat().st_mtime_ns}
+              for j in (out / "c").iterdir() if j.is_dir()}
+
+    again = finish_cli(start_cli(sweep, out))
+    assert again.returncode == 2, again.stdout + again.stderr
+    assert f"{taken} holds the complete results of another config" in again.stderr
+    after = {j: files(j) | {"overrides": (j / ".hydra" / "overrides.yaml").stat().st_mtime_ns} for j in before}
+    assert after == before, "no job may start (Hydra rewrites .hydra/ at job start)"
+
+
+def test_a_job_another_process_is_running_is_skipped_with_a_message(tmp_path):
+    out = tmp_path / "outputs"
+    job = out / "single" / "episodes=1,steps=300"
+    with records.lock(job) as mine:
+        assert mine
+        busy = finish_cli(start_cli(TINY, out))
+    assert busy.returncode == 0, busy.stderr
+    assert f"[single] episodes=1,steps=300: already running (another process holds {job / records.LOCK_FILE}), " \
+           "skipped" in busy.stdout
+    assert not records.has_results(job)
+
+    free = finish_cli(start_cli(TINY, out))
+    assert free.returncode == 0, free.stderr
+    assert " P = " in free.stdout and records.check(job).complete
