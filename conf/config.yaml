@@ -26,6 +26,7 @@ hydra:
     config:
       override_dirname:
         exclude_keys: [experiment, force, progress, name, hydra.launcher.n_jobs]
+  # ml_dirname: the job's overrides as its folder name, shortened past 255 bytes (museum_lab/jobs/tree.py)
   run:
     dir: ${ml_outputs:}/${name}/${ml_dirname:${hydra.job.override_dirname}}
   sweep:

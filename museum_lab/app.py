@@ -18,13 +18,13 @@ from omegaconf import DictConfig, OmegaConf
 from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.validate import ConfigError, to_schema
-from .jobs import records
+from .jobs import records, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
 
 schema.register()
 OmegaConf.register_new_resolver("ml_outputs", lambda: OUTPUTS_DIR, replace=True)
-OmegaConf.register_new_resolver("ml_dirname", lambda s: s or "default", replace=True)
+OmegaConf.register_new_resolver("ml_dirname", tree.job_dir_name, replace=True)
 
 
 class Preflight(Callback):

@@ -1,16 +1,18 @@
 """Job folders on the real CLI: a folder holding another config's complete results is refused
-before anything is written, two runs of one job never both compute it."""
+before anything is written, two runs of one job never both compute it, overrides too long for a
+file name get a stable short folder name that resume finds again."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Dict
 
+import pytest
 import yaml
 from conftest import finish_cli, start_cli
 
 from museum_lab.config import compose
-from museum_lab.jobs import records, run
+from museum_lab.jobs import records, run, tree
 
 TINY = ["episodes=1", "steps=300"]
 
@@ -74,3 +76,37 @@ def test_a_job_another_process_is_running_is_skipped_with_a_message(tmp_path):
     free = finish_cli(start_cli(TINY, out))
     assert free.returncode == 0, free.stderr
     assert " P = " in free.stdout and records.check(job).complete
+
+
+@pytest.mark.parametrize("name", ["", "seed=1", "a" * 255])
+def test_names_that_fit_are_kept_as_they_are(name):
+    assert tree.job_dir_name(name) == (name or "default")
+
+
+def test_long_names_get_a_stable_readable_prefix_plus_hash_within_the_limit():
+    long = "world.obstacles=[" + ",".join(f"[{x}.5,1.5,0.2]" for x in range(40)) + "]"
+    other = long.replace("0.2]]", "0.3]]")
+    short = tree.job_dir_name(long)
+    assert len(short.encode()) <= tree.NAME_MAX and short.startswith("world.obstacles=[[0.5,1.5,0.2],")
+    assert tree.job_dir_name(long) == short and tree.job_dir_name(other) != short
+    wide = tree.job_dir_name("é" * 200)  # two bytes each: the cut must not split one
+    assert len(wide.encode()) <= tree.NAME_MAX and wide.startswith("é" * 100)
+
+
+def obstacles(radius: float) -> str:
+    """A row of 18 small disjoint obstacles: about 270 bytes of override."""
+    return "[" + ",".join(f"[{0.3 + 0.25 * i:.2f},2.5,{radius}]" for i in range(18)) + "]"
+
+
+def test_a_sweep_over_long_overrides_runs_and_resumes(tmp_path):
+    out = tmp_path / "outputs"
+    sweep = ["-m", "hydra/launcher=basic", "name=long", *TINY, f"world.obstacles={obstacles(0.1)},{obstacles(0.12)}"]
+    first = finish_cli(start_cli(sweep, out))
+    assert first.returncode == 0, first.stdout + first.stderr
+    jobs = sorted(d for d in (out / "long").iterdir() if d.is_dir())
+    assert len(jobs) == 2 and all(records.check(j).complete for j in jobs)
+    assert all(len(j.name.encode()) <= tree.NAME_MAX and "__" in j.name for j in jobs), [j.name for j in jobs]
+
+    again = finish_cli(start_cli(sweep, out))
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.count("complete, skipped") == 2 and "sweep done: 2 jobs, 0 computed, 2 skipped" in again.stdout

@@ -6,6 +6,7 @@ A job directory is any directory holding `.hydra/config.yaml`; whether it is com
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 from typing import Iterable, List, Optional, Tuple
@@ -16,6 +17,21 @@ from omegaconf import OmegaConf
 from . import records
 
 FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
+NAME_MAX = 255  # bytes in one file name (ext4, XFS, APFS, tmpfs...)
+_PREFIX_BYTES = 200  # of a shortened job dir name; the rest is "__" and the hash
+
+
+def job_dir_name(override_dirname: str) -> str:
+    """A job's folder name: its overrides (`key=value,...`, "default" when none). Past NAME_MAX
+    (a long `world.obstacles` list, say) the folder could not be made: then a readable prefix
+    plus a hash of the whole, so the same overrides always name the same folder and resume
+    finds it."""
+    name = override_dirname or "default"
+    raw = name.encode()
+    if len(raw) <= NAME_MAX:
+        return name
+    prefix = raw[:_PREFIX_BYTES].decode(errors="ignore")  # never half a character
+    return f"{prefix}__{hashlib.sha256(raw).hexdigest()[:16]}"
 
 
 def experiment_dirs(outputs: Path, wanted: Optional[Iterable[str]] = None) -> List[Path]:
