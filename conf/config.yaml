@@ -16,7 +16,7 @@ episodes: 40
 episode_offset: 0     # episodes [offset, offset + episodes); seeds depend on (seed, index) only
 steps: 45000
 seed: 0
-force: false          # true = recompute even if complete results exist
+force: false          # true = recompute even if complete results exist (also those of another config)
 progress: true        # progress bar over episodes on a terminal
 
 hydra:

@@ -1,11 +1,12 @@
 """Aggregate job directories into two tidy tables: one row per job and one row per episode.
 
-Scans `outputs/<experiment>/...` for job directories (any directory holding `.hydra/config.yaml`)
-instead of relying on Hydra's `on_multirun_end`, which never runs when a job fails. Every directory
-that cannot be trusted is skipped with a `SkippedJobWarning` naming it: foreign directories,
-unfinished or killed jobs, results whose hash no longer matches the config, and files that are
-truncated or disagree with the summary written after them. Only safe loaders are used (YAML
-`safe_load`, JSON, CSV); nothing is written inside the outputs folder.
+Scans `outputs/<experiment>/...` for job directories (`jobs.tree`: any directory holding
+`.hydra/config.yaml`) instead of relying on Hydra's `on_multirun_end`, which never runs when a job
+fails. Every directory that cannot be trusted is skipped with a `SkippedJobWarning` naming it and
+saying why, in the words of `jobs.records.check`, the verdict resume acts on too: foreign
+directories, unfinished or killed jobs, results whose hash no longer matches the config, and files
+that are truncated or disagree with the summary written after them. Only safe loaders are used
+(YAML `safe_load`, JSON, CSV); nothing is written inside the outputs folder.
 
 `python -m museum_lab.aggregate --outputs outputs [--out jobs.csv]`
 """
