@@ -85,3 +85,16 @@ def test_counts_add_up_over_an_episode():
     assert m[M.LOSSES_EXIT] + m[M.LOSSES_DRIFT] == m[M.N_SEARCHES] - (4 - m[M.N_CENSORED])
     assert m[M.LOSSES_DRIFT] > m[M.LOSSES_EXIT] > 0  # the taper loses targets inside the museum
     assert np.isfinite(m[M.SS_EXIT]) and m[M.FIRST_FIND_MEAN] < 20000
+
+
+@pytest.mark.parametrize("policy", ["none", "local", "shared"])
+def test_at_the_defaults_robots_lose_targets_only_when_they_leave(policy):
+    """The paper's robots lose a target when it leaves the museum ("the robot cannot follow it
+    out"): at the default attraction tail drift losses stay at most 5 % of all losses (the taper
+    reading, edge_pull=0, makes most losses drifts: the other half of this test)."""
+    base = ("+experiment=search_memory", f"search_policy={policy}", "targets.preference=0.5", "steps=15000")
+    held = np.stack([run_kernel(make_params(*base), s)["metrics"] for s in (1, 2)])
+    losses = held[:, M.LOSSES_EXIT] + held[:, M.LOSSES_DRIFT]
+    assert losses.sum() > 20 and held[:, M.LOSSES_DRIFT].sum() <= 0.05 * losses.sum()
+    taper = np.stack([run_kernel(make_params(*base, "tracker.edge_pull=0"), s)["metrics"] for s in (1, 2)])
+    assert taper[:, M.LOSSES_DRIFT].sum() > 0.5 * (taper[:, M.LOSSES_EXIT] + taper[:, M.LOSSES_DRIFT]).sum()
