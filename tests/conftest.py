@@ -13,14 +13,15 @@ from pathlib import Path
 from typing import Iterable, Sequence, Tuple
 
 import numpy as np
+import pytest
 from hydra.core.global_hydra import GlobalHydra
 
 from museum_lab.config import compose
 from museum_lab.engine import kernel
 from museum_lab.config.validate import to_schema
 from museum_lab.model import params, reference
+from museum_lab.model.params import OUTPUT_NAMES
 
-OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")
 
 
 @functools.lru_cache(maxsize=None)
@@ -87,3 +88,34 @@ def start_cli(args: Sequence[str], outputs: Path) -> subprocess.Popen:
 def finish_cli(proc: subprocess.Popen) -> subprocess.CompletedProcess:
     out, err = proc.communicate(timeout=180)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+# The helpers above, as fixtures: tests ask for them by name instead of importing conftest.
+@pytest.fixture(scope="session", name="compose_cfg")
+def _compose_cfg_fixture():
+    return compose_cfg
+
+
+@pytest.fixture(scope="session", name="make_params")
+def _make_params_fixture():
+    return make_params
+
+
+@pytest.fixture(scope="session", name="hand_episode")
+def _hand_episode_fixture():
+    return hand_episode
+
+
+@pytest.fixture(scope="session", name="forces_now")
+def _forces_now_fixture():
+    return forces_now
+
+
+@pytest.fixture(scope="session", name="run_kernel")
+def _run_kernel_fixture():
+    return run_kernel
+
+
+@pytest.fixture(scope="session", name="episode_metrics")
+def _episode_metrics_fixture():
+    return episode_metrics

@@ -56,6 +56,9 @@ class Where(IntEnum):
 TARGET_STREAM = 0x632BE59BD9B4E019
 
 
+# what an episode returns, engine and reference alike (kernel.run_episode, reference.run_episode)
+OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")
+
 HOOKS = ("weight", "local_score")  # rules a plug-in may replace, in KernelParams.plugins order
 
 

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_params, run_kernel
 
 from museum_lab.config.schema import Kinematics
 from museum_lab.model import motion
@@ -16,13 +15,18 @@ from museum_lab.model.params import F, I
 NO_OBSTACLES = np.zeros((0, 3))
 
 
-def robot(*overrides: str):
-    p = make_params(*overrides)
-    return [int(v) for v in p.ip], [float(v) for v in p.fp]
+@pytest.fixture
+def robot(make_params):
+    """The (ip, fp) lists a robot step reads, for `python -m museum_lab <overrides>`."""
+    def packed(*overrides: str):
+        p = make_params(*overrides)
+        return [int(v) for v in p.ip], [float(v) for v in p.fp]
+
+    return packed
 
 
 @pytest.mark.parametrize("force, fraction", [((0.3, 0.4), 0.5), ((0.6, 0.8), 1.0), ((3.0, 4.0), 1.0)])
-def test_proportional_law_moves_vmax_times_min_one_force_constant_law_vmax(force, fraction):
+def test_proportional_law_moves_vmax_times_min_one_force_constant_law_vmax(robot, force, fraction):
     for law, expected in (("proportional", fraction), ("constant", 1.0)):
         ip, fp = robot(f"world.speed_law={law}")
         x, y, _ = motion.step_robot(2.5, 2.5, 0.0, *force, ip, fp, NO_OBSTACLES)
@@ -31,7 +35,7 @@ def test_proportional_law_moves_vmax_times_min_one_force_constant_law_vmax(force
 
 
 @pytest.mark.parametrize("angle", [0.5, 1.5, -2.0, 3.0])
-def test_differential_drive_turns_at_most_the_turn_limit_per_step(angle):
+def test_differential_drive_turns_at_most_the_turn_limit_per_step(robot, angle):
     ip, fp = robot("world.kinematics=differential", "world.turn_rate_max=1.0")
     limit = fp[F.TURN_MAX]
     assert limit == pytest.approx(1.0 * 0.032)
@@ -43,7 +47,7 @@ def test_differential_drive_turns_at_most_the_turn_limit_per_step(angle):
     assert (x, y) == pytest.approx((2.5 + v * math.cos(th), 2.5 + v * math.sin(th)), abs=1e-15)
 
 
-def test_differential_drive_turns_in_place_towards_a_force_behind_it_then_drives():
+def test_differential_drive_turns_in_place_towards_a_force_behind_it_then_drives(robot):
     ip, fp = robot("world.kinematics=differential", "world.turn_rate_max=3.0")
     x, y, th = 2.5, 2.5, 0.0
     headings = []
@@ -58,7 +62,7 @@ def test_differential_drive_turns_in_place_towards_a_force_behind_it_then_drives
     assert x < 2.5 - 10 * fp[F.VMAX]  # then drives along F
 
 
-def test_holonomic_robot_keeps_its_heading_state_untouched():
+def test_holonomic_robot_keeps_its_heading_state_untouched(robot):
     ip, fp = robot()
     assert ip[I.KINEMATICS] == Kinematics.holonomic
     assert motion.step_robot(2.5, 2.5, 0.7, 0.0, 1.0, ip, fp, NO_OBSTACLES)[2] == 0.7
@@ -70,7 +74,7 @@ def paused_fraction(traj: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("prob, mean", [(1.0, 300), (0.5, 300), (1.0, 50)])
-def test_stop_and_go_targets_pause_the_expected_fraction_of_time(prob, mean):
+def test_stop_and_go_targets_pause_the_expected_fraction_of_time(make_params, run_kernel, prob, mean):
     """A target pauses at a leg's end with probability p for an exponential time of mean M; legs
     last ceil(Exp(1 / turn rate)) steps, so the paused fraction is p E[pause] / (p E[pause] + E[leg])."""
     steps = 150_000
@@ -82,7 +86,7 @@ def test_stop_and_go_targets_pause_the_expected_fraction_of_time(prob, mean):
     assert measured == pytest.approx(expected, abs=0.04)
 
 
-def test_waypoint_legs_head_for_points_and_cover_the_arena():
+def test_waypoint_legs_head_for_points_and_cover_the_arena(make_params, run_kernel):
     p = make_params("targets.legs=waypoint", "steps=60000", "metrics.trajectory_every=1")
     t = run_kernel(p, 3)["traj_targets"]
     v = np.diff(t[:, :, :2], axis=0)

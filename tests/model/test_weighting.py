@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import forces_now, hand_episode
 
 from museum_lab.model import params
 from museum_lab.config.schema import Weighting
@@ -26,10 +25,11 @@ def att(ep, d):
     return attraction(d, fp[params.F.RO1], fp[params.F.RO2], fp[params.F.RO3], fp[params.F.SENSOR], fp[params.F.EDGE])
 
 
-def two_robots_one_target(*overrides):
+@pytest.fixture
+def two_robots_one_target(hand_episode):
     """Robot 0 is 0.2 m left of the target, robot 1 0.35 m right; the robots are 0.55 m apart
     (beyond Rr2, so no repulsion) and both sense the target."""
-    return hand_episode(*overrides, robots=[(C - 0.2, C), (C + 0.35, C)], targets=[(C, C, IN)])
+    return lambda *overrides: hand_episode(*overrides, robots=[(C - 0.2, C), (C + 0.35, C)], targets=[(C, C, IN)])
 
 
 @pytest.mark.parametrize("rule, d, dmin, n, expected", [
@@ -43,7 +43,7 @@ def test_eq2_weight_rules(rule, d, dmin, n, expected):
 
 
 @pytest.mark.parametrize("tracker", ["weighted", "conditional"])
-def test_only_farther_robot_weight_drops(tracker):
+def test_only_farther_robot_weight_drops(two_robots_one_target, forces_now, tracker):
     ep = two_robots_one_target(f"tracker={tracker}")
     r = ep.fp[params.F.RATIO]
     assert r == pytest.approx(0.1)
@@ -52,39 +52,39 @@ def test_only_farther_robot_weight_drops(tracker):
     assert (f1x, f1y) == pytest.approx((-r * att(ep, 0.35), 0.0), abs=1e-12)  # farther: reduced
 
 
-def test_nearby_weight_drops_for_both_robots():
+def test_nearby_weight_drops_for_both_robots(two_robots_one_target, forces_now):
     ep = two_robots_one_target("tracker=parker")
     r = ep.fp[params.F.RATIO]
     assert forces_now(ep) == [pytest.approx((r * att(ep, 0.2), 0.0), abs=1e-12),
                               pytest.approx((-r * att(ep, 0.35), 0.0), abs=1e-12)]
 
 
-def test_pure_field_reduces_no_weight():
+def test_pure_field_reduces_no_weight(two_robots_one_target, forces_now):
     ep = two_robots_one_target("tracker=pure")
     assert forces_now(ep) == [pytest.approx((att(ep, 0.2), 0.0), abs=1e-12),
                               pytest.approx((-att(ep, 0.35), 0.0), abs=1e-12)]
 
 
-def test_reduction_ratio_is_config_data():
+def test_reduction_ratio_is_config_data(two_robots_one_target, forces_now):
     ep = two_robots_one_target("tracker=weighted", "tracker.reduction_ratio=0.5")
     assert forces_now(ep)[1] == pytest.approx((-0.5 * att(ep, 0.35), 0.0), abs=1e-12)
 
 
 @pytest.mark.parametrize("tracker, reduced", [("weighted", False), ("parker", True)])
-def test_equidistant_robots_keep_full_weight_under_farther_not_under_nearby(tracker, reduced):
+def test_equidistant_robots_keep_full_weight_under_farther_not_under_nearby(forces_now, hand_episode, tracker, reduced):
     ep = hand_episode(f"tracker={tracker}", robots=[(C - 0.3, C), (C + 0.3, C)], targets=[(C, C, IN)])
     w = ep.fp[params.F.RATIO] if reduced else 1.0
     assert forces_now(ep) == [pytest.approx((w * att(ep, 0.3), 0.0), abs=1e-12),
                               pytest.approx((-w * att(ep, 0.3), 0.0), abs=1e-12)]
 
 
-def test_nearby_counts_only_robots_that_sense_the_target():
+def test_nearby_counts_only_robots_that_sense_the_target(forces_now, hand_episode):
     # robot 1 is 0.6 m from the target: beyond the 0.5 m sensor, so it does not "find it nearby"
     ep = hand_episode("tracker=parker", robots=[(C - 0.2, C), (C, C + 0.6)], targets=[(C, C, IN)])
     assert forces_now(ep)[0] == pytest.approx((att(ep, 0.2), 0.0), abs=1e-12)
 
 
-def test_farther_weight_is_decided_per_target():
+def test_farther_weight_is_decided_per_target(forces_now, hand_episode):
     # target 0: robot 0 is nearer; target 1: robot 1 is nearer; both robots sense both targets
     t1 = (C + 0.15, C + 0.3)
     ep = hand_episode("tracker=weighted", robots=[(C - 0.2, C), (C + 0.35, C)], targets=[(C, C, IN), (*t1, IN)])
@@ -98,7 +98,7 @@ def test_farther_weight_is_decided_per_target():
                                 att(ep, d11) * 0.3 / d11), abs=1e-12)
 
 
-def test_conditional_uses_weighted_sum_when_a_target_is_within_good_range():
+def test_conditional_uses_weighted_sum_when_a_target_is_within_good_range(forces_now, hand_episode):
     targets = [(C + 0.2, C, IN), (C, C + 0.48, IN)]  # 0.2 m within good range 0.45, 0.48 m not
     cond = hand_episode("tracker=conditional", robots=[(C, C)], targets=targets)
     assert cond.fp[params.F.GOOD2] == pytest.approx(0.45 ** 2)
@@ -111,13 +111,13 @@ def test_conditional_uses_weighted_sum_when_a_target_is_within_good_range():
     (0.45, lambda a: (0.0, a(0.47))),  # neither target within good range: nearest only
     (0.48, lambda a: (a(0.48), a(0.47))),  # the 0.47 m one is within: weighted sum of both
 ])
-def test_conditional_falls_back_to_nearest_target_when_none_within_good_range(good_range, expected):
+def test_conditional_falls_back_to_nearest_target_when_none_within_good_range(forces_now, hand_episode, good_range, expected):
     targets = [(C + 0.48, C, IN), (C, C + 0.47, IN)]
     ep = hand_episode("tracker=conditional", f"tracker.good_range={good_range}", robots=[(C, C)], targets=targets)
     assert forces_now(ep)[0] == pytest.approx(expected(lambda d: att(ep, d)), abs=1e-9)
 
 
-def test_hesitation_weighted_sum_cancels_conditional_follows_one_target():
+def test_hesitation_weighted_sum_cancels_conditional_follows_one_target(forces_now, hand_episode):
     # two targets pulling opposite ways at the sensor edge (0.48 of 0.5 m), beyond good range
     targets = [(C + 0.48, C, IN), (C - 0.48, C, IN)]
     for tracker in ("pure", "weighted"):

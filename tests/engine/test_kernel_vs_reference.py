@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import OUTPUT_NAMES, make_params
 
+from museum_lab.model.params import OUTPUT_NAMES
 from museum_lab.engine import kernel
 from museum_lab.model import params, reference
 
@@ -43,7 +43,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_kernel_matches_reference_bit_for_bit(case):
+def test_kernel_matches_reference_bit_for_bit(make_params, case):
     p = make_params(*CASES[case])
     seed = params.episode_seed(7, sorted(CASES).index(case))
     ker = dict(zip(OUTPUT_NAMES, kernel.run_episode(p, seed)))

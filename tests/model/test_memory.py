@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import hand_episode, make_params, run_kernel
 
 from museum_lab.model import params, reference
 from museum_lab.model.rules import eq1
@@ -28,7 +27,7 @@ def update(ep: reference.Episode, t: int) -> None:
     ep.update_memory(t, sensed)
 
 
-def test_memory_update_not_found_subtracts_preference_sub():
+def test_memory_update_not_found_subtracts_preference_sub(hand_episode):
     ep = hand_episode("search_policy=local", robots=[HOME])
     sub = ep.fp[params.F.SUB]
     assert sub == pytest.approx(0.05)
@@ -38,7 +37,7 @@ def test_memory_update_not_found_subtracts_preference_sub():
         assert (ep.F1[0][c], ep.F2[0][c]) == pytest.approx(expected, abs=1e-15), c
 
 
-def test_memory_update_found_adds_preference_add_in_the_targets_grid():
+def test_memory_update_found_adds_preference_add_in_the_targets_grid(hand_episode):
     ep = hand_episode("search_policy=local", robots=[HOME], targets=[(1.3, 1.2, OUT)])
     add, sub = ep.fp[params.F.ADD], ep.fp[params.F.SUB]
     assert add == pytest.approx(0.1)
@@ -52,7 +51,7 @@ def test_memory_update_found_adds_preference_add_in_the_targets_grid():
 
 
 @pytest.mark.parametrize("t_now", [11, 100, 10000])
-def test_old_observation_fades_as_f2_over_t(t_now):
+def test_old_observation_fades_as_f2_over_t(hand_episode, t_now):
     ep = hand_episode("search_policy=local", robots=[HOME])
     ep.F1[0][22], ep.F2[0][22] = 1.0, 10.0  # f1 = 1 last updated at t = 10
     update(ep, t_now - 1)
@@ -63,7 +62,7 @@ def test_old_observation_fades_as_f2_over_t(t_now):
 @pytest.mark.parametrize("world", ["tracking", "search"])
 @pytest.mark.parametrize("xy", [(0.0, 0.0), (5.0, 5.0), (2.5, 2.5), (1.0, 1.0), (0.3, 4.9), (4.99, 0.77),
                                 (3.141, 2.718)])
-def test_only_grids_whose_centre_is_within_sensor_range_are_updated(world, xy):
+def test_only_grids_whose_centre_is_within_sensor_range_are_updated(hand_episode, world, xy):
     ep = hand_episode(f"world={world}", "search_policy=local", robots=[xy])
     update(ep, 4)
     r2 = ep.fp[params.F.SENSOR2]
@@ -73,7 +72,7 @@ def test_only_grids_whose_centre_is_within_sensor_range_are_updated(world, xy):
     assert all(ep.F2[0][c] == 0.0 for c in range(ep.C) if c not in expected)
 
 
-def test_eq1_on_a_hand_built_pair_of_F_matrices():
+def test_eq1_on_a_hand_built_pair_of_F_matrices(hand_episode):
     ep = hand_episode("search_policy=shared", robots=[(1.0, 1.0), (4.0, 4.0)])
     C = ep.C
     ep.F1, ep.F2 = np.zeros((2, C)), np.zeros((2, C))
@@ -88,7 +87,7 @@ def test_eq1_on_a_hand_built_pair_of_F_matrices():
     assert eq1(ep.F1, ep.F2, 2) == 0.0  # never observed by anyone: sum f2 = 0 counts as 0
 
 
-def test_shared_G_equals_eq1_of_all_robots_F_throughout_an_episode():
+def test_shared_G_equals_eq1_of_all_robots_F_throughout_an_episode(make_params):
     ep = reference.Episode(make_params(*SEARCH_DOORS, "search_policy=shared"), seed=3)
     for t in range(1500):
         ep.step(t)
@@ -97,7 +96,7 @@ def test_shared_G_equals_eq1_of_all_robots_F_throughout_an_episode():
     assert sum(v != 0.0 for v in ep.G) > 20  # the team has seen a good part of the museum
 
 
-def test_local_selection_is_argmax_of_f1_f2_over_t_not_of_f1():
+def test_local_selection_is_argmax_of_f1_f2_over_t_not_of_f1(hand_episode):
     ep = hand_episode("search_policy=local", robots=[centre(5)])
     ep.F1[0][5], ep.F2[0][5] = 0.3, 10.0  # p = 3 / t
     ep.F1[0][90], ep.F2[0][90] = 0.2, 100.0  # p = 20 / t: older-looking f1 is smaller, but fresher
@@ -114,13 +113,13 @@ def argmax(ep, scores, ref):
     ((1.0, 1.0), 11),  # grids 11, 12, 21, 22 equally near: lowest index
     ((5.0, 5.0), 99),
 ])
-def test_argmax_ties_go_to_nearest_grid_then_lowest_index(ref, expected):
+def test_argmax_ties_go_to_nearest_grid_then_lowest_index(hand_episode, ref, expected):
     ep = hand_episode("search_policy=local", robots=[(2.5, 2.5)])
     assert argmax(ep, [0.0] * ep.C, ref) == expected
 
 
 @pytest.mark.parametrize("ref, expected", [((4.9, 0.1), 7), ((0.1, 4.9), 92)])
-def test_argmax_largest_score_wins_and_ties_among_maxima_go_to_nearest(ref, expected):
+def test_argmax_largest_score_wins_and_ties_among_maxima_go_to_nearest(hand_episode, ref, expected):
     ep = hand_episode("search_policy=local", robots=[(2.5, 2.5)])
     scores = [0.0] * ep.C
     scores[7] = scores[92] = 1.0
@@ -128,7 +127,7 @@ def test_argmax_largest_score_wins_and_ties_among_maxima_go_to_nearest(ref, expe
     assert argmax(ep, scores, ref) == expected
 
 
-def test_argmax_index_tie_rule_takes_lowest_index_regardless_of_distance():
+def test_argmax_index_tie_rule_takes_lowest_index_regardless_of_distance(hand_episode):
     ep = hand_episode("search_policy=local", "search_policy.tie_break=index", robots=[(2.5, 2.5)])
     assert argmax(ep, [0.0] * ep.C, (4.9, 4.9)) == 0
     scores = [0.0] * ep.C
@@ -136,7 +135,7 @@ def test_argmax_index_tie_rule_takes_lowest_index_regardless_of_distance():
     assert argmax(ep, scores, (0.1, 4.9)) == 7
 
 
-def test_shared_every_searching_robot_goes_to_the_same_argmax_grid():
+def test_shared_every_searching_robot_goes_to_the_same_argmax_grid(hand_episode):
     ep = hand_episode("search_policy=shared", robots=[(0.5, 0.5), (4.5, 1.0), (2.0, 4.5)])
     ep.G[77] = 0.4
     ep.mode[2] = params.Mode.TRACK
@@ -147,7 +146,7 @@ def test_shared_every_searching_robot_goes_to_the_same_argmax_grid():
     assert (ep.gx[2], ep.gy[2]) == (1.0, 1.0)  # a tracking robot keeps its goal
 
 
-def test_local_robots_choose_from_their_own_memory():
+def test_local_robots_choose_from_their_own_memory(hand_episode):
     ep = hand_episode("search_policy=local", robots=[(0.5, 0.5), (4.5, 1.0)])
     ep.F1[0][77], ep.F2[0][77] = 0.4, 1.0
     ep.F1[1][12], ep.F2[1][12] = 0.4, 1.0
@@ -155,7 +154,7 @@ def test_local_robots_choose_from_their_own_memory():
     assert [(ep.gx[i], ep.gy[i]) for i in (0, 1)] == [centre(77), centre(12)]
 
 
-def test_shared_searching_robots_share_one_goal_through_an_episode():
+def test_shared_searching_robots_share_one_goal_through_an_episode(make_params):
     ep = reference.Episode(make_params(*SEARCH_DOORS, "search_policy=shared"), seed=5)
     together = 0
     for t in range(2000):
@@ -166,7 +165,7 @@ def test_shared_searching_robots_share_one_goal_through_an_episode():
     assert together > 100  # the team really searched together
 
 
-def test_shared_without_communication_is_local_memory():
+def test_shared_without_communication_is_local_memory(make_params, run_kernel):
     local = make_params(*SEARCH_DOORS, "search_policy=local")
     for overrides in (("search_policy=shared", "search_policy.communication=false"),
                       ("search_policy=shared_nocomm",)):
@@ -179,6 +178,6 @@ def test_shared_without_communication_is_local_memory():
     assert not np.array_equal(*runs, equal_nan=True)  # so the mapping above matters
 
 
-def test_no_memory_policy_keeps_no_table():
+def test_no_memory_policy_keeps_no_table(make_params, run_kernel):
     out = run_kernel(make_params(*SEARCH_DOORS, "search_policy=none", "metrics.trajectory_every=50"))
     assert not out["memory"].any() and not out["traj_memory"].any()

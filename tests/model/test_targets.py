@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import episode_metrics, hand_episode, make_params, run_kernel
 
 from museum_lab.model import params
 from museum_lab.model.params import M, Where
@@ -39,7 +38,7 @@ def state_runs(states: np.ndarray):
     # other means and exponential times (std = mean): ~320 runs, standard error ~6 %
     (("steps=60000", *SHORT_STAYS, "targets.time_distribution=exponential"), 1.0, 0.15),
 ])
-def test_doors_stay_and_absence_durations_match_configured_means(overrides, spread_ratio, tol):
+def test_doors_stay_and_absence_durations_match_configured_means(make_params, run_kernel, overrides, spread_ratio, tol):
     p = make_params(*DOORS, *overrides, "metrics.trajectory_every=1")
     stay, absence = p.fp[params.F.STAY], p.fp[params.F.ABSENCE]
     runs, transitions = state_runs(run_kernel(p, seed=11)["traj_targets"][:, :, 2])
@@ -52,7 +51,7 @@ def test_doors_stay_and_absence_durations_match_configured_means(overrides, spre
     assert runs[Where.OUTSIDE].std() == pytest.approx(spread_ratio * absence, rel=0.2)
 
 
-def test_targets_enter_and_leave_through_doors():
+def test_targets_enter_and_leave_through_doors(make_params, run_kernel):
     p = make_params(*DOORS, *SHORT_STAYS, "steps=20000", "metrics.trajectory_every=1")
     traj = run_kernel(p, seed=2)["traj_targets"]
     doors, step = p.doors, p.fp[params.F.TSPEED]
@@ -65,7 +64,7 @@ def test_targets_enter_and_leave_through_doors():
     assert np.all(dist_to_door(traj[1:, :, :2][left]) <= step + 1e-12)  # within its last step
 
 
-def test_no_target_is_sensed_while_outside_hand_built():
+def test_no_target_is_sensed_while_outside_hand_built(hand_episode):
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.3, 1.7, Where.OUTSIDE)])
     sensed, count, _ = ep.sense(0)
     assert sensed == [[]] and count == [0]
@@ -74,7 +73,7 @@ def test_no_target_is_sensed_while_outside_hand_built():
     assert [s[0] for s in sensed[0]] == [0] and count == [1]
 
 
-def test_robot_loses_a_target_that_leaves_and_searches_again():
+def test_robot_loses_a_target_that_leaves_and_searches_again(hand_episode):
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(0.5, 1.7, Where.INSIDE)])
     ep.switch_modes(10, ep.sense(0)[0])
     assert ep.mode == [params.Mode.TRACK] and ep.acc[params.A.SEARCH_STEPS] == 10 and ep.acc[params.A.SEARCHES] == 1
@@ -83,7 +82,7 @@ def test_robot_loses_a_target_that_leaves_and_searches_again():
     assert ep.mode == [params.Mode.SEARCH] and ep.search_start == [40] and ep.next_select == [40]
 
 
-def test_no_target_is_sensed_while_outside_over_an_episode():
+def test_no_target_is_sensed_while_outside_over_an_episode(make_params, run_kernel):
     """P, the robots' modes and the visit counts, recomputed from the recorded positions using only
     targets inside the museum, equal what the kernel accounted."""
     p = make_params(*DOORS, *SHORT_STAYS, "search_policy=shared", "steps=20000", "metrics.trajectory_every=1")
@@ -108,7 +107,7 @@ def test_no_target_is_sensed_while_outside_over_an_episode():
 
 
 @pytest.mark.parametrize("area", ["[5,7,5,7]", "[2,3,6,8]"])
-def test_pf_is_preferred_visits_over_n_times_mean_visits(area):
+def test_pf_is_preferred_visits_over_n_times_mean_visits(make_params, run_kernel, area):
     out = run_kernel(make_params(*DOORS, "targets.preference=0.4", f"targets.preferred_area={area}",
                                  "steps=5000"))
     r0, r1, c0, c1 = json.loads(area)
@@ -118,14 +117,14 @@ def test_pf_is_preferred_visits_over_n_times_mean_visits(area):
 
 
 @pytest.mark.parametrize("scenario", [("targets=random",), DOORS])
-def test_pf_is_about_one_without_preference(scenario):
+def test_pf_is_about_one_without_preference(episode_metrics, make_params, scenario):
     # A formula without the 9x (pf ~ 9), per grid instead of per mean (~ 1/100 or ~ 100), or the
     # centre grid only (~ 1/9) is far outside this band; the mean's standard error is ~ 0.03.
     pf = episode_metrics(make_params("world=search", *scenario, "targets.preference=0", "steps=30000"), 30)[:, M.PF]
     assert pf.mean() == pytest.approx(1.0, abs=0.15)
 
 
-def test_pf_rises_with_preference():
+def test_pf_rises_with_preference(episode_metrics, make_params):
     means = [episode_metrics(make_params(*DOORS, f"targets.preference={q}", "steps=30000"), 10)[:, M.PF].mean()
              for q in (0.0, 0.2, 0.5)]
     assert means[0] + 0.3 < means[1] and means[1] + 0.3 < means[2], means

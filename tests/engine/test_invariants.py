@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import OUTPUT_NAMES, hand_episode, make_params
 
+from museum_lab.model.params import OUTPUT_NAMES
 from museum_lab.engine import kernel
 from museum_lab.model import params
 from museum_lab.model.params import M, Where
@@ -33,7 +33,7 @@ def surface_distance(xy: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
-def test_world_invariants_hold_over_many_seeds(scenario):
+def test_world_invariants_hold_over_many_seeds(make_params, scenario):
     p = make_params(*SCENARIOS[scenario], f"steps={STEPS}", "metrics.trajectory_every=1")
     L, R, T = p.fp[params.F.SIZE], int(p.ip[params.I.ROBOTS]), int(p.ip[params.I.TARGETS])
     vmax, tspeed = p.fp[params.F.VMAX], p.fp[params.F.TSPEED]
@@ -67,7 +67,7 @@ def test_world_invariants_hold_over_many_seeds(scenario):
         assert out["visits"].sum() == round(m[M.INSIDE_MEAN] * STEPS) == inside.sum(), where
 
 
-def test_random_waypoint_searcher_is_never_parked_at_an_unreachable_goal():
+def test_random_waypoint_searcher_is_never_parked_at_an_unreachable_goal(hand_episode):
     """Wall repulsion balances the goal pull ~0.41 m from a corner goal; none.yaml's arrive radius
     must cover that, or the baseline robot parks until a target happens to pass."""
     ep = hand_episode("search_policy=none", robots=[(0.6, 0.6)])

@@ -15,7 +15,7 @@ from museum_lab.engine import kernel
 from museum_lab.model import params, reference
 from museum_lab.config.validate import ConfigError, validate
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 @pytest.fixture(autouse=True)

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numba
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab.engine import cache, kernel
 from museum_lab.engine.warm import warm
@@ -198,7 +197,7 @@ def test_kernel_with_a_truncated_cache_warns_recompiles_and_gives_the_same_numbe
 
 
 @pytest.mark.slow
-def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(tmp_path, monkeypatch):
+def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(finish_cli, start_cli, tmp_path, monkeypatch):
     package = Path(kernel.__file__).resolve().parent.parent
     before = set(package.rglob("*.nb[ic]"))
     warm()

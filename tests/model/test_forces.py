@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import forces_now, hand_episode
 
 from museum_lab.model import params
 from museum_lab.model.rules import attraction, repulsion
@@ -83,7 +82,7 @@ def test_repulsion_is_continuous_and_non_increasing():
 
 @pytest.mark.parametrize("angle", np.linspace(0.0, 2 * math.pi, 8, endpoint=False))
 @pytest.mark.parametrize("d", [0.05, 0.2, 0.35, 0.45])
-def test_attraction_points_to_target_and_away_inside_ro1(angle, d):
+def test_attraction_points_to_target_and_away_inside_ro1(forces_now, hand_episode, angle, d):
     ux, uy = math.cos(angle), math.sin(angle)
     ep = hand_episode("tracker=pure", robots=[(C, C)], targets=[(C + d * ux, C + d * uy, params.Where.INSIDE)])
     (fx, fy), = forces_now(ep)
@@ -94,7 +93,7 @@ def test_attraction_points_to_target_and_away_inside_ro1(angle, d):
     assert (fx * ux + fy * uy > 0) == (d > 0.1)
 
 
-def test_repulsion_points_away_from_the_other_robot():
+def test_repulsion_points_away_from_the_other_robot(forces_now, hand_episode):
     ep = hand_episode("tracker=pure", robots=[(C, C), (C + 0.21, C + 0.28)])  # 0.35 m apart
     (f0x, f0y), (f1x, f1y) = forces_now(ep)
     r = repulsion(0.35, 0.2, 0.5)
@@ -102,7 +101,7 @@ def test_repulsion_points_away_from_the_other_robot():
     assert (f1x, f1y) == pytest.approx((r * 0.6, r * 0.8), abs=1e-9)
 
 
-def test_robots_beyond_rr2_do_not_repel():
+def test_robots_beyond_rr2_do_not_repel(forces_now, hand_episode):
     ep = hand_episode("tracker=pure", robots=[(C, C), (C + 0.55, C)])
     assert forces_now(ep) == [pytest.approx((0.0, 0.0), abs=1e-12)] * 2
 
@@ -114,25 +113,25 @@ def test_robots_beyond_rr2_do_not_repel():
     (C, 4.9, (0.0, -1.0)),  # top wall
     (0.35, 4.65, (0.5, -0.5)),  # corner: both walls
 ])
-def test_walls_repel_inward_with_the_repulsion_shape(x, y, expected):
+def test_walls_repel_inward_with_the_repulsion_shape(forces_now, hand_episode, x, y, expected):
     ep = hand_episode("tracker=pure", robots=[(x, y)])
     assert forces_now(ep)[0] == pytest.approx(expected, abs=1e-9)
 
 
-def test_obstacles_repel_away_from_their_centre_by_surface_distance():
+def test_obstacles_repel_away_from_their_centre_by_surface_distance(forces_now, hand_episode):
     ep = hand_episode("tracker=pure", "world.obstacles=[[2.5,2.5,0.3]]", robots=[(C + 0.39, C + 0.52)])
     # centre distance 0.65, surface distance 0.35 -> half strength along (0.6, 0.8)
     assert forces_now(ep)[0] == pytest.approx((0.5 * 0.6, 0.5 * 0.8), abs=1e-9)
 
 
-def test_searching_robot_is_pulled_towards_its_goal_with_unit_force():
+def test_searching_robot_is_pulled_towards_its_goal_with_unit_force(forces_now, hand_episode):
     ep = hand_episode("tracker=pure", robots=[(C, C)])
     ep.gx[0], ep.gy[0] = C + 1.2, C - 1.6
     assert forces_now(ep)[0] == pytest.approx((0.6, -0.8), abs=1e-12)
 
 
 @pytest.mark.parametrize("f, step_fraction", [((0.3, 0.4), 0.5), ((0.6, 0.8), 1.0), ((3.0, 4.0), 1.0)])
-def test_robot_moves_at_vmax_times_min_one_force_along_force(f, step_fraction):
+def test_robot_moves_at_vmax_times_min_one_force_along_force(hand_episode, f, step_fraction):
     ep = hand_episode("tracker=pure", robots=[(C, C)])
     vmax = ep.fp[params.F.VMAX]
     ep.step_robots([f])

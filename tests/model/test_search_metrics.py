@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import hand_episode, make_params, run_kernel
 
 from museum_lab.model.params import A, M, Mode, Where
 
@@ -25,7 +24,7 @@ def step(ep, t):
     ep.switch_modes(t, ep.sense(t)[0])
 
 
-def test_new_find_drift_loss_reacquisition_exit_loss_and_a_new_find():
+def test_new_find_drift_loss_reacquisition_exit_loss_and_a_new_find(hand_episode):
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(*FAR, Where.INSIDE), (*FAR, Where.OUTSIDE)])
     for t in range(10):
         step(ep, t)  # searching, nothing in range
@@ -56,7 +55,7 @@ def test_new_find_drift_loss_reacquisition_exit_loss_and_a_new_find():
     assert m[M.FIRST_FIND_MEAN] == 10.0
 
 
-def test_a_target_sensed_in_the_last_track_phase_but_not_nearest_still_counts_as_reacquired():
+def test_a_target_sensed_in_the_last_track_phase_but_not_nearest_still_counts_as_reacquired(hand_episode):
     """Tracking two targets and losing both, then finding either again is a re-acquisition."""
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(*NEAR, Where.INSIDE), (0.3, 1.95, Where.INSIDE)])
     step(ep, 0)
@@ -68,7 +67,7 @@ def test_a_target_sensed_in_the_last_track_phase_but_not_nearest_still_counts_as
     assert ep.acc[A.REACQUISITIONS] == 1 and ep.acc[A.NEW_SEARCHES] == 1
 
 
-def test_no_search_metric_is_invented_when_nothing_happens():
+def test_no_search_metric_is_invented_when_nothing_happens(hand_episode):
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(*FAR, Where.OUTSIDE)])
     for t in range(5):
         step(ep, t)
@@ -77,7 +76,7 @@ def test_no_search_metric_is_invented_when_nothing_happens():
     assert m[M.N_NEW] == 0 and m[M.REACQUISITIONS] == 0
 
 
-def test_counts_add_up_over_an_episode():
+def test_counts_add_up_over_an_episode(make_params, run_kernel):
     p = make_params(*DOORS, "search_policy=local", "targets.preference=0.5", "tracker.edge_pull=0", "steps=20000")
     m = run_kernel(p, 2)["metrics"]
     assert m[M.N_NEW] + m[M.REACQUISITIONS] == m[M.N_SEARCHES]
@@ -88,7 +87,7 @@ def test_counts_add_up_over_an_episode():
 
 
 @pytest.mark.parametrize("policy", ["none", "local", "shared"])
-def test_at_the_defaults_robots_lose_targets_only_when_they_leave(policy):
+def test_at_the_defaults_robots_lose_targets_only_when_they_leave(make_params, run_kernel, policy):
     """The paper's robots lose a target when it leaves the museum ("the robot cannot follow it
     out"): at the default attraction tail drift losses stay at most 5 % of all losses (the taper
     reading, edge_pull=0, makes most losses drifts: the other half of this test)."""
