@@ -1,11 +1,17 @@
 """Aggregation safety: output directories are data, never code. YAML goes through a safe loader, no
 reader unpickles anything found there, a directory that cannot be trusted is skipped with a
-warning naming it, and reading writes nothing (not in outputs, not in the working directory)."""
+warning naming it, reading writes nothing (not in outputs, not in the working directory), and a
+hostile file (huge, endless, a bomb, a link to /) costs seconds, not the machine."""
 
 from __future__ import annotations
 
 import os
 import re
+import shutil
+import subprocess
+import sys
+import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -96,3 +102,84 @@ def test_collecting_writes_nothing_in_outputs_or_the_working_directory(tmp_path,
     assert list(agg.jobs["job_dir"]) == ["exp/good"]
     assert tree(out) == before
     assert os.listdir(cwd) == []
+
+
+# -- hostile files: reading stays bounded in time and memory ---------------------------------------
+BILLION_LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join([f'*{chr(97 + i)}'] * 10)}]\n" for i in range(9))
+
+
+def sparse_episodes(job: Path) -> str:
+    with open(job / records.EPISODES_FILE, "r+b") as f:
+        f.truncate(10 << 30)  # 10 GB of holes: instant to make, zeros to whoever reads it
+    return "exp/job: episodes.csv is 10737418240 bytes, more than the"
+
+
+def laughing_config(job: Path) -> str:
+    (job / ".hydra" / "config.yaml").write_text(BILLION_LAUGHS)  # 10**10 x's once expanded
+    return "exp/job: unreadable .hydra/config.yaml (alias *a refused)"
+
+
+def fifo_summary(job: Path) -> str:
+    (job / records.SUMMARY_FILE).unlink()
+    os.mkfifo(job / records.SUMMARY_FILE)  # no writer: reading it would wait forever
+    return "exp/job: metrics.json is not a regular file"
+
+
+def episodes_from_dev_zero(job: Path) -> str:
+    (job / records.EPISODES_FILE).unlink()
+    (job / records.EPISODES_FILE).symlink_to("/dev/zero")  # size 0, endless zeros
+    return "exp/job: episodes.csv is a symbolic link out of the job folder"
+
+
+def zip_bomb(job: Path) -> str:
+    with zipfile.ZipFile(job / records.ARRAYS_FILE, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("memory.npy", b"")
+        with z.open("visits.npy", "w", force_zip64=True) as member:  # 256 MB of zeros, 250 kB on disk
+            for _ in range(256):
+                member.write(bytes(1 << 20))
+    return "exp/job: arrays.npz unpacks to 268435456 bytes, more than the"
+
+
+def root_as_experiment(job: Path) -> str:
+    shutil.rmtree(job)
+    (job.parents[1] / "everything").symlink_to("/")  # walked, it would be the whole file system
+    return "skipped everything: a symbolic link to /, outside"
+
+
+def root_as_job(job: Path) -> str:
+    shutil.rmtree(job)
+    job.symlink_to("/")
+    return "exp/job: foreign directory"
+
+
+HOSTILE = [sparse_episodes, laughing_config, fifo_summary, episodes_from_dev_zero, zip_bomb, root_as_experiment,
+           root_as_job]
+
+
+@pytest.fixture(scope="module")
+def a_job(tmp_path_factory) -> Path:
+    job = tmp_path_factory.mktemp("complete") / "job"
+    write_job(job)
+    return job
+
+
+def _limit_memory() -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))  # a reader that slurps fails, not the machine
+
+
+@pytest.mark.parametrize("plant", HOSTILE, ids=[f.__name__ for f in HOSTILE])
+def test_a_hostile_file_is_skipped_in_seconds_with_a_warning_naming_it(tmp_path, a_job, plant):
+    out = tmp_path / "outputs"
+    shutil.copytree(a_job, out / "exp" / "good")
+    shutil.copytree(a_job, out / "exp" / "job")
+    said = plant(out / "exp" / "job")
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "museum_lab.aggregate", "--outputs", str(out)], capture_output=True,
+                          text=True, timeout=120, preexec_fn=_limit_memory)
+    assert done.returncode == 0, done.stderr
+    assert time.monotonic() - t0 < 60, "bounded, generously: a clean run takes about two seconds"
+    assert said in done.stderr
+    assert done.stdout.startswith("1 jobs, 2 episodes, ") and "exp/good" in done.stdout

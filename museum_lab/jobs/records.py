@@ -17,22 +17,24 @@ import dataclasses
 import enum
 import fcntl
 import hashlib
+import io
 import json
 import math
 import os
 import platform
 import secrets
+import stat
 import subprocess
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Dict, Iterator, Optional
+from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optional
 
 import numpy as np
 import yaml
 
 from ..config.schema import MuseumConfig
-from ..config.validate import ConfigError, to_schema
+from ..config.validate import ConfigError, memory_bytes, to_schema
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -43,6 +45,10 @@ EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metric
 RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
 LOCK_FILE = ".lock"  # held by the process running the job
 _NOT_HASHED = ("force", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
+# Reading limits: a file under outputs/ is data anyone may have put there (a sparse 10 GB file
+# reads as zeros). The config and the summary do not grow with the job; the tables do (`_read_episodes`).
+CONFIG_MAX_BYTES, SUMMARY_MAX_BYTES = 16 << 20, 1 << 20
+_SLACK_BYTES = 1 << 20
 
 
 def outputs_root() -> Path:
@@ -127,13 +133,49 @@ def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary:
     _atomic_write(job_dir / SUMMARY_FILE, lambda p: Path(p).write_text(json.dumps(record, indent=1)))
 
 
+class _NoAliasLoader(yaml.SafeLoader):
+    """The safe loader, refusing aliases: a few hundred bytes of nested `&a [*a, *a, ...]` (the
+    "billion laughs") expand to billions of nodes in whoever walks the result. Hydra never writes
+    aliases."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, f"alias *{event.anchor} refused", event.start_mark)
+        return super().compose_node(parent, index)
+
+
 def read_config(job_dir: Path) -> MuseumConfig:
-    """The job's validated config from Hydra's `.hydra/config.yaml`, read with a safe YAML loader.
-    Raises OSError/yaml.YAMLError when unreadable, ConfigError when it is not a museum_lab config."""
-    raw = yaml.safe_load((Path(job_dir) / ".hydra" / "config.yaml").read_text())
+    """The job's validated config from Hydra's `.hydra/config.yaml`, read with a safe YAML loader
+    that refuses aliases. Raises OSError/yaml.YAMLError when unreadable, NotComplete when it is
+    not a plain file of the job or too large to be one, ConfigError when it is not a museum_lab config."""
+    with _open(Path(job_dir), ".hydra/config.yaml", CONFIG_MAX_BYTES) as f:
+        loader = _NoAliasLoader(f.read(CONFIG_MAX_BYTES).decode())
+    try:
+        raw = loader.get_single_data()
+    finally:
+        loader.dispose()
     if not isinstance(raw, dict):
         raise ConfigError("config: not a museum_lab config (not a mapping)")
     return to_schema(raw)
+
+
+def _open(job_dir: Path, name: str, limit: int) -> BinaryIO:
+    """Open the job's own file `name` for reading, if it can be one: a plain file of at most
+    `limit` bytes, reached without leaving the job folder. A link (to /, to /dev/zero, to another
+    user's files), a FIFO or a device is refused, so is a file larger than any job of this config
+    writes. Raises OSError when it cannot be opened, NotComplete saying why it was refused."""
+    path = job_dir / name
+    if os.path.realpath(path) != os.path.join(os.path.realpath(job_dir), name):
+        raise NotComplete(f"{name} is a symbolic link out of the job folder: not followed")
+    f = os.fdopen(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb")  # O_NONBLOCK: a FIFO does not hang the open
+    st = os.fstat(f.fileno())
+    if stat.S_ISREG(st.st_mode) and st.st_size <= limit:
+        return f
+    f.close()
+    if not stat.S_ISREG(st.st_mode):
+        raise NotComplete(f"{name} is not a regular file: not read")
+    raise NotComplete(f"{name} is {st.st_size} bytes, more than the {limit} a job of its config writes: not read")
 
 
 class NotComplete(Exception):
@@ -176,15 +218,18 @@ def read_job(job_dir: Path, c: Optional[MuseumConfig] = None) -> Job:
     c = _stored_config(job_dir) if c is None else c
     record = _read_record(job_dir, c)
     episodes = _read_episodes(job_dir, c, record)
-    _check_arrays(job_dir)
+    _check_arrays(job_dir, c)
     return Job(job_dir, c, record, episodes)
 
 
 def _stored_config(job_dir: Path) -> MuseumConfig:
     try:
         return read_config(job_dir)
+    except NotComplete:
+        raise
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise NotComplete(f"unreadable .hydra/config.yaml ({type(e).__name__})") from None
+        why = getattr(e, "problem", None) or type(e).__name__  # a YAML error's problem, without its marks
+        raise NotComplete(f"unreadable .hydra/config.yaml ({why})") from None
     except Exception as e:  # whatever a foreign or edited file makes validation raise: never crash a reader
         raise NotComplete(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
 
@@ -194,7 +239,8 @@ def _read_record(job_dir: Path, c: MuseumConfig) -> Dict[str, Any]:
     if not path.exists():
         raise NotComplete(f"no {SUMMARY_FILE} (still running, killed or failed)")
     try:
-        record = json.loads(path.read_text())
+        with _open(job_dir, SUMMARY_FILE, SUMMARY_MAX_BYTES) as f:
+            record = json.loads(f.read(SUMMARY_MAX_BYTES))
     except (OSError, UnicodeDecodeError, ValueError):
         raise NotComplete(f"corrupted {SUMMARY_FILE} (not valid JSON)") from None
     if not isinstance(record, dict) or record.get("complete") is not True:
@@ -219,15 +265,16 @@ def _same(a: float, b: Any) -> bool:
 def _read_episodes(job_dir: Path, c: MuseumConfig, record: Dict[str, Any]) -> "pd.DataFrame":
     import pandas as pd  # only here: keeps the start-up of a config check light
 
-    path = job_dir / EPISODES_FILE
+    # Each cell is a number pandas writes in at most 24 characters, or a 20-digit seed.
+    limit = (c.episodes + 1) * (2 + len(c.metrics.record)) * 32 + _SLACK_BYTES
     try:
-        with open(path, "rb") as f:
-            f.seek(-1, os.SEEK_END)
-            # The writer ends every row with a newline: without one, the last row lost its tail,
-            # maybe only digits that still parse (and average) to nearly the same numbers.
-            if f.read(1) != b"\n":
-                raise NotComplete(f"{EPISODES_FILE} is cut off (its last line has no newline)")
-        df = pd.read_csv(path, dtype={"seed": str})
+        with _open(job_dir, EPISODES_FILE, limit) as f:
+            data = f.read(limit)
+        # The writer ends every row with a newline: without one, the last row lost its tail,
+        # maybe only digits that still parse (and average) to nearly the same numbers.
+        if not data.endswith(b"\n"):
+            raise NotComplete(f"{EPISODES_FILE} is cut off (its last line has no newline)")
+        df = pd.read_csv(io.BytesIO(data), dtype={"seed": str})
     except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
         raise NotComplete(f"missing or corrupted {EPISODES_FILE}") from None
     n = record["n_episodes"]
@@ -253,14 +300,21 @@ def _read_episodes(job_dir: Path, c: MuseumConfig, record: Dict[str, Any]) -> "p
     return df
 
 
-def _check_arrays(job_dir: Path) -> None:
+def _check_arrays(job_dir: Path, c: MuseumConfig) -> None:
     """Reads only the zip directory at the file's end (a cut file has none), never the arrays
-    themselves: the tables never need them, pictures do."""
+    themselves: the tables never need them, pictures do. The file, and what its directory says
+    the arrays unpack to, are bounded by what the job holds in memory (`memory_bytes`, which
+    counts them at least once), so a zip bomb is not handed to the pictures either."""
+    limit = sum(memory_bytes(c).values()) + _SLACK_BYTES
     try:
-        with zipfile.ZipFile(job_dir / ARRAYS_FILE) as z:
+        with _open(job_dir, ARRAYS_FILE, limit) as f, zipfile.ZipFile(f) as z:
             names = set(z.namelist())
+            unpacked = sum(i.file_size for i in z.infolist())
     except (OSError, zipfile.BadZipFile):
         raise NotComplete(f"missing or corrupted {ARRAYS_FILE}") from None
+    if unpacked > limit:
+        raise NotComplete(f"{ARRAYS_FILE} unpacks to {unpacked} bytes, more than the {limit} a job of its config "
+                          "writes: not read")
     missing = [k for k in ("visits", "memory") if f"{k}.npy" not in names]
     if missing:
         raise NotComplete(f"{ARRAYS_FILE} lacks {missing}")
