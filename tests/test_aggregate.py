@@ -3,10 +3,13 @@ module, written to a tmp outputs root through the real CLI."""
 
 from __future__ import annotations
 
+import errno
 import itertools
 import json
 import math
 import shutil
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -204,6 +207,38 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
     assert f"tracker.good_range={label}" in (fig / "fig5.md").read_text().split("Missing jobs")[1]
     claims = (fig / "claims.md").read_text()
     assert claims.count("**Verdict: NOT TESTED**") == 3  # claims 1-3 need the missing experiments
+
+
+def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny, tmp_path, monkeypatch):
+    out = copy_experiments(tiny, tmp_path, "tracking_goodrange")
+    figures.build(out, EPISODES, STEPS, pictures=False)
+    fig = out / aggregate.FIGURES_DIR
+    before = {p.name: p.read_bytes() for p in fig.iterdir()}
+    shutil.rmtree(job_dirs(out, "tracking_goodrange")[0])  # so that fig5 and its table change
+    write_text = Path.write_text
+
+    def disk_full_at_claims(path, *args, **kwargs):
+        if path.name == "claims.md":  # the last file: fig3-5 are all rendered by then
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return write_text(path, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", disk_full_at_claims)
+    with pytest.raises(OSError, match="No space left"):
+        figures.build(out, EPISODES, STEPS, pictures=False)
+    assert {p.name: p.read_bytes() for p in fig.iterdir()} == before  # nothing new, nothing gone, no copy left
+    monkeypatch.undo()
+    figures.build(out, EPISODES, STEPS, pictures=False)
+    assert (fig / "fig5.csv").read_bytes() != before["fig5.csv"]
+
+
+def test_figures_cli_refuses_an_outputs_folder_that_does_not_exist(tmp_path):
+    typo = tmp_path / "outptus"
+    done = subprocess.run([sys.executable, "-m", "museum_lab.figures", "--outputs", str(typo)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [f"python -m museum_lab.figures: --outputs {typo}: no such folder "
+                                        "(the sweeps write their jobs there)"]
+    assert not typo.exists()
 
 
 def test_welch_interval_and_verdict_words():

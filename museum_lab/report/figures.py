@@ -10,8 +10,11 @@ against all three (claims.py). Intervals are 95 % t-intervals over episodes (sta
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import tempfile
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Set, Tuple
 
 import pandas as pd
 
@@ -48,11 +51,49 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
           pictures: bool = True) -> Dict[str, object]:
     """Write fig3-5.{png,pdf,csv,md}, claims.md and (with `pictures`) the episode animation and
     memory/trajectory pictures under outputs/figures; return the tables, selections, verdicts and
-    the files written."""
-    outputs = Path(outputs)
+    the files written. All or nothing: everything is rendered into a copy of the folder first
+    and moved in only once all of it was written, so a full disk or a kill half-way leaves the
+    previous figures as they were, never some new and some old or missing."""
+    figures = Path(outputs) / aggregate.FIGURES_DIR
+    stage, copied = _stage(figures)
+    try:
+        res = _render(Path(outputs), stage, episodes, steps, pictures)
+        res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
+        _commit(stage, figures, copied)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return res
+
+
+def _stage(figures: Path) -> Tuple[Path, Set[Path]]:
+    """A private copy of `figures`, inside it (a dot folder, so the moves are renames on one file
+    system): copies, not links, as some writers overwrite files in place. Copied with their
+    times, which tell the pictures whether a GIF is older than its results."""
+    figures.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".build-", dir=figures))
+    shutil.copytree(figures, stage, dirs_exist_ok=True,
+                    ignore=lambda _, names: [n for n in names if n.startswith(".")])  # other builds' copies
+    return stage, _files(stage)
+
+
+def _files(folder: Path) -> Set[Path]:
+    return {p.relative_to(folder) for p in folder.rglob("*") if p.is_file()}
+
+
+def _commit(stage: Path, figures: Path, copied: Set[Path]) -> None:
+    """Move every file of the finished copy into place (renames, which need no space) and remove
+    what the build removed from it."""
+    made = _files(stage)
+    for rel in sorted(made):
+        (figures / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(stage / rel, figures / rel)
+    for rel in copied - made:
+        (figures / rel).unlink(missing_ok=True)
+
+
+def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
+            pictures: bool) -> Dict[str, object]:
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
-    out = outputs / aggregate.FIGURES_DIR
-    out.mkdir(parents=True, exist_ok=True)
     use_theme()
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
@@ -89,7 +130,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else records.outputs_root()
-    res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
+    if not outputs.is_dir():  # a typo would otherwise become an empty outputs root
+        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
+    for key in ("episodes", "steps"):
+        if getattr(args, key) is not None and getattr(args, key) < 1:
+            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
+    try:
+        res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
+    except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
+        ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]
         print(f"\n## {f.title}\n{sel.source()}")
