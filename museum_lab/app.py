@@ -4,20 +4,23 @@ whole sweep and warms the numba cache before any job starts."""
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, Optional
 
 import hydra
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
-from hydra.errors import ConfigCompositionException
+from hydra.errors import ConfigCompositionException, HydraException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
-from .config.validate import ConfigError, to_schema
+from .config.validate import ConfigError, check_launcher, to_schema
 from .jobs import records, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
@@ -41,7 +44,7 @@ class Preflight(Callback):
         self._t0 = time.time()
         _or_exit(lambda: self._check_sweep(config))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
-        Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True)
+        _or_exit(lambda: Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True))
         from .engine.warm import warm
 
         warm()
@@ -51,6 +54,7 @@ class Preflight(Callback):
 
     @staticmethod
     def _check_sweep(config: DictConfig) -> None:
+        check_launcher(config.hydra.launcher)
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             to_schema(config)  # other sweepers choose values as they go
             return
@@ -98,18 +102,18 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
 
 
 def _or_exit(check) -> None:
-    """Run the check; a user error leaves as one line on stderr and exit code 2."""
+    """Run the check; a user error leaves as one line on stderr and an exit code != 0 (raised in
+    a callback, Hydra would only warn and go on)."""
     try:
         check()
-    except ConfigError as e:
-        _exit(f"invalid config: {e}")
-    except records.FolderTaken as e:
-        _exit(str(e))
+    except Exception as e:
+        _exit_if_user_error(e)
+        raise
 
 
-def _exit(message: str) -> None:
+def _exit(message: str, code: int = 2) -> None:
     print(f"museum_lab: {message}", file=sys.stderr, flush=True)
-    raise SystemExit(2) from None
+    raise SystemExit(code) from None
 
 
 def execute(cfg: DictConfig) -> Optional[dict]:
@@ -148,5 +152,39 @@ def main(cfg: DictConfig) -> float:
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
+def _user_error(e: BaseException) -> Optional[tuple]:
+    """(one line, exit code) for an error the user can fix or an interruption, None for a bug."""
+    if isinstance(e, KeyboardInterrupt):
+        return "interrupted; complete jobs are kept, the same command resumes the rest", 130
+    if isinstance(e, yaml.MarkedYAMLError) and e.problem_mark is not None:
+        mark = e.problem_mark
+        return f"YAML error in {mark.name}, line {mark.line + 1}: {': '.join(filter(None, (e.context, e.problem)))}", 2
+    if isinstance(e, (HydraException, OmegaConfBaseException)):
+        return _compose_error(e), 2
+    if isinstance(e, ConfigError):
+        return f"invalid config: {e}", 2
+    if isinstance(e, records.FolderTaken):
+        return str(e), 2
+    if isinstance(e, OSError):  # a read-only or full disk, a folder that cannot be made...
+        where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
+        return f"{e.strerror or e}{f': {where}' if where else ''} (HYDRA_FULL_ERROR=1 shows the traceback)", 1
+    return None
+
+
+def _exit_if_user_error(e: BaseException) -> None:
+    said = _user_error(e)
+    if said is not None:
+        _exit(*said)
+
+
 def cli() -> None:
-    main()
+    """`python -m museum_lab`: every user error and Ctrl-C leaves as one line on stderr and an exit
+    code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1."""
+    full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
+    try:
+        main()
+    except (Exception, KeyboardInterrupt) as e:
+        if not full_error:
+            _exit_if_user_error(e)
+        raise

@@ -307,13 +307,11 @@ def cli_runs(tmp_path_factory):
 def test_cli_exits_nonzero_naming_the_key_and_writes_nothing(case, cli_runs):
     done, outputs = cli_runs[case]
     key = BAD[CLI[case][1]][1][0]
-    assert done.returncode != 0, done.stdout
+    assert done.returncode == 2, done.stdout + done.stderr  # Hydra's own composition errors too
     assert key in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
     assert list(outputs.iterdir()) == []  # no job dir, no multirun.yaml, no log
     assert sorted(p.name for p in outputs.parent.iterdir()) == sorted(str(i) for i in range(len(CLI)))  # name=..
-    if CLI[case][1] != "typo world":  # Hydra's own composition error exits 1
-        assert done.returncode == 2, done.stderr
     if "-m" in CLI[case][0]:
         # Preflight rejected the sweep (exit 2) before Hydra's sweeper wrote anything
         assert done.returncode == 2 and "[sweep job:" in done.stderr, done.stderr

@@ -219,6 +219,14 @@ def validate(c: MuseumConfig) -> None:
               f"{c.max_memory_gb:g} ({part}: {need[part] / 1e9:.3g} GB); reduce them or raise max_memory_gb")
 
 
+def check_launcher(launcher: Any) -> None:
+    """The launcher setting Hydra passes on unchecked: joblib takes n_jobs=0 and fails with a
+    traceback only once the sweep has started."""
+    if "Joblib" in str(launcher.get("_target_")) and launcher.get("n_jobs") == 0:
+        _fail("hydra.launcher.n_jobs", "must be a number of worker processes >= 1, or negative to count back "
+              "from the number of cores (-1: all of them), got 0")
+
+
 def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
     """The largest arrays a job holds at once, in bytes, by what sizes them: one episode's state
     (kernel.new_state) plus the first episode's trajectory and every episode's visits and memory,

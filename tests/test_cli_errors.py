@@ -1,0 +1,91 @@
+"""Every user error on the real CLI is one line on stderr (no traceback) and an exit code != 0,
+and leaves nothing complete behind: a YAML syntax error in a config file, an impossible launcher
+setting, an outputs folder that cannot be written, Ctrl-C part-way through a sweep."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import finish_cli, start_cli
+
+from museum_lab.jobs import records
+
+TINY = ["episodes=1", "steps=10"]
+
+
+def one_line(done: subprocess.CompletedProcess) -> str:
+    assert done.stderr.splitlines() == [done.stderr.strip()], done.stderr
+    return done.stderr.strip()
+
+
+def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(tmp_path):
+    conf, out = tmp_path / "my_conf", tmp_path / "outputs"
+    (conf / "tracker").mkdir(parents=True)
+    (conf / "tracker" / "broken.yaml").write_text("defaults: [conditional]\nname: broken\ngood_range: [0.4\n")
+    done = finish_cli(start_cli(["tracker=broken", f"hydra.searchpath=[file://{conf}]", *TINY], out))
+    assert done.returncode == 2
+    assert one_line(done).startswith(f"museum_lab: YAML error in {conf / 'tracker' / 'broken.yaml'}, line ")
+    assert list(out.iterdir()) == []
+
+
+def test_zero_joblib_workers_are_refused_naming_the_key_before_the_sweep_starts(tmp_path):
+    out = tmp_path / "outputs"
+    done = finish_cli(start_cli(["-m", "hydra.launcher.n_jobs=0", *TINY], out))
+    assert done.returncode == 2
+    assert one_line(done).startswith("museum_lab: invalid config: hydra.launcher.n_jobs: must be a number of worker")
+    assert list(out.iterdir()) == []  # not even multirun.yaml
+
+
+def run_on_read_only(args, outputs: Path) -> subprocess.CompletedProcess:
+    """The CLI with `outputs` read-only: by its mode, or for root (whom modes do not stop) by a
+    read-only bind mount in a mount namespace of its own."""
+    outputs.mkdir()
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(outputs))
+    command = [sys.executable, "-m", "museum_lab", *args]
+    if os.geteuid() == 0:
+        if not shutil.which("unshare") or subprocess.run(["unshare", "-m", "true"]).returncode != 0:
+            pytest.skip("root, and no mount namespace to make a folder read-only in")
+        command = ["unshare", "-m", "--propagation", "private", "sh", "-c",
+                   'mount --bind "$0" "$0" && mount -o remount,ro,bind "$0" "$0" && exec "$@"', str(outputs), *command]
+    else:
+        outputs.chmod(0o555)
+    try:
+        return subprocess.run(command, env=env, cwd=outputs.parent, capture_output=True, text=True, timeout=180)
+    finally:
+        outputs.chmod(0o755)
+
+
+@pytest.mark.parametrize("mode", [[], ["-m"]], ids=["run", "sweep"])
+def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path, mode):
+    out = tmp_path / "outputs"
+    done = run_on_read_only([*mode, *TINY], out)
+    assert done.returncode == 1, done.stderr
+    line = one_line(done)
+    assert line.startswith("museum_lab: ") and f"{out / 'single'}" in line, line
+    assert "Read-only file system" in line or "Permission denied" in line, line
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("launcher", ["parallel", "basic"])
+def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(tmp_path, launcher):
+    out = tmp_path / "outputs"
+    proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=2000000", "seed=1,2,3"],
+                     out, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline and not list(out.glob("ctrl_c/*/.hydra/config.yaml")):
+        time.sleep(0.1)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    time.sleep(1)  # into the first episodes
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C on a terminal does: the whole foreground group
+    done = finish_cli(proc)
+    assert done.returncode == 130
+    assert one_line(done) == "museum_lab: interrupted; complete jobs are kept, the same command resumes the rest"
+    for job in out.glob("ctrl_c/*/"):
+        assert not (job / records.SUMMARY_FILE).exists() or records.check(job).complete, job
