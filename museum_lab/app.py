@@ -3,8 +3,10 @@ whole sweep and warms the numba cache before any job starts."""
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -148,8 +150,27 @@ def execute(cfg: DictConfig) -> Optional[dict]:
 def main(cfg: DictConfig) -> float:
     """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
     (the full summary is in the job's metrics.json); NaN when another process runs the job."""
+    _stop_with_the_command()
     summary = execute(cfg)
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
+
+
+_COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by cli(), inherited by the launcher's worker processes
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _stop_with_the_command() -> None:
+    """In a worker process the command started (joblib's loky workers, submitit_local): ask Linux
+    to kill it when the command dies. A plain `kill <pid>` of the command would otherwise leave
+    the workers running, and writing jobs, on their own. SIGKILL, as if killed with it: the
+    results written so far stay and a job half done never looks complete (metrics.json is last).
+    Not the command itself (basic launcher), nor a process another one started (SLURM, Ray)."""
+    command = os.environ.get(_COMMAND_PID)
+    if command is None or not sys.platform.startswith("linux") or os.getppid() != int(command):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != int(command):  # it died before the request took effect
+        os._exit(1)
 
 
 def _user_error(e: BaseException) -> Optional[tuple]:
@@ -182,6 +203,7 @@ def cli() -> None:
     code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1."""
     full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
+    os.environ[_COMMAND_PID] = str(os.getpid())
     try:
         main()
     except (Exception, KeyboardInterrupt) as e:

@@ -276,3 +276,48 @@ def test_sigkilled_sweep_leaves_nothing_that_looks_complete_and_rerun_finishes_t
     assert sorted(agg.jobs["tracker.good_range"]) == [0.30, 0.35, 0.40, 0.45, 0.50]
     assert len(agg.episodes) == 5 * 3
     assert not agg.episodes.duplicated(["job_dir", "episode"]).any()
+
+
+# -- SIGTERM to the parent only, as a supervisor's plain `kill <pid>` -----------------------------
+def session(pgid: int) -> List[int]:
+    """The live (not zombie) processes of a process group."""
+    pids = []
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat_file.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # gone meanwhile
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            pids.append(int(stat_file.parent.name))
+    return pids
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="lists processes through /proc")
+def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_completes_after(tmp_path):
+    out = tmp_path / "outputs"
+    sweep = out / "tracking_goodrange"
+    proc = start_cli(["-m", "+experiment=tracking_goodrange", "episodes=3", "steps=2000000"], out,
+                     start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while proc.poll() is None and time.monotonic() < deadline and len(job_dirs(sweep)) < 2:
+            time.sleep(0.1)
+        time.sleep(1)  # both workers into their first episodes
+        assert proc.poll() is None, "the sweep ended before it could be stopped"
+        workers = [pid for pid in session(proc.pid) if pid != proc.pid]
+        assert len(workers) >= 2, workers
+        proc.send_signal(signal.SIGTERM)  # the parent only, not its group
+        proc.wait(timeout=60)  # not communicate(): orphaned workers would hold its pipes open
+        deadline = time.monotonic() + 10
+        while session(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert session(proc.pid) == [], "workers outlived their parent"
+        finished = {j for j in job_dirs(sweep) if (j / SUMMARY_FILE).exists()}
+        time.sleep(3)
+        assert {j for j in job_dirs(sweep) if (j / SUMMARY_FILE).exists()} == finished
+        for j in job_dirs(sweep):
+            assert_nothing_half_done_looks_complete(j)
+    finally:
+        for pid in session(proc.pid):  # a failed run must not leave them computing
+            os.kill(pid, signal.SIGKILL)
