@@ -232,6 +232,9 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     every = None
     overrides = []
     for o in a.overrides:
+        if o.lstrip("+~").startswith("hydra"):  # no Hydra job runs here: its settings would go nowhere
+            ap.exit(2, f"{ap.prog}: {o}: animate runs no Hydra job, so hydra settings do nothing; --out PATH "
+                    "says where the GIF goes\n")
         if o.startswith("every="):
             every = int(o.split("=", 1)[1])
         else:
