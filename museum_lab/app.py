@@ -10,7 +10,7 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, List, Optional, Tuple
 
 import hydra
 import yaml
@@ -40,11 +40,12 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        _or_exit(lambda: records.claim(Path(config.hydra.run.dir), to_schema(config)))
+        job = _or_exit(lambda: _claimed(Path(config.hydra.run.dir), to_schema(config)))
+        _dry_run(config, [job])
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
-        _or_exit(lambda: self._check_sweep(config))
+        _dry_run(config, _or_exit(lambda: self._check_sweep(config)))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
         _or_exit(lambda: Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True))
         from .engine.warm import warm
@@ -55,12 +56,15 @@ class Preflight(Callback):
         print(f"[{config.name}] {sweep_summary(Path(config.hydra.sweep.dir), self._t0)}", flush=True)
 
     @staticmethod
-    def _check_sweep(config: DictConfig) -> None:
+    def _check_sweep(config: DictConfig) -> Optional[List[Tuple[Path, schema.MuseumConfig]]]:
+        """The sweep's jobs (folder, config), each validated and claimed; None when the sweeper
+        chooses them as it goes."""
         check_launcher(config.hydra.launcher)
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             to_schema(config)  # other sweepers choose values as they go
-            return
+            return None
         jobs = compose.sweep_job_overrides(config)
+        claimed = []
         for overrides in jobs:
             try:
                 job = compose.compose(overrides, hydra_config=True)
@@ -68,8 +72,9 @@ class Preflight(Callback):
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
                 raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
-            records.claim(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c)
+            claimed.append(_claimed(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c))
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+        return claimed
 
 
 def _compose_error(e: Exception) -> str:
@@ -103,14 +108,46 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
             f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
 
 
-def _or_exit(check) -> None:
-    """Run the check; a user error leaves as one line on stderr and an exit code != 0 (raised in
-    a callback, Hydra would only warn and go on)."""
+def _or_exit(check):
+    """Run the check and return what it returns; a user error leaves as one line on stderr and an
+    exit code != 0 (raised in a callback, Hydra would only warn and go on)."""
     try:
-        check()
+        return check()
     except Exception as e:
         _exit_if_user_error(e)
         raise
+
+
+def _claimed(job_dir: Path, c: schema.MuseumConfig) -> Tuple[Path, schema.MuseumConfig]:
+    records.claim(job_dir, c)
+    return job_dir, c
+
+
+def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumConfig]]]) -> None:
+    """With dry_run=true, list what each validated job would do (as `execute` decides) and exit
+    before Hydra makes a single folder."""
+    if not config.dry_run:
+        return
+    todo = 0
+    for job_dir, c in jobs or []:
+        status = records.check(job_dir, c)
+        todo += c.force or not status.complete
+        if c.force:
+            what = "would be recomputed (force=true)"
+        elif status.complete:
+            what = "complete, would be skipped"
+        elif records.has_results(job_dir):
+            what = f"incomplete ({status.reason}), would be recomputed"
+        else:
+            what = "would be computed"
+        print(f"[{c.name}] {job_dir.name}: {what}", flush=True)
+    if jobs is None:
+        print(f"[{config.name}] dry run: the config is valid; this sweeper chooses its jobs as it runs, so "
+              "none is listed. Nothing was run.", flush=True)
+    else:
+        print(f"[{config.name}] dry run: {len(jobs)} jobs, {todo} to compute, {len(jobs) - todo} to skip. "
+              "Nothing was run.", flush=True)
+    raise SystemExit(0)
 
 
 def _exit(message: str, code: int = 2) -> None:

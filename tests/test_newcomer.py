@@ -1,10 +1,49 @@
-"""What a new user meets first, on the real CLI: animate refuses Hydra settings it cannot honour."""
+"""What a new user meets first, on the real CLI: dry_run=true lists a command's jobs without
+running or writing anything, and animate refuses Hydra settings it cannot honour."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
+from pathlib import Path
+
+from conftest import finish_cli, start_cli
+
+from museum_lab.jobs import records
+
+SWEEP = ["-m", "hydra/launcher=basic", "name=new", "episodes=1", "steps=300"]
+
+
+def tree(root: Path) -> list:
+    return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
+
+
+def test_dry_run_lists_the_jobs_computed_or_skipped_without_running_or_writing(tmp_path):
+    out = tmp_path / "outputs"
+    first = finish_cli(start_cli([*SWEEP, "seed=0,1"], out))
+    assert first.returncode == 0, first.stderr
+    (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
+    before = tree(out)
+
+    dry = finish_cli(start_cli([*SWEEP, "seed=0,1,2", "dry_run=true"], out))
+    assert dry.returncode == 0, dry.stderr
+    assert dry.stdout.splitlines() == [
+        "[new] 3 jobs validated",
+        "[new] episodes=1,seed=0,steps=300: complete, would be skipped",
+        "[new] episodes=1,seed=1,steps=300: incomplete (no metrics.json (still running, killed or failed)), "
+        "would be recomputed",
+        "[new] episodes=1,seed=2,steps=300: would be computed",
+        "[new] dry run: 3 jobs, 2 to compute, 1 to skip. Nothing was run."]
+    assert tree(out) == before  # no folder, no multirun.yaml, no log
+
+    single = finish_cli(start_cli(["name=new", "episodes=1", "steps=300", "seed=5", "dry_run=true"], out))
+    assert single.returncode == 0 and single.stdout.splitlines() == [
+        "[new] episodes=1,seed=5,steps=300: would be computed",
+        "[new] dry run: 1 jobs, 1 to compute, 0 to skip. Nothing was run."], single.stdout + single.stderr
+    bad = finish_cli(start_cli([*SWEEP, "seed=0,-1", "dry_run=true"], out))
+    assert bad.returncode == 2 and "seed: must be >= 0" in bad.stderr
+    assert tree(out) == before
 
 
 def test_animate_refuses_hydra_settings_instead_of_ignoring_them(tmp_path):

@@ -184,6 +184,7 @@ class MuseumConfig:
     steps: int = 45000
     seed: int = 0
     force: bool = False  # recompute even when complete results exist
+    dry_run: bool = False  # validate and list the jobs the command would run; run none
     progress: bool = True  # progress bar over episodes on a terminal
     max_memory_gb: float = 4.0  # refuse a job whose arrays would take more (validate.memory_bytes)
 

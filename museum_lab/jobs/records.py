@@ -44,7 +44,7 @@ MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
 RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
 LOCK_FILE = ".lock"  # held by the process running the job
-_NOT_HASHED = ("force", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
+_NOT_HASHED = ("force", "dry_run", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
 # Reading limits: a file under outputs/ is data anyone may have put there (a sparse 10 GB file
 # reads as zeros). The config and the summary do not grow with the job; the tables do (`_read_episodes`).
 CONFIG_MAX_BYTES, SUMMARY_MAX_BYTES = 16 << 20, 1 << 20
