@@ -4,6 +4,8 @@ whole sweep and warms the numba cache before any job starts."""
 from __future__ import annotations
 
 import ctypes
+import datetime
+import functools
 import math
 import os
 import signal
@@ -15,6 +17,7 @@ from typing import Any, List, Optional, Tuple
 import hydra
 import yaml
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from hydra.experimental.callback import Callback
 from hydra.errors import ConfigCompositionException, HydraException
 from omegaconf import DictConfig, OmegaConf
@@ -169,7 +172,7 @@ def execute(cfg: DictConfig) -> Optional[dict]:
         if not c.force:
             status = records.check(job_dir, c)
             if status.complete:
-                print(f"{label}: complete, skipped", flush=True)
+                print(f"{label}: complete, skipped{_sweep_progress()}", flush=True)
                 return status.job.record["summary"]
             if records.has_results(job_dir):
                 print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
@@ -179,8 +182,29 @@ def execute(cfg: DictConfig) -> Optional[dict]:
         t0 = time.perf_counter()
         res = run(c)
         records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
-        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
+        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s{_sweep_progress()}", flush=True)
         return res.summary
+
+
+def _sweep_progress() -> str:
+    """"  [i/N, ETA h:mm:ss]" for a job of a grid sweep (jobs finish roughly in their order, so
+    after job i the rest take about as long per job as the first i did), "" otherwise. The
+    sweep's start and size come from the multirun.yaml Hydra writes first, under any launcher."""
+    hc = HydraConfig.get()
+    multirun = Path(hc.sweep.dir) / "multirun.yaml"
+    if hc.mode != RunMode.MULTIRUN or "BasicSweeper" not in str(hc.sweeper.get("_target_")) or not multirun.exists():
+        return ""
+    i, n = hc.job.num + 1, _sweep_size(str(multirun), multirun.stat().st_mtime)
+    if i >= n:
+        return f"  [{i}/{n}]"
+    eta = (time.time() - multirun.stat().st_mtime) / i * (n - i)
+    return f"  [{i}/{n}, ETA {datetime.timedelta(seconds=round(eta))}]"
+
+
+@functools.lru_cache(maxsize=4)
+def _sweep_size(multirun_yaml: str, mtime: float) -> int:
+    """Jobs in the sweep (`mtime`: a new sweep writes a new file), once per worker process."""
+    return len(compose.sweep_job_overrides(OmegaConf.load(multirun_yaml)))
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")

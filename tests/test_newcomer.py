@@ -1,9 +1,11 @@
 """What a new user meets first, on the real CLI: dry_run=true lists a command's jobs without
-running or writing anything, and animate refuses Hydra settings it cannot honour."""
+running or writing anything, sweep lines count the jobs and estimate the rest, and animate
+refuses Hydra settings it cannot honour."""
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -19,10 +21,12 @@ def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
 
 
-def test_dry_run_lists_the_jobs_computed_or_skipped_without_running_or_writing(tmp_path):
+def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path):
     out = tmp_path / "outputs"
     first = finish_cli(start_cli([*SWEEP, "seed=0,1"], out))
     assert first.returncode == 0, first.stderr
+    finished = [line for line in first.stdout.splitlines() if " P = " in line]
+    assert re.search(r"  \[1/2, ETA \d+:\d\d:\d\d\]$", finished[0]) and finished[1].endswith("  [2/2]"), finished
     (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
     before = tree(out)
 

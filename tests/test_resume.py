@@ -227,7 +227,8 @@ def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_c
     assert rerun.returncode == 0, rerun.stderr
     said = dict(re.findall(r"^\[verdict\] (\S+): incomplete \((.*)\), recomputing$", rerun.stdout, re.M))
     assert said == verdicts
-    assert console(rerun, "complete, skipped") == [f"[verdict] {intact.name}: complete, skipped"]
+    assert [line.split("  [")[0] for line in console(rerun, "complete, skipped")] == \
+        [f"[verdict] {intact.name}: complete, skipped"]  # then the sweep's counter
     assert f"sweep done: {len(jobs)} jobs, {len(damaged)} computed, 1 skipped," in rerun.stdout
     with warnings.catch_warnings():
         warnings.simplefilter("error", aggregate.SkippedJobWarning)
