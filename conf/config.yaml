@@ -9,6 +9,7 @@ defaults:
   - tracker: conditional
   - metrics: default
   - override hydra/launcher: parallel
+  - override hydra/help: museum_lab
   - _self_
 
 name: single          # first directory level under outputs/

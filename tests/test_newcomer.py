@@ -1,6 +1,6 @@
-"""What a new user meets first, on the real CLI: dry_run=true lists a command's jobs without
-running or writing anything, sweep lines count the jobs and estimate the rest, and animate
-refuses Hydra settings it cannot honour."""
+"""What a new user meets first, on the real CLI: the help page says what the app does and how to
+drive it, dry_run=true lists a command's jobs without running or writing anything, sweep lines
+count the jobs and estimate the rest, and animate refuses Hydra settings it cannot honour."""
 
 from __future__ import annotations
 
@@ -19,6 +19,17 @@ SWEEP = ["-m", "hydra/launcher=basic", "name=new", "episodes=1", "steps=300"]
 
 def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
+
+
+def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
+    done = finish_cli(start_cli(["--help"], tmp_path))
+    assert done.returncode == 0, done.stderr
+    page = done.stdout
+    assert "powered by Hydra" not in page  # not the stock page
+    for needed in ("museum problem", "-m ", "+experiment=", "force=true", "dry_run=true", "--cfg job",
+                   "tracker: base_tracker, conditional, parker, pure, weighted", f"Results: {tmp_path}/<name>/",
+                   "MUSEUM_LAB_OUTPUTS", "python -m museum_lab.figures"):
+        assert needed in page, needed
 
 
 def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path):
