@@ -176,12 +176,13 @@ def execute(cfg: DictConfig) -> Optional[dict]:
                 return status.job.record["summary"]
             if records.has_results(job_dir):
                 print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
-        from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
+        from .jobs.run import discard_kept, run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
 
         records.clear_results(job_dir)
         t0 = time.perf_counter()
-        res = run(c)
+        res = run(c, job_dir=job_dir)
         records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
+        discard_kept(job_dir)
         print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s{_sweep_progress()}", flush=True)
         return res.summary
 

@@ -8,6 +8,7 @@ file (`.metrics.json.XXXX.tmp`) and a rename; a job counts as complete only thro
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -24,6 +25,8 @@ from conftest import compose_cfg, finish_cli, start_cli
 
 from museum_lab import app
 from museum_lab.config import schema
+from museum_lab.engine import kernel
+from museum_lab.model import params
 from museum_lab.jobs import records, run, tree
 from museum_lab.report import aggregate
 from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
@@ -31,6 +34,7 @@ from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
 RESULT_FILES = (EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE)
 TEMP_FILE = re.compile(r"^\.(episodes\.csv|arrays\.npz|metrics\.json)\..+\.tmp$")
 HYDRA_FILES = {".hydra", "museum_lab.log", records.LOCK_FILE}
+KEPT_EPISODES = re.compile(r"^\.episodes-[0-9a-f]{16}$")  # a long job's finished episodes (jobs.run)
 
 
 def job_dirs(sweep_dir: Path) -> List[Path]:
@@ -49,7 +53,7 @@ def console(done, what: str) -> List[str]:
 def assert_nothing_half_done_looks_complete(job: Path) -> None:
     """Every file is a job file or a dot-prefixed temp file; a summary, if any, is complete."""
     for p in job.iterdir():
-        assert p.name in HYDRA_FILES or p.name in RESULT_FILES or TEMP_FILE.match(p.name), p
+        assert p.name in HYDRA_FILES or p.name in RESULT_FILES or TEMP_FILE.match(p.name) or KEPT_EPISODES.match(p.name), p
     if (job / SUMMARY_FILE).exists():
         assert complete(job), f"{job.name}: metrics.json present but the job is not complete"
 
@@ -155,6 +159,47 @@ def test_damaged_or_foreign_results_do_not_count_as_complete(tmp_path, tiny, dam
     spoil(tmp_path)
     status = records.check(tmp_path, c)
     assert not status.complete and named in status.reason, status
+
+
+# -- a long job keeps its finished episodes --------------------------------------------------------
+def test_a_long_job_killed_part_way_keeps_its_finished_episodes_and_a_rerun_takes_them_up(tmp_path, monkeypatch,
+                                                                                           capsys):
+    c = schema.MuseumConfig(episodes=4, steps=60000, progress=False)  # enough steps to be timed
+    whole = run.run(c)
+    monkeypatch.setattr(run, "LONG_JOB_S", 0.0)  # so that this one counts as long
+    episode = kernel.run_episode
+    ran, kill_at = [], [3]
+
+    def counted(p, seed):
+        if p.ip[params.I.STEPS] == c.steps:  # not the duration probe
+            ran.append(seed)
+            if len(ran) in kill_at:
+                raise KeyboardInterrupt("killed")
+        return episode(p, seed)
+
+    monkeypatch.setattr(kernel, "run_episode", counted)
+    with pytest.raises(KeyboardInterrupt):
+        run.run(c, job_dir=tmp_path)
+    said = capsys.readouterr().out
+    assert re.search(r"^\[single\] a long job: about \d+:\d\d:\d\d for 4 episodes of 60,000 steps; finished "
+                     r"episodes are kept in ", said, re.M), said
+    (kept,) = tmp_path.glob(".episodes-*")
+    assert sorted(f.name for f in kept.iterdir()) == ["0.npz", "1.npz"]
+
+    ran.clear()
+    kill_at.clear()
+    again = run.run(c, job_dir=tmp_path)
+    assert f"[single] resuming: 2 of 4 episodes were kept by an interrupted run in {kept}" in capsys.readouterr().out
+    assert len(ran) == 2  # only the episodes that were lost
+    pd.testing.assert_frame_equal(again.episodes, whole.episodes)
+    assert again.summary == whole.summary
+    assert all((again.arrays[k] == whole.arrays[k]).all() for k in whole.arrays)
+
+    ran.clear()
+    run.run(dataclasses.replace(c, force=True), job_dir=tmp_path)
+    assert len(ran) == 4  # force=true takes nothing up
+    run.discard_kept(tmp_path)
+    assert list(tmp_path.iterdir()) == []
 
 
 # -- resume through the CLI -----------------------------------------------------------------------
@@ -322,3 +367,30 @@ def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_complet
     finally:
         for pid in session(proc.pid):  # a failed run must not leave them computing
             os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(tmp_path):
+    out = tmp_path / "outputs"
+    job = ["name=long", "episodes=4", "steps=150000000"]  # some 2 min here: over run.LONG_JOB_S on any machine
+    first = start_cli(job, out)
+    deadline = time.monotonic() + 600
+    while first.poll() is None and time.monotonic() < deadline and not list(out.glob("long/*/.episodes-*/0.npz")):
+        time.sleep(0.2)
+    assert first.poll() is None, "the job ended before it could be killed part-way"
+    first.send_signal(signal.SIGKILL)
+    said = first.communicate()[0]
+    assert re.search(r"^\[long\] a long job: about \d+:\d\d:\d\d for 4 episodes of 150,000,000 steps; finished "
+                     r"episodes are kept in ", said, re.M), said
+    (job_dir,) = out.glob("long/*/")
+    assert not (job_dir / SUMMARY_FILE).exists()
+
+    rerun = start_cli(job, out)
+    lines = []
+    while rerun.poll() is None and time.monotonic() < deadline and not any("resuming" in line for line in lines):
+        lines.append(rerun.stdout.readline())
+    rerun.send_signal(signal.SIGKILL)
+    rerun.communicate()
+    assert [line for line in lines if "resuming" in line] == [
+        f"[long] resuming: 1 of 4 episodes were kept by an interrupted run in {next(job_dir.glob('.episodes-*'))}\n"]
+    assert_nothing_half_done_looks_complete(job_dir)

@@ -1,14 +1,23 @@
 """Run one job: validated config -> kernel parameters -> episodes -> tables. No Hydra in here, so
 tests, launchers and notebooks call `run(c)` directly with a typed config (`config.compose.load`
-or `config.validate.to_schema` make one from overrides or a composed config)."""
+or `config.validate.to_schema` make one from overrides or a composed config).
+
+A long job (expected to take LONG_JOB_S or more) says so before it starts and, given its job
+folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until the job
+is written: a rerun after a kill takes them up and loses at most the episodes that were running.
+"""
 
 from __future__ import annotations
 
+import datetime
 import math
+import shutil
 import sys
 import time
+import zipfile
 from dataclasses import dataclass, replace
-from typing import Dict, Optional
+from pathlib import Path
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 import pandas as pd
@@ -17,6 +26,12 @@ from scipy import stats
 from ..config.schema import METRIC_NAMES, MuseumConfig
 from ..engine import kernel
 from ..model.params import episode_seed, pack
+from . import records
+
+LONG_JOB_S = 60.0
+_PROBE_STEPS = 2000  # of the first episode, timed to estimate a job's duration
+_KEPT = ".episodes-"  # + config hash: a job folder's finished episodes, until the job is written
+_OUTPUTS = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")  # of kernel.run_episode
 
 
 @dataclass
@@ -52,20 +67,67 @@ def _progress(c: MuseumConfig):
     return None
 
 
-def run(c: MuseumConfig, progress: Optional[bool] = None) -> Results:
-    """Run the episodes of the validated config `c`, return the tables."""
+def _expected_s(c: MuseumConfig) -> float:
+    """About how long the job takes: steps x episodes at the pace of the first _PROBE_STEPS steps
+    of its first episode (timed after a 1-step call, which loads the compiled kernel). 0 for a job
+    too small to take long, for which the probe would cost more than 1 % of the job."""
+    if c.steps * c.episodes < 100 * _PROBE_STEPS:
+        return 0.0
+    seed, steps = episode_seed(c.seed, c.episode_offset), min(c.steps, _PROBE_STEPS)
+    kernel.run_episode(pack(replace(c, steps=1)), seed)
+    probe = pack(replace(c, steps=steps))
+    t0 = time.perf_counter()
+    kernel.run_episode(probe, seed)
+    return (time.perf_counter() - t0) / steps * c.steps * c.episodes
+
+
+def discard_kept(job_dir: Path) -> None:
+    """Remove the finished episodes kept in `job_dir` (once the job is written, or stale)."""
+    for kept in Path(job_dir).glob(_KEPT + "*"):
+        shutil.rmtree(kept, ignore_errors=True)
+
+
+def _kept(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
+    try:
+        with np.load(folder / f"{e}.npz", allow_pickle=False) as z:
+            return tuple(z[k] for k in _OUTPUTS)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):  # not kept, or not whole: run it
+        return None
+
+
+def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path] = None) -> Results:
+    """Run the episodes of the validated config `c`, return the tables. With `job_dir`, the
+    episodes a killed run of the same config kept there are taken up (unless c.force), and a long
+    job keeps its own there as they finish."""
     if not isinstance(c, MuseumConfig):  # the boundary (app, compose.load) validates; a DictConfig never was
         raise TypeError(f"run() takes a validated MuseumConfig, got {type(c).__name__}")
     if progress is not None:
         c = replace(c, progress=progress)
     p = pack(c)
+    kept = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.config_hash(c)}"
+    expected = _expected_s(c)
+    keep = kept is not None and expected >= LONG_JOB_S
+    if expected >= LONG_JOB_S:
+        print(f"[{c.name}] a long job: about {datetime.timedelta(seconds=round(expected))} for {c.episodes} episodes "
+              f"of {c.steps:,} steps{f'; finished episodes are kept in {kept}' if keep else ''}", flush=True)
+    indices = range(c.episode_offset, c.episode_offset + c.episodes)
+    take_up = kept is not None and not c.force and kept.is_dir()
+    if take_up:
+        print(f"[{c.name}] resuming: {sum((kept / f'{e}.npz').is_file() for e in indices)} of {c.episodes} "
+              f"episodes were kept by an interrupted run in {kept}", flush=True)
     t0 = time.perf_counter()
     rows, visits, memory = [], [], []
     trajectory: Dict[str, np.ndarray] = {}
     bar = _progress(c)
-    for e in range(c.episode_offset, c.episode_offset + c.episodes):
+    for e in indices:
         seed = episode_seed(c.seed, e)
-        metrics, v, mem, traj_r, traj_t, traj_g = kernel.run_episode(p, seed)
+        out = _kept(kept, e) if take_up else None
+        if out is None:
+            out = kernel.run_episode(p, seed)
+            if keep:
+                records._atomic_write(kept / f"{e}.npz",
+                                      lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
+        metrics, v, mem, traj_r, traj_t, traj_g = out
         rows.append({"episode": e, "seed": str(seed), **dict(zip(METRIC_NAMES, metrics.tolist()))})
         visits.append(v)
         memory.append(mem)
