@@ -74,18 +74,10 @@ class Preflight(Callback):
                 c = to_schema(job)
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
-                raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
+                raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
             claimed.append(_claimed(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c))
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
         return claimed
-
-
-def _compose_error(e: Exception) -> str:
-    """Hydra's message (names the override, lists group options) plus its OmegaConf cause (the type)."""
-    text = str(e).split("Config search path")[0].strip()
-    if e.__cause__ is not None:
-        text += "\n" + str(e.__cause__).splitlines()[0]
-    return text
 
 
 def sweep_summary(sweep_dir: Path, t0: float) -> str:
@@ -243,7 +235,7 @@ def _user_error(e: BaseException) -> Optional[tuple]:
         mark = e.problem_mark
         return f"YAML error in {mark.name}, line {mark.line + 1}: {': '.join(filter(None, (e.context, e.problem)))}", 2
     if isinstance(e, (HydraException, OmegaConfBaseException)):
-        return _compose_error(e), 2
+        return compose.error_message(e), 2
     if isinstance(e, ConfigError):
         return f"invalid config: {e}", 2
     if isinstance(e, records.FolderTaken):

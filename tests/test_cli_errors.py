@@ -1,6 +1,7 @@
 """Every user error on the real CLI is one line on stderr (no traceback) and an exit code != 0,
 and leaves nothing complete behind: a YAML syntax error in a config file, an impossible launcher
-setting, an outputs folder that cannot be written, Ctrl-C part-way through a sweep."""
+setting, an outputs folder that cannot be written, Ctrl-C part-way through a sweep, an invalid
+value given to animate."""
 
 from __future__ import annotations
 
@@ -89,3 +90,12 @@ def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_comp
     assert one_line(done) == "museum_lab: interrupted; complete jobs are kept, the same command resumes the rest"
     for job in out.glob("ctrl_c/*/"):
         assert not (job / records.SUMMARY_FILE).exists() or records.check(job).complete, job
+
+
+def test_animate_with_an_invalid_value_says_which_in_one_line(tmp_path):
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "outputs"))
+    done = subprocess.run([sys.executable, "-m", "museum_lab.animate", "episodes=-1"], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert one_line(done) == "python -m museum_lab.animate: episodes: must be >= 1, got -1"
+    assert list(tmp_path.iterdir()) == []

@@ -38,6 +38,15 @@ def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictCo
         return hydra_compose(config_name="config", overrides=list(overrides), return_hydra_config=hydra_config)
 
 
+def error_message(e: Exception) -> str:
+    """What composing a command line raised, for its user: Hydra's message (names the override,
+    lists group options) without its search path, plus its OmegaConf cause (the type)."""
+    text = str(e).split("Config search path")[0].strip()
+    if e.__cause__ is not None:
+        text += "\n" + str(e.__cause__).splitlines()[0]
+    return text
+
+
 def load(overrides: Sequence[str] = ()) -> MuseumConfig:
     """`compose` then validate: the typed config of one command line."""
     return to_schema(compose(overrides))

@@ -27,9 +27,12 @@ from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
+from hydra.errors import HydraException
 from PIL import Image
 
+from ..config import compose
 from ..config.schema import MuseumConfig, TargetKind
+from ..config.validate import ConfigError
 from ..jobs import records
 from ..model.params import Mode, Where
 from . import trajectory
@@ -245,7 +248,10 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
             ap.error("--job-dir takes no overrides except every=K")
         tr, label = trajectory.from_job(a.job_dir, every), a.job_dir.name
     else:
-        tr, label = trajectory.from_overrides(overrides, every), _label(overrides)
+        try:
+            tr, label = trajectory.from_overrides(overrides, every), _label(overrides)
+        except (ConfigError, HydraException) as e:
+            ap.exit(2, f"{ap.prog}: {compose.error_message(e)}\n")
     t1 = time.perf_counter()
     out = a.out or records.outputs_root() / "figures" / f"episode_{tr.config.name}_{label}.gif"
     written = save(tr, out, a.fps, a.trail, mp4=not a.no_mp4)
