@@ -17,9 +17,9 @@ from typing import Any, List, Optional, Tuple
 import hydra
 import yaml
 from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
-from hydra.experimental.callback import Callback
 from hydra.errors import ConfigCompositionException, HydraException
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
