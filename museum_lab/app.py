@@ -3,21 +3,29 @@ whole sweep and warms the numba cache before any job starts."""
 
 from __future__ import annotations
 
+import ctypes
+import datetime
+import functools
 import math
+import os
+import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, List, Optional, Tuple
 
 import hydra
+import yaml
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import ConfigCompositionException, HydraException
 from hydra.experimental.callback import Callback
-from hydra.errors import ConfigCompositionException
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
-from .config.validate import ConfigError, to_schema
+from .config.validate import ConfigError, check_launcher, to_schema
 from .jobs import records, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
@@ -35,13 +43,14 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        _or_exit(lambda: records.claim(Path(config.hydra.run.dir), to_schema(config)))
+        job = _or_exit(lambda: _claimed(Path(config.hydra.run.dir), to_schema(config)))
+        _dry_run(config, [job])
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
-        _or_exit(lambda: self._check_sweep(config))
+        _dry_run(config, _or_exit(lambda: self._check_sweep(config)))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
-        Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True)
+        _or_exit(lambda: Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True))
         from .engine.warm import warm
 
         warm()
@@ -50,28 +59,25 @@ class Preflight(Callback):
         print(f"[{config.name}] {sweep_summary(Path(config.hydra.sweep.dir), self._t0)}", flush=True)
 
     @staticmethod
-    def _check_sweep(config: DictConfig) -> None:
+    def _check_sweep(config: DictConfig) -> Optional[List[Tuple[Path, schema.MuseumConfig]]]:
+        """The sweep's jobs (folder, config), each validated and claimed; None when the sweeper
+        chooses them as it goes."""
+        check_launcher(config.hydra.launcher)
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             to_schema(config)  # other sweepers choose values as they go
-            return
+            return None
         jobs = compose.sweep_job_overrides(config)
+        claimed = []
         for overrides in jobs:
             try:
                 job = compose.compose(overrides, hydra_config=True)
                 c = to_schema(job)
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
-                raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
-            records.claim(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c)
+                raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
+            claimed.append(_claimed(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c))
         print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
-
-
-def _compose_error(e: Exception) -> str:
-    """Hydra's message (names the override, lists group options) plus its OmegaConf cause (the type)."""
-    text = str(e).split("Config search path")[0].strip()
-    if e.__cause__ is not None:
-        text += "\n" + str(e.__cause__).splitlines()[0]
-    return text
+        return claimed
 
 
 def sweep_summary(sweep_dir: Path, t0: float) -> str:
@@ -97,19 +103,51 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
             f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
 
 
-def _or_exit(check) -> None:
-    """Run the check; a user error leaves as one line on stderr and exit code 2."""
+def _or_exit(check):
+    """Run the check and return what it returns; a user error leaves as one line on stderr and an
+    exit code != 0 (raised in a callback, Hydra would only warn and go on)."""
     try:
-        check()
-    except ConfigError as e:
-        _exit(f"invalid config: {e}")
-    except records.FolderTaken as e:
-        _exit(str(e))
+        return check()
+    except Exception as e:
+        _exit_if_user_error(e)
+        raise
 
 
-def _exit(message: str) -> None:
+def _claimed(job_dir: Path, c: schema.MuseumConfig) -> Tuple[Path, schema.MuseumConfig]:
+    records.claim(job_dir, c)
+    return job_dir, c
+
+
+def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumConfig]]]) -> None:
+    """With dry_run=true, list what each validated job would do (as `execute` decides) and exit
+    before Hydra makes a single folder."""
+    if not config.dry_run:
+        return
+    todo = 0
+    for job_dir, c in jobs or []:
+        status = records.check(job_dir, c)
+        todo += c.force or not status.complete
+        if c.force:
+            what = "would be recomputed (force=true)"
+        elif status.complete:
+            what = "complete, would be skipped"
+        elif records.has_results(job_dir):
+            what = f"incomplete ({status.reason}), would be recomputed"
+        else:
+            what = "would be computed"
+        print(f"[{c.name}] {job_dir.name}: {what}", flush=True)
+    if jobs is None:
+        print(f"[{config.name}] dry run: the config is valid; this sweeper chooses its jobs as it runs, so "
+              "none is listed. Nothing was run.", flush=True)
+    else:
+        print(f"[{config.name}] dry run: {len(jobs)} jobs, {todo} to compute, {len(jobs) - todo} to skip. "
+              "Nothing was run.", flush=True)
+    raise SystemExit(0)
+
+
+def _exit(message: str, code: int = 2) -> None:
     print(f"museum_lab: {message}", file=sys.stderr, flush=True)
-    raise SystemExit(2) from None
+    raise SystemExit(code) from None
 
 
 def execute(cfg: DictConfig) -> Optional[dict]:
@@ -126,27 +164,103 @@ def execute(cfg: DictConfig) -> Optional[dict]:
         if not c.force:
             status = records.check(job_dir, c)
             if status.complete:
-                print(f"{label}: complete, skipped", flush=True)
+                print(f"{label}: complete, skipped{_sweep_progress()}", flush=True)
                 return status.job.record["summary"]
             if records.has_results(job_dir):
                 print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
-        from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
+        from .jobs.run import discard_kept, run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
 
         records.clear_results(job_dir)
         t0 = time.perf_counter()
-        res = run(c)
+        res = run(c, job_dir=job_dir)
         records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
-        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
+        discard_kept(job_dir)
+        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s{_sweep_progress()}", flush=True)
         return res.summary
+
+
+def _sweep_progress() -> str:
+    """"  [i/N, ETA h:mm:ss]" for a job of a grid sweep (jobs finish roughly in their order, so
+    after job i the rest take about as long per job as the first i did), "" otherwise. The
+    sweep's start and size come from the multirun.yaml Hydra writes first, under any launcher."""
+    hc = HydraConfig.get()
+    multirun = Path(hc.sweep.dir) / "multirun.yaml"
+    if hc.mode != RunMode.MULTIRUN or "BasicSweeper" not in str(hc.sweeper.get("_target_")) or not multirun.exists():
+        return ""
+    i, n = hc.job.num + 1, _sweep_size(str(multirun), multirun.stat().st_mtime)
+    if i >= n:
+        return f"  [{i}/{n}]"
+    eta = (time.time() - multirun.stat().st_mtime) / i * (n - i)
+    return f"  [{i}/{n}, ETA {datetime.timedelta(seconds=round(eta))}]"
+
+
+@functools.lru_cache(maxsize=4)
+def _sweep_size(multirun_yaml: str, mtime: float) -> int:
+    """Jobs in the sweep (`mtime`: a new sweep writes a new file), once per worker process."""
+    return len(compose.sweep_job_overrides(OmegaConf.load(multirun_yaml)))
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> float:
     """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
     (the full summary is in the job's metrics.json); NaN when another process runs the job."""
+    _stop_with_the_command()
     summary = execute(cfg)
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
+_COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by cli(), inherited by the launcher's worker processes
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _stop_with_the_command() -> None:
+    """In a worker process the command started (joblib's loky workers, submitit_local): ask Linux
+    to kill it when the command dies. A plain `kill <pid>` of the command would otherwise leave
+    the workers running, and writing jobs, on their own. SIGKILL, as if killed with it: the
+    results written so far stay and a job half done never looks complete (metrics.json is last).
+    Not the command itself (basic launcher), nor a process another one started (SLURM, Ray)."""
+    command = os.environ.get(_COMMAND_PID)
+    if command is None or not sys.platform.startswith("linux") or os.getppid() != int(command):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != int(command):  # it died before the request took effect
+        os._exit(1)
+
+
+def _user_error(e: BaseException) -> Optional[tuple]:
+    """(one line, exit code) for an error the user can fix or an interruption, None for a bug."""
+    if isinstance(e, KeyboardInterrupt):
+        return "interrupted; complete jobs are kept, the same command resumes the rest", 130
+    if isinstance(e, yaml.MarkedYAMLError) and e.problem_mark is not None:
+        mark = e.problem_mark
+        return f"YAML error in {mark.name}, line {mark.line + 1}: {': '.join(filter(None, (e.context, e.problem)))}", 2
+    if isinstance(e, (HydraException, OmegaConfBaseException)):
+        return compose.error_message(e), 2
+    if isinstance(e, ConfigError):
+        return f"invalid config: {e}", 2
+    if isinstance(e, records.FolderTaken):
+        return str(e), 2
+    if isinstance(e, OSError):  # a read-only or full disk, a folder that cannot be made...
+        where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
+        return f"{e.strerror or e}{f': {where}' if where else ''} (HYDRA_FULL_ERROR=1 shows the traceback)", 1
+    return None
+
+
+def _exit_if_user_error(e: BaseException) -> None:
+    said = _user_error(e)
+    if said is not None:
+        _exit(*said)
+
+
 def cli() -> None:
-    main()
+    """`python -m museum_lab`: every user error and Ctrl-C leaves as one line on stderr and an exit
+    code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1."""
+    full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
+    os.environ[_COMMAND_PID] = str(os.getpid())
+    try:
+        main()
+    except (Exception, KeyboardInterrupt) as e:
+        if not full_error:
+            _exit_if_user_error(e)
+        raise

@@ -1,0 +1,71 @@
+"""What a new user meets first, on the real CLI: the help page says what the app does and how to
+drive it, dry_run=true lists a command's jobs without running or writing anything, sweep lines
+count the jobs and estimate the rest, and animate refuses Hydra settings it cannot honour."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import finish_cli, start_cli
+
+from museum_lab.jobs import records
+
+SWEEP = ["-m", "hydra/launcher=basic", "name=new", "episodes=1", "steps=300"]
+
+
+def tree(root: Path) -> list:
+    return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
+
+
+def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
+    done = finish_cli(start_cli(["--help"], tmp_path))
+    assert done.returncode == 0, done.stderr
+    page = done.stdout
+    assert "powered by Hydra" not in page  # not the stock page
+    for needed in ("museum problem", "-m ", "+experiment=", "force=true", "dry_run=true", "--cfg job",
+                   "tracker: base_tracker, conditional, parker, pure, weighted", f"Results: {tmp_path}/<name>/",
+                   "MUSEUM_LAB_OUTPUTS", "python -m museum_lab.figures"):
+        assert needed in page, needed
+
+
+def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path):
+    out = tmp_path / "outputs"
+    first = finish_cli(start_cli([*SWEEP, "seed=0,1"], out))
+    assert first.returncode == 0, first.stderr
+    finished = [line for line in first.stdout.splitlines() if " P = " in line]
+    assert re.search(r"  \[1/2, ETA \d+:\d\d:\d\d\]$", finished[0]) and finished[1].endswith("  [2/2]"), finished
+    (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
+    before = tree(out)
+
+    dry = finish_cli(start_cli([*SWEEP, "seed=0,1,2", "dry_run=true"], out))
+    assert dry.returncode == 0, dry.stderr
+    assert dry.stdout.splitlines() == [
+        "[new] 3 jobs validated",
+        "[new] episodes=1,seed=0,steps=300: complete, would be skipped",
+        "[new] episodes=1,seed=1,steps=300: incomplete (no metrics.json (still running, killed or failed)), "
+        "would be recomputed",
+        "[new] episodes=1,seed=2,steps=300: would be computed",
+        "[new] dry run: 3 jobs, 2 to compute, 1 to skip. Nothing was run."]
+    assert tree(out) == before  # no folder, no multirun.yaml, no log
+
+    single = finish_cli(start_cli(["name=new", "episodes=1", "steps=300", "seed=5", "dry_run=true"], out))
+    assert single.returncode == 0 and single.stdout.splitlines() == [
+        "[new] episodes=1,seed=5,steps=300: would be computed",
+        "[new] dry run: 1 jobs, 1 to compute, 0 to skip. Nothing was run."], single.stdout + single.stderr
+    bad = finish_cli(start_cli([*SWEEP, "seed=0,-1", "dry_run=true"], out))
+    assert bad.returncode == 2 and "seed: must be >= 0" in bad.stderr
+    assert tree(out) == before
+
+
+def test_animate_refuses_hydra_settings_instead_of_ignoring_them(tmp_path):
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "outputs"))
+    done = subprocess.run([sys.executable, "-m", "museum_lab.animate", "steps=100", f"hydra.run.dir={tmp_path / 'x'}"],
+                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [f"python -m museum_lab.animate: hydra.run.dir={tmp_path / 'x'}: animate runs "
+                                        "no Hydra job, so hydra settings do nothing; --out PATH says where the GIF goes"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
