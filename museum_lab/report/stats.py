@@ -1,17 +1,20 @@
-"""Interval estimates for the report: 95 % t-intervals over episodes, the Welch interval of a
-linear combination of means, and the sign an interval gives a difference."""
+"""Interval estimates for the report: 95 % t-intervals over episodes, the paired difference of two
+settings (episodes matched by seed), the Welch interval of a linear combination of means, and the
+sign an interval gives a difference."""
 
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
+import pandas as pd
 from scipy import stats
 
 from ..jobs.run import summarize
 
 LEVEL = 0.95
+SEED = "episode_seed"  # the episode table's seed column (aggregate renames episodes.csv's `seed`)
 
 
 def mean_ci(v) -> Tuple[float, float, int]:
@@ -33,6 +36,43 @@ def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[floa
         return est, 0.0
     df = var * var / sum(p * p / (s.size - 1) for p, s in zip(parts, samples))
     return est, float(stats.t.ppf(0.5 + LEVEL / 2, df) * math.sqrt(var))
+
+
+class Diff(NamedTuple):
+    """A difference (or contrast) of means with its 95 % t half-width."""
+    est: float
+    half: float
+    n: int  # episodes paired; unpaired: all finite values
+    method: str  # "paired" | "Welch, seeds differ" | "one sample"
+
+    def text(self, digits: int = 3) -> str:
+        """`+1.250 ± 0.500 (paired, n = 40)`."""
+        if not math.isfinite(self.est):
+            return f"n/a ({self.method}, n = {self.n})"
+        half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
+        return f"{self.est:+.{digits}f}{half} ({self.method}, n = {self.n})"
+
+
+def contrast(tables: Sequence[pd.DataFrame], coefs: Sequence[float], column: str) -> Diff:
+    """sum(c_i * mean of `column` in table i), paired by episode seed.
+
+    Settings run on the same seeds face the same targets (the targets' own random stream), so the
+    per-episode combination removes the episode-to-episode variance they share. Tables whose seeds
+    differ cannot be paired: then the Welch interval of independent samples, and `method` says so.
+    Episodes where any table's value is missing (e.g. no completed search) drop out of the pairs."""
+    series = [t.set_index(SEED)[column].astype(float) for t in tables]
+    seeds = [s.index for s in series]
+    if all(s.is_unique for s in seeds) and all(set(s) == set(seeds[0]) for s in seeds):
+        frame = pd.concat(series, axis=1, keys=range(len(series))).dropna()
+        mean, half, n = mean_ci(frame.to_numpy() @ np.asarray(coefs, dtype=float))
+        return Diff(mean, half, n, "paired")
+    est, half = lincomb([s.to_numpy() for s in series], coefs)
+    return Diff(est, half, int(sum(np.isfinite(s.to_numpy()).sum() for s in series)), "Welch, seeds differ")
+
+
+def paired(a: pd.DataFrame, b: pd.DataFrame, column: str) -> Diff:
+    """mean(a) − mean(b) of `column` over the episodes the two settings share (see `contrast`)."""
+    return contrast([a, b], [1, -1], column)
 
 
 def sign(est: float, half: float) -> str:
