@@ -18,7 +18,6 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from museum_lab.report import aggregate, figures
-from museum_lab.report.claims import NO, NOT_SHOWN, YES, overall
 from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
@@ -161,7 +160,8 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     for key, ext in itertools.product(["fig3", "fig4", "fig5"], [".png", ".pdf", ".csv", ".md"]):
         assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
     t3, t4, t5 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5))
-    need = {3: ["search_policy", "preference", "pf", "ss_mean", "ss_ci95", "n_episodes", "censored", "jobs"],
+    need = {3: ["search_policy", "preference", "pf", "ss_mean", "ss_ci95", "n_episodes", "censored", "ss_new_mean",
+                "ss_new_ci95", "drift_fraction_mean", "reacquisitions_mean", "jobs"],
             4: ["tracker", "P_mean", "P_ci95", "n_episodes", "jobs"],
             5: ["good_range", "P_mean", "P_ci95", "n_episodes", "jobs"]}
     for i, t in zip((3, 4, 5), (t3, t4, t5)):
@@ -173,6 +173,18 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     assert set(t4["tracker"]) == sweep("tracking_algorithms")["tracker.name"]
     assert set(t5["good_range"]) == sweep("tracking_goodrange")["tracker.good_range"]
 
+    # Compared settings as paired differences: Fig. 3 three per preference, Fig. 4 three, Fig. 5 each good
+    # range against 0.45 and the best against each other (best − 0.45 once).
+    d3, d4, d5 = (pd.read_csv(fig / f"fig{i}_differences.csv") for i in (3, 4, 5))
+    assert len(d3) == 3 * len(sweep("search_memory")["targets.preference"]) and len(d4) == 3
+    assert len(d5) in (7, 8) and set(d3["pairing"]) == set(d4["pairing"]) == set(d5["pairing"]) == {"paired"}
+    assert "Differences, paired by episode seed" in (fig / "fig4.md").read_text()
+    a = pd.read_csv(tiny / t4.set_index("tracker").at["weighted", "jobs"] / "episodes.csv")["P"].to_numpy()
+    b = pd.read_csv(tiny / t4.set_index("tracker").at["pure", "jobs"] / "episodes.csv")["P"].to_numpy()
+    row = d4.set_index("difference").loc["P(weighted) − P(pure)"]
+    assert (row["estimate"], row["ci95"]) == pytest.approx(
+        (np.mean(a - b), stats.t.ppf(0.975, len(a) - 1) * np.std(a - b, ddof=1) / np.sqrt(len(a))))
+
     # The table's numbers are the t-interval over that job's episodes.
     row = t5.iloc[0]
     p = pd.read_csv(tiny / row["jobs"] / "episodes.csv")["P"].to_numpy()
@@ -180,11 +192,22 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     assert row["P_ci95"] == pytest.approx(stats.t.ppf(0.975, len(p) - 1) * p.std(ddof=1) / np.sqrt(len(p)))
 
     claims = (fig / "claims.md").read_text()
-    for i in range(1, 5):
-        assert f"## Claim {i}:" in claims
-    assert claims.count("**Verdict: ") == 4 and "NOT TESTED" not in claims
+    for c in ("1", "2", "3", "4a", "4b"):
+        assert f"## Claim {c}:" in claims
+    assert claims.count("**Verdict at the defaults: ") == 5 and "not tested" not in claims
     assert "Quick run, not the paper's scale" in claims
-    assert len(res["verdicts"]) == 4
+    assert len(res["verdicts"]) == 5
+
+
+def test_strip_plots_are_the_same_files_on_every_build(tiny, tmp_path):
+    out = copy_experiments(tiny, tmp_path, "tracking_algorithms", "tracking_goodrange")
+    fig = out / aggregate.FIGURES_DIR
+    files = [fig / f"fig{i}{ext}" for i in (4, 5) for ext in (".png", ".pdf")]
+    figures.build(out, EPISODES, STEPS, pictures=False)
+    first = [f.read_bytes() for f in files]
+    np.random.seed(12345)  # what else the process draws must not move the episodes' dots
+    figures.build(out, EPISODES, STEPS, pictures=False)
+    assert [f.read_bytes() for f in files] == first
 
 
 def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tiny, tmp_path):
@@ -203,19 +226,15 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
     label = gone.name.split("tracker.good_range=")[1]
     assert f"tracker.good_range={label}" in (fig / "fig5.md").read_text().split("Missing jobs")[1]
     claims = (fig / "claims.md").read_text()
-    assert claims.count("**Verdict: NOT TESTED**") == 3  # claims 1-3 need the missing experiments
+    assert claims.count("**Verdict at the defaults: not tested.**") == 3  # claims 1-3 need the missing experiments
 
 
-def test_welch_interval_and_verdict_words():
+def test_welch_interval():
     rng = np.random.default_rng(0)
     a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 2.0, 30)
     est, half = lincomb([a, b], [1, -1])
     lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
     assert (est - half, est + half) == pytest.approx((lo, hi))
-    assert overall([YES, YES]) == "REPRODUCES"
-    assert overall([YES, NO]).startswith("DOES NOT REPRODUCE")
-    assert overall([YES, NOT_SHOWN]).startswith("PARTLY")
-    assert overall([NOT_SHOWN, NOT_SHOWN]).startswith("NOT SHOWN")
 
 
 def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):

@@ -1,5 +1,6 @@
-"""Paired statistics (report/stats.py) on hand-built episode tables: a hand-computed paired
-interval, pairing by seed rather than by row, the Welch fallback."""
+"""Paired statistics and the claims' rules (report/stats.py, report/verdicts.py) on hand-built
+episode tables: a hand-computed paired interval, pairing by seed rather than by row, the Welch
+fallback, and each claim holding, failing or undecided where it should."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from museum_lab.report import verdicts as V
 from museum_lab.report.stats import contrast, lincomb, paired
 
 
@@ -52,3 +54,60 @@ def test_settings_on_different_seeds_fall_back_to_welch_and_say_so():
     d = paired(a, b, "x")
     assert d.method.startswith("Welch") and "Welch" in d.text() and d.n == 7
     assert (d.est, d.half) == pytest.approx(lincomb([a["x"], b["x"]], [1, -1]))
+
+
+def search_table(gain, rng, n=20, prefs=(0.0, 0.7)) -> pd.DataFrame:
+    """ss per episode for none/local/shared at each preference: ss(none) − ss(memory) = gain(policy,
+    pref), on a large episode effect the policies share."""
+    rows = []
+    for pref in prefs:
+        effect = rng.normal(0, 80, n)
+        for policy in ("none", "local", "shared"):
+            ss = 300 + effect - gain(policy, pref) + rng.normal(0, 2, n)
+            rows.append(table(ss, **{"search_policy.name": policy, "targets.preference": pref}))
+    return pd.concat(rows, ignore_index=True).rename(columns={"x": "ss_mean"})
+
+
+def tracking_table(p, rng, n=20, noise=0.005) -> pd.DataFrame:
+    """P per episode for pure, weighted and conditional at five good ranges, named as in the map's
+    sweep (conditional = 0.45 m): mean p(tracker, good range)."""
+    effect = rng.normal(0, 0.3, n)
+    arms = [("pure", "none", None), ("weighted", "farther", None),
+            *[("conditional" if g == 0.45 else f"conditional_0{round(g * 100)}", "farther", g)
+              for g in (0.30, 0.35, 0.40, 0.45, 0.50)]]
+    rows = [table(p(name, g) + effect + rng.normal(0, noise, n), **{"tracker.name": name, "tracker.weighting": w,
+                                                                     "tracker.good_range": g, "world.sensor_range": 0.5})
+            for name, w, g in arms]
+    return pd.concat(rows, ignore_index=True).rename(columns={"x": "P"})
+
+
+def test_claim_rules_hold_fail_or_cannot_tell():
+    rng = np.random.default_rng(1)
+    as_paper = search_table(lambda p, pref: {"none": 0, "local": 50, "shared": 80}[p] * pref, rng)
+    v1, v2 = V.memory_claims(as_paper, "none")
+    assert (v1.verdict, v2.verdict) == (V.HOLDS, V.HOLDS)
+    helps_without_preference = search_table(lambda p, pref: {"none": 0, "local": 30, "shared": 60}[p], rng)
+    v1, v2 = V.memory_claims(helps_without_preference, "none")
+    assert v1.verdict == V.FAILS and v1.decisive.what.startswith("gain ss(none) − ss(local) at preference 0")
+    assert V.memory_claims(as_paper, "none")[0].decisive.what.startswith("gain at preference 0.7 − gain at 0")
+    assert v2.verdict == V.HOLDS
+    shared_worse = search_table(lambda p, pref: {"none": 0, "local": 50, "shared": 20}[p] * pref, rng)
+    assert V.memory_claims(shared_worse, "none")[1].verdict == V.FAILS
+    noise = search_table(lambda p, pref: 0.0, rng)
+    noise["ss_mean"] += rng.normal(0, 200, len(noise))  # no shared effect left to pair away
+    assert [v.verdict for v in V.memory_claims(noise, "none")] == [V.UNCLEAR, V.UNCLEAR]
+
+    def peaked(at, level):
+        return lambda name, g: (level - 0.1 if name == "pure" else level - 0.05 if name == "weighted"
+                                else level - 2 * abs(g - at))
+
+    v3 = V.tracker_claim(tracking_table(peaked(0.45, 4.36), rng))
+    assert v3.verdict == V.HOLDS and "0.45" in v3.note
+    assert V.tracker_claim(tracking_table(lambda n, g: {"pure": 3.7}.get(n, 3.6), rng)).verdict == V.FAILS
+    v4a, v4b = V.goodrange_claims(V.conditional_family(tracking_table(peaked(0.45, 4.36), rng)))
+    assert (v4a.verdict, v4b.verdict) == (V.HOLDS, V.HOLDS)
+    v4a, v4b = V.goodrange_claims(V.conditional_family(tracking_table(peaked(0.30, 3.6), rng)))
+    assert (v4a.verdict, v4b.verdict) == (V.FAILS, V.FAILS) and "0.30" in v4b.note
+    # Exactly flat (with noise the best of five is chosen from the noise and may beat 0.45 by chance).
+    flat = V.goodrange_claims(V.conditional_family(tracking_table(lambda n, g: 3.6, rng, noise=0.0)))[1]
+    assert flat.verdict == V.UNCLEAR and flat.decisive.what.startswith("P(best 0.30 m) − P(worst")

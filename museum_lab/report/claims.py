@@ -1,8 +1,6 @@
-"""The paper's four claims checked against the Fig. 3-5 jobs: claims.md.
+"""The paper's four claims at the defaults (the Fig. 3-5 jobs): claims.md.
 
-Each claim is split into parts; a part compares means through the 95 % Welch t-interval of their
-difference (or linear combination) and reproduces, is not shown (the interval contains 0) or does
-not reproduce. A claim's verdict sums up its parts.
+The verdicts are verdicts.py's rules; each claim's section shows the paired differences they rest on.
 """
 
 from __future__ import annotations
@@ -10,30 +8,13 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Tuple
 
-import numpy as np
 import pandas as pd
 
-from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, ordered
+from . import verdicts as V
+from .paper import PAPER_BEST_P, POLICY_ORDER, ordered
 from .select import Selection
-from .stats import lincomb, mean_ci, sign
+from .stats import mean_ci, paired
 from .tables import markdown
-
-
-# The verdict of one part of a claim.
-YES, NOT_SHOWN, NO = "reproduces", "not shown", "does not reproduce"
-
-
-def overall(parts: List[str]) -> str:
-    n, yes, no = len(parts), parts.count(YES), parts.count(NO)
-    if not n:
-        return "NOT TESTED"
-    if yes == n:
-        return "REPRODUCES"
-    if no:
-        return f"DOES NOT REPRODUCE ({no} of {n} parts contradicted, {yes} reproduce)"
-    if yes:
-        return f"PARTLY REPRODUCES ({yes} of {n} parts reproduce, the other {n - yes} not distinguishable)"
-    return f"NOT SHOWN (none of the {n} parts is distinguishable at this number of episodes)"
 
 
 def _pm(mean: float, ci: float, digits: int = 3) -> str:
@@ -43,152 +24,87 @@ def _pm(mean: float, ci: float, digits: int = 3) -> str:
     return f"{mean:.{digits}f} ± {ci:.{digits}f}" if math.isfinite(ci) else f"{mean:.{digits}f} (no CI)"
 
 
-def _values(sel: Selection, column: str, **where) -> np.ndarray:
-    """Per-episode `column` of the selected episodes where each config column equals its value."""
-    mask = np.ones(len(sel.table), dtype=bool)
-    for key, value in where.items():
-        mask &= (sel.table[key] == value).to_numpy()
-    return sel.table.loc[mask, column].to_numpy(dtype=float)
+Section = Tuple[str, V.Verdict]  # a claim's text in claims.md and its verdict at the defaults
 
 
-def _diff(a: np.ndarray, b: np.ndarray) -> Tuple[float, float, str]:
-    est, half = lincomb([a, b], [1, -1])
-    return est, half, sign(est, half)
+def _section(v: V.Verdict, body: List[str]) -> Section:
+    head = f"## Claim {v.claim}: {V.CLAIMS[v.claim]}"
+    return "\n".join([head, f"**Verdict at the defaults: {v.verdict}.**", "", *body,
+                      *[f"- {p.what} = {p.diff.text(V.DIGITS[v.claim])} → {p.verdict}" for p in v.parts],
+                      *([f"- Note: {v.note}."] if v.note else [])]), v
 
 
-def _ordering(direction: str) -> str:
-    """A claimed `a > b` (as a difference a - b) checked against its CI."""
-    return {"higher": YES, "lower": NO}.get(direction, NOT_SHOWN)
-
-
-def _not_tested(heads: List[str], why: str) -> Tuple[str, List[str]]:
-    text = "\n\n".join(f"{h}\n**Verdict: NOT TESTED** ({why})." for h in heads)
-    return text, [f"claim {h.split()[2].rstrip(':')}: NOT TESTED" for h in heads]
-
-
-def claim_memory(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[str]]:
-    """Claims 1 and 2, from the Fig. 3 jobs."""
-    c1 = "## Claim 1: memory helps more as the preference level grows; with no preference it is useless"
-    c2 = "## Claim 2: shared memory < local memory < no memory in search steps, given a preference"
-    policies = set(t["search_policy"]) if t is not None else set()
-    if "none" not in policies or len(policies) < 2:
-        return _not_tested([c1, c2], "needs complete `search_memory` jobs with no memory and a memory policy")
-    memories = [p for p in ordered(t["search_policy"], POLICY_ORDER) if p != "none"]
-    prefs = sorted(set(t["preference"]))
-    lo, hi = prefs[0], prefs[-1]
-    pf = t[t["search_policy"] == "none"].set_index("preference")["pf"]
-
-    def ss(policy, pref):
-        return _values(sel, "ss_mean", **{"search_policy.name": policy, "targets.preference": pref})
-
-    rows = []
-    for pref in prefs:
-        row = {"preference": pref, "pf (none)": pf.get(pref, math.nan)}
-        for p in ["none", *memories]:
-            row[f"ss {p}"] = _pm(*mean_ci(ss(p, pref))[:2], 1)
-        for p in memories:
-            row[f"benefit {p}"] = _pm(*_diff(ss("none", pref), ss(p, pref))[:2], 1)
-        rows.append(row)
-    parts, notes = [], []
-    for p in memories:
-        b_lo, b_hi = _diff(ss("none", lo), ss(p, lo)), _diff(ss("none", hi), ss(p, hi))
-        grow = lincomb([ss("none", hi), ss(p, hi), ss("none", lo), ss(p, lo)], [1, -1, -1, 1])
-        # "useless" is a null claim: it holds unless memory is better beyond the CI.
-        useless = NO if b_lo[2] == "higher" else YES if b_lo[2] != "not enough data" else NOT_SHOWN
-        grows = _ordering(sign(*grow))
-        parts += [useless, grows]
-        notes.append(
-            f"- {POLICY_LABEL.get(p, p)}: benefit ss(none) − ss({p}) = {_pm(*b_lo[:2], 1)} steps at preference "
-            f"{lo:g} (pf {pf.get(lo, math.nan):.2f}) → \"useless without preference\" {useless} "
-            f"(benefit {b_lo[2]} {'than 0' if b_lo[2] in ('higher', 'lower') else 'from 0'}); "
-            f"{_pm(*b_hi[:2], 1)} steps at preference {hi:g} (pf {pf.get(hi, math.nan):.2f}); "
-            f"growth {_pm(*grow, 1)} steps → \"helps more with preference\" {grows}.")
-    if abs(pf.get(lo, math.nan) - 1) > 0.2:
-        notes.append(f"- Caution: at preference {lo:g} the measured pf is {pf.get(lo, math.nan):.2f}, not ≈ 1.")
-    cens = t.groupby("search_policy")["censored_fraction"].mean()
-    notes.append("- Censored searches (still open at episode end, not in ss), mean fraction per policy: "
-                 + ", ".join(f"{p} {cens[p]:.1%}" for p in ordered(cens.index, POLICY_ORDER)) + ".")
-    v1 = overall(parts)
-    text1 = [c1, f"**Verdict: {v1}.**", "", "Search steps (mean ± 95 % CI over episodes) and the memory "
-             "benefit ss(none) − ss(memory) (± 95 % Welch CI), per preference:", "", markdown(pd.DataFrame(rows)),
-             "", *notes]
-
-    pairs = [(a, b) for a, b in [("none", "local"), ("local", "shared")] if {a, b} <= policies]
-    parts, lines = [], []
-    for pref in [x for x in prefs if x > 0] if len(pairs) == 2 else []:
-        bits = []
-        for a, b in pairs:
-            est, half, s = _diff(ss(a, pref), ss(b, pref))
-            parts.append(_ordering(s))
-            bits.append(f"ss({a}) − ss({b}) = {_pm(est, half, 1)}: {_ordering(s)}")
-        lines.append(f"- preference {pref:g} (pf {pf.get(pref, math.nan):.2f}): " + "; ".join(bits))
-    v2 = overall(parts) if parts else "NOT TESTED (needs none, local and shared at a preference > 0)"
-    text2 = [c2, f"**Verdict: {v2}.**", "", *lines]
-    return "\n".join(text1) + "\n\n" + "\n".join(text2), [f"claim 1: {v1}", f"claim 2: {v2}"]
-
-
-def claim_trackers(sel: Selection, t: Optional[pd.DataFrame]) -> Tuple[str, List[str]]:
-    head = "## Claim 3: conditional weighted > weighted > pure APF in P"
-    if t is None or not {"pure", "weighted", "conditional"} <= set(t["tracker"]):
-        return _not_tested([head], "needs complete pure, weighted and conditional `tracking_algorithms` jobs")
-    row = t.set_index("tracker")
-    lines = [f"- {tr}: P = {_pm(row.at[tr, 'P_mean'], row.at[tr, 'P_ci95'])} (n = {row.at[tr, 'n_episodes']})"
-             for tr in t["tracker"]]
-    parts = []
-    for a, b in [("conditional", "weighted"), ("weighted", "pure")]:
-        est, half, s = _diff(_values(sel, "P", **{"tracker.name": a}), _values(sel, "P", **{"tracker.name": b}))
-        parts.append(_ordering(s))
-        lines.append(f"- P({a}) − P({b}) = {_pm(est, half)} → \"{a} > {b}\" {_ordering(s)}")
-    v = overall(parts)
-    return "\n".join([head, f"**Verdict: {v}.**", "", *lines]), [f"claim 3: {v}"]
-
-
-def claim_goodrange(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[pd.DataFrame]) -> Tuple[str, List[str]]:
-    head = (f"## Claim 4: best conditional P ≈ {PAPER_BEST_P}; the best good range is about "
-            f"{PAPER_BEST_GOOD_FRACTION:.0%} of the sensor range")
+def memory_sections(sel: Selection, t: Optional[pd.DataFrame]) -> List[Section]:
+    """Claims 1 and 2, from the Fig. 3 jobs (no-memory baseline: random waypoint)."""
     if t is None:
-        return _not_tested([head], "no complete `tracking_goodrange` jobs")
-    sensor = float(sel.jobs["world.sensor_range"].iloc[0])
-    best = t.loc[t["P_mean"].idxmax()]
-    rel = best["P_mean"] / PAPER_BEST_P - 1
-    inside = abs(best["P_mean"] - PAPER_BEST_P) <= best["P_ci95"]
-    part_a = YES if abs(rel) <= 0.10 else NO
-    lines = ["- P by good range: " + "; ".join(f"{g:.2f} m: {_pm(p, c)}" for g, p, c in
-                                               zip(t["good_range"], t["P_mean"], t["P_ci95"])) + ".",
-             f"- (a) best P = {_pm(best['P_mean'], best['P_ci95'])} at good range {best['good_range']:.2f} m "
-             f"vs the paper's {PAPER_BEST_P}: {rel:+.1%}, {PAPER_BEST_P} {'inside' if inside else 'outside'} "
-             f"the 95 % CI → {part_a} (criterion: within ±10 %, the calibration tolerance; the speeds were "
-             "calibrated toward this value, see docs/model.md, so a match is not independent evidence)."]
+        why = "needs complete `search_memory` jobs"
+        return [_section(V.untested(c, why), []) for c in ("1", "2")]
+    v1, v2 = V.memory_claims(sel.table, "none")
+    memories = [p for p in ordered(t["search_policy"], POLICY_ORDER) if p != "none"]
+    pf = t[t["search_policy"] == "none"].set_index("preference")["pf"]
+    ep = sel.table
+    rows = []
+    for pref in sorted(set(t["preference"])):
+        at = {p: V.at(ep, search_policy__name=p, targets__preference=pref) for p in ["none", *memories]}
+        row = {"preference": pref, "pf (none)": pf.get(pref, math.nan)}
+        row.update({f"ss {p}": _pm(*mean_ci(g["ss_mean"])[:2], 1) for p, g in at.items()})
+        row.update({f"gain {p}": paired(at["none"], at[p], "ss_mean").text(1) for p in memories})
+        rows.append(row)
+    body1 = ["Search steps (mean ± 95 % CI over episodes) and the memory gain ss(none) − ss(memory), paired by "
+             "episode seed, per preference:", "", markdown(pd.DataFrame(rows)), ""]
+    lo = min(t["preference"])
+    if abs(pf.get(lo, math.nan) - 1) > 0.2:
+        body1.append(f"- Caution: at preference {lo:g} the measured pf is {pf.get(lo, math.nan):.2f}, not ≈ 1.")
+    for col, what in (("censored_fraction", "Censored searches (still open at episode end, not in ss)"),
+                      ("drift_fraction_mean", "Drift losses (target still inside, out of range) per all losses")):
+        per = t.groupby("search_policy")[col].mean()
+        body1.append(f"- {what}, mean fraction per policy: " + ", ".join(
+            f"{p} {per[p]:.1%}" if math.isfinite(per[p]) else f"{p} –" for p in ordered(per.index, POLICY_ORDER)) + ".")
+    return [_section(v1, body1), _section(v2, [])]
+
+
+def tracker_section(sel: Selection, t: Optional[pd.DataFrame]) -> Section:
+    """Claim 3, from the Fig. 4 jobs."""
+    if t is None:
+        return _section(V.untested("3", "needs complete `tracking_algorithms` jobs"), [])
+    body = [f"- {r.tracker}: P = {_pm(r.P_mean, r.P_ci95)} (n = {r.n_episodes})" for r in t.itertuples()]
+    return _section(V.tracker_claim(sel.table), body)
+
+
+def goodrange_sections(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[pd.DataFrame]) -> List[Section]:
+    """Claims 4a and 4b, from the Fig. 5 jobs."""
+    if t is None:
+        return [_section(V.untested(c, "needs complete `tracking_goodrange` jobs"), []) for c in ("4a", "4b")]
+    v4a, v4b = V.goodrange_claims(sel.table)
+    body_a = ["- P by good range: " + "; ".join(f"{g:.2f} m: {_pm(p, c)}" for g, p, c in
+                                                zip(t["good_range"], t["P_mean"], t["P_ci95"])) + ".",
+              f"- The speeds were calibrated toward {PAPER_BEST_P} (docs/model.md), so a match is not independent "
+              "evidence."]
     if t4 is not None and "conditional" in set(t4["tracker"]):
         c = t4.set_index("tracker").loc["conditional"]
-        lines.append(f"- Fig. 4's conditional job (good range {c['good_range']:.2f} m) gives P = "
-                     f"{_pm(c['P_mean'], c['P_ci95'])}.")
-    target = PAPER_BEST_GOOD_FRACTION * sensor
-    best_v = _values(sel, "P", **{"tracker.good_range": best["good_range"]})
-    tied = [g for g in t["good_range"] if g == best["good_range"]
-            or _diff(best_v, _values(sel, "P", **{"tracker.good_range": g}))[2] != "higher"]
-    part_b = (YES if np.isclose(best["good_range"], target) and len(tied) == 1
-              else NOT_SHOWN if any(np.isclose(g, target) for g in tied) else NO)
-    lines.append(f"- (b) best good range = {best['good_range']:.2f} m = {best['good_range'] / sensor:.0%} of the "
-                 f"{sensor:g} m sensor range (paper ≈ {PAPER_BEST_GOOD_FRACTION:.0%} = {target:.2f} m); good ranges "
-                 f"not distinguishable from the best: {', '.join(f'{g:.2f}' for g in tied)} m → {part_b}.")
-    v = overall([part_a, part_b])
-    return "\n".join([head, f"**Verdict: {v}.**", "", *lines]), [f"claim 4: {v}"]
+        body_a.append(f"- Fig. 4's conditional job (good range {c['good_range']:.2f} m) gives P = "
+                      f"{_pm(c['P_mean'], c['P_ci95'])}.")
+    return [_section(v4a, body_a), _section(v4b, [])]
 
 
 def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]]) -> Tuple[str, List[str]]:
-    """claims.md and its one-line verdicts, from the fig3-5 selections and tables (keyed by figure,
-    in the order the header lists them)."""
-    text1, v1 = claim_memory(sels["fig3"], tables["fig3"])
-    text3, v3 = claim_trackers(sels["fig4"], tables["fig4"])
-    text4, v4 = claim_goodrange(sels["fig5"], tables["fig5"], tables["fig4"])
+    """claims.md and its one-line verdicts, from the fig3-5 selections and tables (keyed by figure)."""
+    sections = [*memory_sections(sels["fig3"], tables["fig3"]),
+                tracker_section(sels["fig4"], tables["fig4"]),
+                *goodrange_sections(sels["fig5"], tables["fig5"], tables["fig4"])]
     header = ["# The paper's claims against this reproduction", "",
-              "Generated by `python -m museum_lab.figures` from the job directories under `outputs/`. "
-              "Intervals: 95 % t-intervals over episodes; a comparison is called \"not distinguishable\" "
-              "when the 95 % Welch t-interval of the difference of means contains 0.", ""]
-    for key, sel in sels.items():
+              "Generated by `python -m museum_lab.figures` from the job directories under `outputs/`. Intervals: 95 % t-intervals over episodes. Settings compared "
+              "at one setting of everything else are paired by episode seed (every policy and tracker faces the "
+              "same targets): the interval is that of the per-episode difference. Where seeds differ the Welch "
+              "interval is used and the line says so; a comparison with the paper's own number has no pairing.",
+              "", "A part **holds** when its 95 % interval supports it, **fails** when the interval contradicts it, "
+              "and is **not distinguishable** otherwise; a claim holds when all its parts hold and fails when any "
+              "fails (the rules: museum_lab/report/verdicts.py).", ""]
+    for key in ("fig3", "fig4", "fig5"):
+        sel = sels[key]
         header.append(f"- {key}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")
                       + ("" if len(sel.jobs) else " **No data: figure not drawn.**"))
-    if not all(s.paper_scale for s in sels.values()):
+    if not all(sels[k].paper_scale for k in ("fig3", "fig4", "fig5")):
         header += ["", "**Quick run, not the paper's scale: the numbers below are indicative only.**"]
-    return "\n".join(header) + "\n\n" + "\n\n".join([text1, text3, text4]) + "\n", v1 + v3 + v4
+    return ("\n".join(header) + "\n\n" + "\n\n".join(text for text, _ in sections) + "\n",
+            [f"claim {v.claim}: {v.verdict}" for _, v in sections])

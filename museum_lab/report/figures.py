@@ -1,8 +1,9 @@
 """Fig. 3-5 and claims.md from the aggregated job tables, written to outputs/figures/.
 
 Per figure: its jobs (select.py: exactly the ones its sweep would run now at the chosen scale,
-missing ones named), its table and page (tables.py), its plot (plots.py); then the paper's claims
-against all three (claims.py). Intervals are 95 % t-intervals over episodes (stats.py).
+missing ones named), its table, the paired differences of the settings it compares and its page
+(tables.py), its plot (plots.py); then the paper's claims against all three (claims.py).
+Intervals are 95 % t-intervals over episodes (stats.py).
 
 `python -m museum_lab.figures --outputs outputs [--episodes N --steps N]`
 """
@@ -19,7 +20,8 @@ from ..jobs import records
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, use_theme
 from .select import Selection, select
-from .tables import fig3_table, fig4_table, fig5_table, figure_md, markdown
+from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
+                     figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -29,26 +31,32 @@ class Figure(NamedTuple):
     caption: str
     table: Callable[[pd.DataFrame], pd.DataFrame]
     plot: Callable[[pd.DataFrame, Selection, Path], List[Path]]
+    differences: Optional[Callable[[pd.DataFrame, pd.DataFrame], pd.DataFrame]] = None  # (episodes, table)
 
 
 FIGURES = [
     Figure("fig3", "search_memory", "Fig. 3: search steps against measured preference level",
            "ss = steps from entering search to first sensing a target, averaged per episode over completed "
            "searches, then mean ± 95 % t-CI over episodes; pf measured from the targets' positions. "
-           "`censored` = searches still open at episode end (not in ss).", fig3_table, fig3_plot),
+           "`censored` = searches still open at episode end (not in ss). ss_new = search steps of the searches "
+           "that ended on a target the robot did not track in its previous track phase; drift_fraction = track "
+           "losses with the target still inside (out of range) / all losses; reacquisitions = searches per "
+           "episode that ended on the target just lost.", fig3_table, fig3_plot, fig3_differences),
     Figure("fig4", "tracking_algorithms", "Fig. 4: P per tracking algorithm",
            "P = mean number of targets within sensor range of at least one robot; mean ± 95 % t-CI over "
-           "episodes.", fig4_table, fig4_plot),
+           "episodes.", fig4_table, fig4_plot, fig4_differences),
     Figure("fig5", "tracking_goodrange", "Fig. 5: P against good range (conditional weighted APF)",
-           "P as in Fig. 4; good_range_fraction = good range / sensor range.", fig5_table, fig5_plot),
+           "P as in Fig. 4; good_range_fraction = good range / sensor range. Differences: each good range "
+           "against the paper's 90 % of the sensor range, and the best (largest mean P) against each other.",
+           fig5_table, fig5_plot, fig5_differences),
 ]
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
-    """Write fig3-5.{png,pdf,csv,md}, claims.md and (with `pictures`) the episode animation and
-    memory/trajectory pictures under outputs/figures; return the tables, selections, verdicts and
-    the files written."""
+    """Write fig3-5.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
+    the episode animation and memory/trajectory pictures under outputs/figures; return the tables,
+    selections, verdicts and the files written."""
     outputs = Path(outputs)
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     out = outputs / aggregate.FIGURES_DIR
@@ -60,14 +68,19 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     for f in FIGURES:
         sel = sels[f.key] = select(agg, f.experiment, episodes, steps)
         t = tables[f.key] = f.table(sel.table) if len(sel.jobs) else None
+        diffs = f.differences(sel.table, t) if t is not None and f.differences else None
         stem = out / f.key
+        diffs_csv = stem.with_name(f"{f.key}_differences.csv")
         if t is None:
-            for ext in (".png", ".pdf", ".csv"):  # never leave an older run's figure looking current
-                stem.with_suffix(ext).unlink(missing_ok=True)
+            for old in (*(stem.with_suffix(e) for e in (".png", ".pdf", ".csv")), diffs_csv):
+                old.unlink(missing_ok=True)  # never leave an older run's figure looking current
         else:
             t.to_csv(stem.with_suffix(".csv"), index=False)
             written += [stem.with_suffix(".csv"), *f.plot(t, sel, stem)]
-        stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t))
+        if diffs is not None:
+            diffs.to_csv(diffs_csv, index=False)
+            written.append(diffs_csv)
+        stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append(stem.with_suffix(".md"))
     text, verdicts = claims.document(sels, tables)
     (out / "claims.md").write_text(text)

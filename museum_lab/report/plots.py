@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only; works without a display
 
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
@@ -38,9 +39,17 @@ def _legend(ax, labels: Optional[List[str]] = None, title: Optional[str] = None)
     handles, names = ax.get_legend_handles_labels()
     if labels is not None:
         names = labels
-    keep = dict(zip(names, handles))  # stripplot adds one entry per category
+    keep = dict(zip(names, handles))  # a label drawn by several artists gets one entry
     ax.legend(keep.values(), keep.keys(), title=title, fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1),
               borderaxespad=0)
+
+
+def _episodes(ax, x: np.ndarray, y: np.ndarray, jitter: float) -> None:
+    """One grey dot per episode, shifted sideways by up to ±jitter with a fixed-seed generator, so
+    the files are the same on every run (seaborn's stripplot jitters with numpy's global state)."""
+    rng = np.random.default_rng(0)
+    ax.scatter(np.asarray(x, dtype=float) + rng.uniform(-jitter, jitter, len(x)), y, color="0.6", alpha=0.5,
+               s=3.5 ** 2, linewidths=0, label="one episode")
 
 
 def _save(fig, stem: Path) -> List[Path]:
@@ -73,8 +82,7 @@ def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     order = list(t["tracker"])
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.name", y="P", order=order, color="0.6", alpha=0.5, size=3.5,
-                  jitter=0.2, ax=ax, label="one episode")
+    _episodes(ax, sel.table["tracker.name"].map({tr: i for i, tr in enumerate(order)}), sel.table["P"], 0.2)
     ax.errorbar(range(len(order)), t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=8,
                 lw=2, label="mean ± 95 % CI")
     ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best conditional\nP = {PAPER_BEST_P}")
@@ -89,8 +97,8 @@ def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     sensor = float(sel.jobs["world.sensor_range"].iloc[0])
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.good_range", y="P", native_scale=True, color="0.6", alpha=0.5,
-                  size=3.5, jitter=0.25, ax=ax, label="one episode")
+    spacing = np.diff(t["good_range"]).min() if len(t) > 1 else 0.05
+    _episodes(ax, sel.table["tracker.good_range"], sel.table["P"], 0.25 * spacing)
     sns.lineplot(data=t, x="good_range", y="P_mean", color="C3", errorbar=None, ax=ax)
     ax.errorbar(t["good_range"], t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=6, lw=2,
                 label=f"mean ± 95 % CI\n({_n_text(t['n_episodes'])} episodes/point)")
@@ -103,3 +111,4 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     _legend(ax)
     ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
+

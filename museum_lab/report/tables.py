@@ -1,63 +1,107 @@
-"""The Fig. 3-5 tables (one row per plotted point, with the jobs it comes from) and their
-markdown: fig*.md pages and the tables in claims.md."""
+"""The Fig. 3-5 tables (one row per plotted point, with the jobs it comes from), the paired
+differences between the settings each figure compares, and their markdown: fig*.md pages and the
+tables in claims.md."""
 
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
 
 from .paper import POLICY_ORDER, TRACKER_ORDER, ordered
 from .select import Selection
-from .stats import mean_ci
+from .stats import mean_ci, paired
+from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range
 
 
 def _jobs(g: pd.DataFrame) -> str:
     return ";".join(sorted(set(g["job_dir"])))
 
 
+def _estimate(g: pd.DataFrame, metric: str, name: str) -> Dict[str, float]:
+    """{name: mean, <name without _mean>_ci95: t half-width} of a metric over the episodes."""
+    m, ci, _ = mean_ci(g[metric])
+    return {name: m, f"{name.removesuffix('_mean')}_ci95": ci}
+
+
+def _sort(t: pd.DataFrame, orders: Dict[str, List[str]], then: Sequence[str]) -> pd.DataFrame:
+    """Rows by the named variants' paper order, then by the numeric columns `then`."""
+    rank = {col: {v: i for i, v in enumerate(ordered(t[col], order))} for col, order in orders.items()}
+    return t.sort_values([*orders, *then], key=lambda s: s.map(rank[s.name]) if s.name in rank else s,
+                         ignore_index=True)
+
+
 def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    for (policy, pref), g in ep.groupby(["search_policy.name", "targets.preference"]):
-        pf, pf_ci, _ = mean_ci(g["pf"])
-        ss, ss_ci, n_ss = mean_ci(g["ss_mean"])
+    for (policy, pref), g in ep.groupby([POLICY, PREF]):
         done, open_ = float(g["n_searches"].sum()), float(g["n_censored"].sum())
-        rows.append({"search_policy": policy, "preference": pref, "pf": pf, "pf_ci95": pf_ci,
-                     "ss_mean": ss, "ss_ci95": ss_ci, "n_episodes": len(g), "n_ss_episodes": n_ss,
+        rows.append({"search_policy": policy, "preference": pref, **_estimate(g, "pf", "pf"),
+                     **_estimate(g, "ss_mean", "ss_mean"), "n_episodes": len(g),
+                     "n_ss_episodes": mean_ci(g["ss_mean"])[2], **_estimate(g, "ss_new", "ss_new_mean"),
+                     "drift_fraction_mean": mean_ci(g["drift_fraction"])[0],
+                     "reacquisitions_mean": mean_ci(g["reacquisitions"])[0],
                      "searches": int(done), "censored": int(open_),
                      "censored_fraction": open_ / (done + open_) if done + open_ else math.nan,
                      "censored_steps_mean": mean_ci(g["censored_steps_mean"])[0], "jobs": _jobs(g)})
-    t = pd.DataFrame(rows)
-    order = {p: i for i, p in enumerate(ordered(t["search_policy"], POLICY_ORDER))}
-    return t.sort_values(["search_policy", "preference"], key=lambda s: s.map(order) if s.name == "search_policy"
-                         else s, ignore_index=True)
+    return _sort(pd.DataFrame(rows), {"search_policy": POLICY_ORDER}, ["preference"])
 
 
 def fig4_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    for tracker, g in ep.groupby("tracker.name"):
-        p, ci, _ = mean_ci(g["P"])
+    for tracker, g in ep.groupby(TRACKER):
         rows.append({"tracker": tracker, "weighting": g["tracker.weighting"].iloc[0],
-                     "good_range": g["tracker.good_range"].iloc[0], "P_mean": p, "P_ci95": ci,
+                     "good_range": g[GOOD].iloc[0], **_estimate(g, "P", "P_mean"),
                      "n_episodes": len(g), "jobs": _jobs(g)})
-    t = pd.DataFrame(rows)
-    order = ordered(t["tracker"], TRACKER_ORDER)
-    return t.set_index("tracker").loc[order].reset_index()
+    return _sort(pd.DataFrame(rows), {"tracker": TRACKER_ORDER}, [])
 
 
 def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    for gr, g in ep.groupby("tracker.good_range"):
-        p, ci, _ = mean_ci(g["P"])
+    for gr, g in ep.groupby(GOOD):
         sensor = float(g["world.sensor_range"].iloc[0])
-        rows.append({"good_range": gr, "good_range_fraction": gr / sensor, "P_mean": p, "P_ci95": ci,
+        rows.append({"good_range": gr, "good_range_fraction": gr / sensor, **_estimate(g, "P", "P_mean"),
                      "n_episodes": len(g), "jobs": _jobs(g)})
     return pd.DataFrame(rows).sort_values("good_range", ignore_index=True)
 
 
+def differences(ep: pd.DataFrame, key: str, pairs: Sequence[Tuple[object, object]], metric: str,
+                within: Optional[str] = None, label: str = "{}") -> pd.DataFrame:
+    """One row per pair (a, b) (per value of `within`): mean(a) − mean(b) of `metric` over the
+    episodes whose `key` is a resp. b, paired by episode seed (`stats.paired` says when it cannot)."""
+    head = [within.rsplit(".", 1)[-1]] if within else []  # targets.preference -> preference
+    rows = []
+    for w, g in ep.groupby(within) if within else [(None, ep)]:
+        for a, b in pairs:
+            ga, gb = g[g[key] == a], g[g[key] == b]
+            if len(ga) and len(gb):
+                d = paired(ga, gb, metric)
+                rows.append({**dict(zip(head, [w])),
+                             "difference": f"{metric}({label.format(a)}) − {metric}({label.format(b)})",
+                             "estimate": d.est, "ci95": d.half, "n": d.n, "pairing": d.method})
+    return pd.DataFrame(rows, columns=[*head, "difference", "estimate", "ci95", "n", "pairing"])
+
+
+def fig3_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    return differences(ep, POLICY, [("local", "none"), ("shared", "none"), ("shared", "local")], "ss_mean", PREF)
+
+
+def fig4_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    return differences(ep, TRACKER, [("weighted", "pure"), ("conditional", "weighted"), ("conditional", "pure")], "P")
+
+
+def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    """Each good range against the paper's 90 % of the sensor range, and the best against each other."""
+    grs = list(t["good_range"])
+    best = t.loc[t["P_mean"].idxmax(), "good_range"]
+    paper = paper_good_range(grs, float(ep["world.sensor_range"].iloc[0]))
+    pairs = [(g, paper) for g in grs if paper is not None and g != paper] + [(best, g) for g in grs if g != best]
+    return differences(ep, GOOD, list(dict.fromkeys(pairs)), "P", label="{:.2f} m")  # best − 0.45 once
+
+
 _FORMATS = {"preference": ".2f", "pf": ".3f", "pf_ci95": ".3f", "ss_mean": ".1f", "ss_ci95": ".1f",
+            "ss_new_mean": ".1f", "ss_new_ci95": ".1f", "reacquisitions_mean": ".1f",
             "censored_fraction": ".3f", "censored_steps_mean": ".0f", "good_range": ".2f",
             "good_range_fraction": ".2f"}
 
@@ -75,8 +119,10 @@ def markdown(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame]) -> str:
-    """A figure's fig*.md: caption, where its jobs came from, its table (or why there is none)."""
+def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame],
+              diffs: Optional[pd.DataFrame] = None) -> str:
+    """A figure's fig*.md: caption, where its jobs came from, its table (or why there is none) and
+    the paired differences between the settings it compares."""
     parts = [f"# {title}", "", caption, "", f"Source: {sel.source()}."]
     if sel.missing:
         parts.append(f"Missing jobs (not in this table): {', '.join(sel.missing)}.")
@@ -84,7 +130,15 @@ def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame
         parts += ["", f"**No complete jobs: this figure was not drawn.** Run "
                       f"`python -m museum_lab +experiment={sel.experiment} episodes={sel.episodes} "
                       f"steps={sel.steps} -m` first."]
-    else:
-        parts += ["", markdown(t.drop(columns="jobs")), "", "Jobs (relative to outputs/):", ""]
-        parts += [f"- `{j}`" for j in sorted(set(sel.jobs["job_dir"]))]
+        return "\n".join(parts) + "\n"
+    parts += ["", markdown(t.drop(columns="jobs"))]
+    if diffs is not None:
+        unpaired = diffs[diffs["pairing"] != "paired"]
+        parts += ["", "Differences, paired by episode seed (every setting faces the same targets for the same "
+                      "seed): mean of the per-episode difference ± 95 % t-interval, n = pairs."
+                  + (f" **{len(unpaired)} rows could not be paired** (the seeds differ): Welch interval of "
+                     "independent samples, as `pairing` says." if len(unpaired) else ""),
+                  "", markdown(diffs)]
+    parts += ["", "Jobs (relative to outputs/):", ""]
+    parts += [f"- `{j}`" for j in sorted(set(sel.jobs["job_dir"]))]
     return "\n".join(parts) + "\n"
