@@ -10,7 +10,7 @@ EXTRAS ?= dev
 EPISODES ?=
 STEPS    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
-EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange
+EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange museum
 
 .PHONY: help venv test test-full test-cluster figures bench clean-cache clean-outputs clean
 

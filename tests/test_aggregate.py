@@ -22,7 +22,7 @@ from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
-EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange"]
+EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange", "museum"]
 EPISODES, STEPS = 2, 300
 
 
@@ -44,7 +44,7 @@ def n_jobs(experiment: str) -> int:
 def tiny(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("outputs")
     warm()  # compile once here, so the three CLIs below load the cache instead of each compiling
-    # Three processes at once; the basic launcher avoids starting worker pools for 0.01 s jobs.
+    # One process per experiment at once; the basic launcher avoids starting worker pools for 0.01 s jobs.
     procs = [start_cli([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", "hydra/launcher=basic",
                         "-m"], out) for e in EXPERIMENTS]
     for p in procs:
@@ -157,14 +157,16 @@ def test_duplicates_keep_the_newest_and_one_config_may_serve_two_experiments(tin
 def test_figures_write_every_file_with_the_required_columns(tiny):
     res = figures.build(tiny, EPISODES, STEPS)
     fig = tiny / aggregate.FIGURES_DIR
-    for key, ext in itertools.product(["fig3", "fig4", "fig5"], [".png", ".pdf", ".csv", ".md"]):
+    for key, ext in itertools.product(["fig3", "fig4", "fig5", "fig6"], [".png", ".pdf", ".csv", ".md"]):
         assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
-    t3, t4, t5 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5))
+    t3, t4, t5, t6 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5, 6))
     need = {3: ["search_policy", "preference", "pf", "ss_mean", "ss_ci95", "n_episodes", "censored", "ss_new_mean",
                 "ss_new_ci95", "drift_fraction_mean", "reacquisitions_mean", "jobs"],
             4: ["tracker", "P_mean", "P_ci95", "n_episodes", "jobs"],
-            5: ["good_range", "P_mean", "P_ci95", "n_episodes", "jobs"]}
-    for i, t in zip((3, 4, 5), (t3, t4, t5)):
+            5: ["good_range", "P_mean", "P_ci95", "n_episodes", "jobs"],
+            6: ["search_policy", "tracker", "preference", "pf", "P_mean", "P_ci95", "ss_new_mean", "ss_new_ci95",
+                "drift_fraction_mean", "drift_fraction_ci95", "n_episodes", "jobs"]}
+    for i, t in zip((3, 4, 5, 6), (t3, t4, t5, t6)):
         assert set(need[i]) <= set(t.columns), (i, t.columns)
         assert (t["n_episodes"] == EPISODES).all()
         assert all((tiny / j).is_dir() for jobs in t["jobs"] for j in jobs.split(";"))
@@ -172,6 +174,7 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     assert set(t3["search_policy"]) == sweep("search_memory")["search_policy.name"]
     assert set(t4["tracker"]) == sweep("tracking_algorithms")["tracker.name"]
     assert set(t5["good_range"]) == sweep("tracking_goodrange")["tracker.good_range"]
+    assert len(t6) == n_jobs("museum")
 
     # Compared settings as paired differences: Fig. 3 three per preference, Fig. 4 three, Fig. 5 each good
     # range against 0.45 and the best against each other (best − 0.45 once).

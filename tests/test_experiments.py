@@ -17,6 +17,8 @@ EXPERIMENTS = {
                            "targets.preference": {"0.0", "0.1", "0.2", "0.35", "0.5", "0.7"}}),
     "tracking_algorithms": (4, {"tracker": {"pure", "weighted", "conditional", "parker"}}),
     "tracking_goodrange": (5, {"tracker.good_range": {"0.3", "0.35", "0.4", "0.45", "0.5"}}),
+    "museum": (27, {"search_policy": {"none", "local", "shared"}, "tracker": {"pure", "weighted", "conditional"},
+                    "targets.preference": {"0.0", "0.35", "0.7"}}),
 }
 
 

@@ -1,9 +1,10 @@
-"""Fig. 3-5 and claims.md from the aggregated job tables, written to outputs/figures/.
+"""Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.
 
 Per figure: its jobs (select.py: exactly the ones its sweep would run now at the chosen scale,
 missing ones named), its table, the paired differences of the settings it compares and its page
-(tables.py), its plot (plots.py); then the paper's claims against all three (claims.py).
-Intervals are 95 % t-intervals over episodes (stats.py).
+(tables.py), its plot (plots.py); then the paper's claims against Fig. 3-5 (claims.py). Intervals
+are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper, which tests search
+and tracking apart: both together in the door world.
 
 `python -m museum_lab.figures --outputs outputs [--episodes N --steps N]`
 """
@@ -18,10 +19,10 @@ import pandas as pd
 
 from ..jobs import records
 from . import aggregate, claims
-from .plots import fig3_plot, fig4_plot, fig5_plot, use_theme
+from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
-                     figure_md, markdown)
+                     fig6_table, figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -49,12 +50,17 @@ FIGURES = [
            "P as in Fig. 4; good_range_fraction = good range / sensor range. Differences: each good range "
            "against the paper's 90 % of the sensor range, and the best (largest mean P) against each other.",
            fig5_table, fig5_plot, fig5_differences),
+    Figure("fig6", "museum", "Fig. 6 (beyond the paper): search and tracking together",
+           "The door world of Fig. 3 (4 robots, 8 targets through 8 doors, sensor 0.8 m) with memory search and "
+           "each tracker: P as in Fig. 4, ss_new and drift_fraction as in Fig. 3; mean ± 95 % t-CI over episodes.",
+           fig6_table, fig6_plot),
 ]
+CLAIM_FIGURES = ("fig3", "fig4", "fig5")  # the paper's claims are checked on these
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
-    """Write fig3-5.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
+    """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
     the episode animation and memory/trajectory pictures under outputs/figures; return the tables,
     selections, verdicts and the files written."""
     outputs = Path(outputs)
@@ -82,7 +88,7 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
             written.append(diffs_csv)
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append(stem.with_suffix(".md"))
-    text, verdicts = claims.document(sels, tables)
+    text, verdicts = claims.document({k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
     (out / "claims.md").write_text(text)
     written.append(out / "claims.md")
     if pictures:

@@ -1,4 +1,4 @@
-"""The Fig. 3-5 plots, PNG and PDF, drawn from the tables and the selected episodes."""
+"""The Fig. 3-6 plots, PNG and PDF, drawn from the tables and the selected episodes."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
-from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, ordered  # noqa: E402
+from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
+                    ordered)
 from .select import Selection  # noqa: E402
 
 
@@ -110,5 +111,30 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     ax.set_xticks(t["good_range"])
     _legend(ax)
     ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
+    return _save(fig, stem)
+
+
+FIG6_PANELS = [("P_mean", "P: targets tracked"), ("ss_new_mean", "ss_new: steps to a new target"),
+               ("drift_fraction_mean", "drift losses / all losses")]
+
+
+def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+    policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
+    palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
+    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers) + 2, 8.5),
+                             sharex=True, sharey="row", squeeze=False)
+    for row, (col, label) in zip(axes, FIG6_PANELS):
+        for ax, tracker in zip(row, trackers):
+            for p in policies:
+                g = t[(t["tracker"] == tracker) & (t["search_policy"] == p)]
+                ax.errorbar(g["pf"], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], fmt="-o", ms=5, capsize=3,
+                            lw=1.3, color=palette[p], label=POLICY_LABEL.get(p, p))
+        row[0].set_ylabel(label)
+    for ax, tracker in zip(axes[0], trackers):
+        ax.set_title(f"tracker: {tracker}", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("measured pf")
+    _legend(axes[0][-1], title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
 

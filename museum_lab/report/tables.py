@@ -1,4 +1,4 @@
-"""The Fig. 3-5 tables (one row per plotted point, with the jobs it comes from), the paired
+"""The Fig. 3-6 tables (one row per plotted point, with the jobs it comes from), the paired
 differences between the settings each figure compares, and their markdown: fig*.md pages and the
 tables in claims.md."""
 
@@ -66,6 +66,17 @@ def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values("good_range", ignore_index=True)
 
 
+def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (policy, tracker, pref), g in ep.groupby([POLICY, TRACKER, PREF]):
+        rows.append({"search_policy": policy, "tracker": tracker, "preference": pref, **_estimate(g, "pf", "pf"),
+                     **_estimate(g, "P", "P_mean"), **_estimate(g, "ss_new", "ss_new_mean"),
+                     **_estimate(g, "drift_fraction", "drift_fraction_mean"),
+                     "losses_exit_mean": mean_ci(g["losses_exit"])[0],
+                     "losses_drift_mean": mean_ci(g["losses_drift"])[0], "n_episodes": len(g), "jobs": _jobs(g)})
+    return _sort(pd.DataFrame(rows), {"search_policy": POLICY_ORDER, "tracker": TRACKER_ORDER}, ["preference"])
+
+
 def differences(ep: pd.DataFrame, key: str, pairs: Sequence[Tuple[object, object]], metric: str,
                 within: Optional[str] = None, label: str = "{}") -> pd.DataFrame:
     """One row per pair (a, b) (per value of `within`): mean(a) − mean(b) of `metric` over the
@@ -102,6 +113,7 @@ def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
 
 _FORMATS = {"preference": ".2f", "pf": ".3f", "pf_ci95": ".3f", "ss_mean": ".1f", "ss_ci95": ".1f",
             "ss_new_mean": ".1f", "ss_new_ci95": ".1f", "reacquisitions_mean": ".1f",
+            "losses_exit_mean": ".1f", "losses_drift_mean": ".1f",
             "censored_fraction": ".3f", "censored_steps_mean": ".0f", "good_range": ".2f",
             "good_range_fraction": ".2f"}
 
