@@ -11,8 +11,9 @@ EPISODES ?=
 STEPS    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
 EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange museum
+ROBUSTNESS  := robustness_search robustness_tracking
 
-.PHONY: help venv test test-full test-cluster figures bench clean-cache clean-outputs clean
+.PHONY: help venv test test-full test-cluster figures robustness bench clean-cache clean-outputs clean
 
 help:  ## list targets
 	@grep -E '^[a-z-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -43,6 +44,13 @@ figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3
 	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
 	done
 	$(BIN)/python -m museum_lab.figures $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
+
+robustness: $(STAMP)  ## the claims under each interpretation (resuming): outputs/figures/robustness.{csv,md,png}
+	$(BIN)/python -m museum_lab.engine.warm
+	@for e in $(ROBUSTNESS); do \
+	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
+	done
+	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)
 	$(BIN)/python -m museum_lab.bench

@@ -199,6 +199,7 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
         assert f"## Claim {c}:" in claims
     assert claims.count("**Verdict at the defaults: ") == 5 and "not tested" not in claims
     assert "Quick run, not the paper's scale" in claims
+    assert claims.count("run `make robustness`") == 5  # no map in this outputs folder
     assert len(res["verdicts"]) == 5
 
 

@@ -1,6 +1,9 @@
-"""The paper's four claims at the defaults (the Fig. 3-5 jobs): claims.md.
+"""The paper's four claims at the defaults (the Fig. 3-5 jobs) and across the robustness map:
+claims.md.
 
-The verdicts are verdicts.py's rules; each claim's section shows the paired differences they rest on.
+The verdicts are verdicts.py's rules, the ones the map applies to each interpretation, so the
+defaults' verdict and the map's row for the same setting agree. Each claim's section ends with
+where the map says it holds, fails or is not distinguishable (robustness.csv, when it exists).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from .select import Selection
 from .stats import mean_ci, paired
 from .tables import markdown
 
+MAP_FILE = "robustness.csv"
+
 
 def _pm(mean: float, ci: float, digits: int = 3) -> str:
     """`mean ± ci` as text."""
@@ -24,21 +29,49 @@ def _pm(mean: float, ci: float, digits: int = 3) -> str:
     return f"{mean:.{digits}f} ± {ci:.{digits}f}" if math.isfinite(ci) else f"{mean:.{digits}f} (no CI)"
 
 
+def _where(group: pd.DataFrame, rows: pd.DataFrame) -> str:
+    """The interpretations of `group` in few words: the settings they share when no other row
+    shares them (e.g. `kinematics=differential`), else each one."""
+    def settings(label: str) -> List[str]:
+        return label.split(", ")
+
+    common = [s for s in settings(group["interpretation"].iloc[0])
+              if all(s in settings(label) for label in group["interpretation"])]
+    sharing = [label for label in rows["interpretation"] if set(common) <= set(settings(label))]
+    if len(sharing) == len(group):
+        return " and ".join(common) if common else "every interpretation"
+    return "; ".join(group["interpretation"])
+
+
+def map_line(rmap: Optional[pd.DataFrame], claim: str) -> str:
+    """Where the robustness map says `claim` holds, fails or is not distinguishable."""
+    if rmap is None:
+        return "- Robustness map: not built yet — run `make robustness`."
+    col = f"claim_{claim}"
+    rows = rmap[rmap[col].notna() & (rmap[col] != V.UNTESTED)] if col in rmap else rmap.iloc[:0]
+    if not len(rows):
+        return "- Robustness map: no interpretation tests this claim."
+    scale = "paper scale" if rows["paper_scale"].all() else "quick run, NOT the paper's scale"
+    bits = [f"{verdict} under {len(g)} of {len(rows)} ({_where(g, rows)})"
+            for verdict in (V.HOLDS, V.FAILS, V.UNCLEAR) for g in [rows[rows[col] == verdict]] if len(g)]
+    return f"- Robustness map (robustness.md, {scale}): " + "; ".join(bits) + "."
+
+
 Section = Tuple[str, V.Verdict]  # a claim's text in claims.md and its verdict at the defaults
 
 
-def _section(v: V.Verdict, body: List[str]) -> Section:
+def _section(v: V.Verdict, body: List[str], rmap: Optional[pd.DataFrame]) -> Section:
     head = f"## Claim {v.claim}: {V.CLAIMS[v.claim]}"
     return "\n".join([head, f"**Verdict at the defaults: {v.verdict}.**", "", *body,
                       *[f"- {p.what} = {p.diff.text(V.DIGITS[v.claim])} → {p.verdict}" for p in v.parts],
-                      *([f"- Note: {v.note}."] if v.note else [])]), v
+                      *([f"- Note: {v.note}."] if v.note else []), map_line(rmap, v.claim)]), v
 
 
-def memory_sections(sel: Selection, t: Optional[pd.DataFrame]) -> List[Section]:
+def memory_sections(sel: Selection, t: Optional[pd.DataFrame], rmap: Optional[pd.DataFrame]) -> List[Section]:
     """Claims 1 and 2, from the Fig. 3 jobs (no-memory baseline: random waypoint)."""
     if t is None:
         why = "needs complete `search_memory` jobs"
-        return [_section(V.untested(c, why), []) for c in ("1", "2")]
+        return [_section(V.untested(c, why), [], rmap) for c in ("1", "2")]
     v1, v2 = V.memory_claims(sel.table, "none")
     memories = [p for p in ordered(t["search_policy"], POLICY_ORDER) if p != "none"]
     pf = t[t["search_policy"] == "none"].set_index("preference")["pf"]
@@ -60,21 +93,22 @@ def memory_sections(sel: Selection, t: Optional[pd.DataFrame]) -> List[Section]:
         per = t.groupby("search_policy")[col].mean()
         body1.append(f"- {what}, mean fraction per policy: " + ", ".join(
             f"{p} {per[p]:.1%}" if math.isfinite(per[p]) else f"{p} –" for p in ordered(per.index, POLICY_ORDER)) + ".")
-    return [_section(v1, body1), _section(v2, [])]
+    return [_section(v1, body1, rmap), _section(v2, [], rmap)]
 
 
-def tracker_section(sel: Selection, t: Optional[pd.DataFrame]) -> Section:
+def tracker_section(sel: Selection, t: Optional[pd.DataFrame], rmap: Optional[pd.DataFrame]) -> Section:
     """Claim 3, from the Fig. 4 jobs."""
     if t is None:
-        return _section(V.untested("3", "needs complete `tracking_algorithms` jobs"), [])
+        return _section(V.untested("3", "needs complete `tracking_algorithms` jobs"), [], rmap)
     body = [f"- {r.tracker}: P = {_pm(r.P_mean, r.P_ci95)} (n = {r.n_episodes})" for r in t.itertuples()]
-    return _section(V.tracker_claim(sel.table), body)
+    return _section(V.tracker_claim(sel.table), body, rmap)
 
 
-def goodrange_sections(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[pd.DataFrame]) -> List[Section]:
+def goodrange_sections(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[pd.DataFrame],
+                       rmap: Optional[pd.DataFrame]) -> List[Section]:
     """Claims 4a and 4b, from the Fig. 5 jobs."""
     if t is None:
-        return [_section(V.untested(c, "needs complete `tracking_goodrange` jobs"), []) for c in ("4a", "4b")]
+        return [_section(V.untested(c, "needs complete `tracking_goodrange` jobs"), [], rmap) for c in ("4a", "4b")]
     v4a, v4b = V.goodrange_claims(sel.table)
     body_a = ["- P by good range: " + "; ".join(f"{g:.2f} m: {_pm(p, c)}" for g, p, c in
                                                 zip(t["good_range"], t["P_mean"], t["P_ci95"])) + ".",
@@ -84,22 +118,25 @@ def goodrange_sections(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[p
         c = t4.set_index("tracker").loc["conditional"]
         body_a.append(f"- Fig. 4's conditional job (good range {c['good_range']:.2f} m) gives P = "
                       f"{_pm(c['P_mean'], c['P_ci95'])}.")
-    return [_section(v4a, body_a), _section(v4b, [])]
+    return [_section(v4a, body_a, rmap), _section(v4b, [], rmap)]
 
 
-def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]]) -> Tuple[str, List[str]]:
-    """claims.md and its one-line verdicts, from the fig3-5 selections and tables (keyed by figure)."""
-    sections = [*memory_sections(sels["fig3"], tables["fig3"]),
-                tracker_section(sels["fig4"], tables["fig4"]),
-                *goodrange_sections(sels["fig5"], tables["fig5"], tables["fig4"])]
+def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],
+             rmap: Optional[pd.DataFrame] = None) -> Tuple[str, List[str]]:
+    """claims.md and its one-line verdicts, from the fig3-5 selections and tables (keyed by figure)
+    and the robustness map's table (None when it was not built)."""
+    sections = [*memory_sections(sels["fig3"], tables["fig3"], rmap),
+                tracker_section(sels["fig4"], tables["fig4"], rmap),
+                *goodrange_sections(sels["fig5"], tables["fig5"], tables["fig4"], rmap)]
     header = ["# The paper's claims against this reproduction", "",
-              "Generated by `python -m museum_lab.figures` from the job directories under `outputs/`. Intervals: 95 % t-intervals over episodes. Settings compared "
+              "Generated by `python -m museum_lab.figures` (and refreshed by `python -m museum_lab.robustness`) from "
+              "the job directories under `outputs/`. Intervals: 95 % t-intervals over episodes. Settings compared "
               "at one setting of everything else are paired by episode seed (every policy and tracker faces the "
               "same targets): the interval is that of the per-episode difference. Where seeds differ the Welch "
               "interval is used and the line says so; a comparison with the paper's own number has no pairing.",
               "", "A part **holds** when its 95 % interval supports it, **fails** when the interval contradicts it, "
               "and is **not distinguishable** otherwise; a claim holds when all its parts hold and fails when any "
-              "fails (the rules: museum_lab/report/verdicts.py).", ""]
+              "fails. The rules are those of the robustness map (`robustness.md`, docs/model.md).", ""]
     for key in ("fig3", "fig4", "fig5"):
         sel = sels[key]
         header.append(f"- {key}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")

@@ -2,9 +2,9 @@
 
 Per figure: its jobs (select.py: exactly the ones its sweep would run now at the chosen scale,
 missing ones named), its table, the paired differences of the settings it compares and its page
-(tables.py), its plot (plots.py); then the paper's claims against Fig. 3-5 (claims.py). Intervals
-are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper, which tests search
-and tracking apart: both together in the door world.
+(tables.py), its plot (plots.py); then the paper's claims against Fig. 3-5 and the robustness map
+(claims.py). Intervals are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper,
+which tests search and tracking apart: both together in the door world.
 
 `python -m museum_lab.figures --outputs outputs [--episodes N --steps N]`
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import pandas as pd
 
@@ -58,6 +58,33 @@ FIGURES = [
 CLAIM_FIGURES = ("fig3", "fig4", "fig5")  # the paper's claims are checked on these
 
 
+def _selected(agg: aggregate.Aggregate, f: Figure, episodes: Optional[int], steps: Optional[int]
+              ) -> Tuple[Selection, Optional[pd.DataFrame]]:
+    sel = select(agg, f.experiment, episodes, steps)
+    return sel, f.table(sel.table) if len(sel.jobs) else None
+
+
+def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]]
+                 ) -> Tuple[Path, List[str]]:
+    """claims.md from the claim figures and, when `make robustness` wrote it, the robustness map."""
+    rmap_file = out / claims.MAP_FILE
+    rmap = pd.read_csv(rmap_file) if rmap_file.is_file() else None
+    text, verdicts = claims.document(sels, tables, rmap)
+    (out / "claims.md").write_text(text)
+    return out / "claims.md", verdicts
+
+
+def refresh_claims(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None
+                   ) -> Tuple[Path, List[str]]:
+    """Rewrite only claims.md (e.g. after the robustness map changed), figures untouched."""
+    figs = [f for f in FIGURES if f.key in CLAIM_FIGURES]
+    agg = aggregate.collect(outputs, [f.experiment for f in figs])
+    picked = {f.key: _selected(agg, f, episodes, steps) for f in figs}
+    out = outputs / aggregate.FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    return write_claims(out, {k: v[0] for k, v in picked.items()}, {k: v[1] for k, v in picked.items()})
+
+
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
     """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
@@ -72,8 +99,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     sels: Dict[str, Selection] = {}
     written: List[Path] = []
     for f in FIGURES:
-        sel = sels[f.key] = select(agg, f.experiment, episodes, steps)
-        t = tables[f.key] = f.table(sel.table) if len(sel.jobs) else None
+        sel, t = _selected(agg, f, episodes, steps)
+        sels[f.key], tables[f.key] = sel, t
         diffs = f.differences(sel.table, t) if t is not None and f.differences else None
         stem = out / f.key
         diffs_csv = stem.with_name(f"{f.key}_differences.csv")
@@ -88,9 +115,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
             written.append(diffs_csv)
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append(stem.with_suffix(".md"))
-    text, verdicts = claims.document({k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
-    (out / "claims.md").write_text(text)
-    written.append(out / "claims.md")
+    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
+    written.append(claims_md)
     if pictures:
         from .pictures import make_pictures
 

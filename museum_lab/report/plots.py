@@ -1,15 +1,18 @@
-"""The Fig. 3-6 plots, PNG and PDF, drawn from the tables and the selected episodes."""
+"""The Fig. 3-6 plots and the robustness heatmap, PNG and PDF, drawn from the tables and the
+selected episodes."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import matplotlib
 
 matplotlib.use("Agg")  # files only; works without a display
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
@@ -17,6 +20,7 @@ import seaborn as sns  # noqa: E402
 from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
                     ordered)
 from .select import Selection  # noqa: E402
+from .verdicts import FAILS, HOLDS, UNCLEAR  # noqa: E402
 
 
 def use_theme() -> None:
@@ -138,3 +142,26 @@ def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
 
+
+def verdict_heatmap(panels: List[Tuple[str, pd.DataFrame, pd.DataFrame]], title: str, stem: Path) -> List[Path]:
+    """One heatmap per panel (title, verdicts: interpretation x claim, cell texts of the same shape),
+    coloured by verdict; an empty verdict (claim not tested there) is left blank."""
+    colours = {FAILS: "#d6604d", UNCLEAR: "#d9d9d9", HOLDS: "#4dac26"}
+    code = {v: i for i, v in enumerate(colours)}
+    heights = [len(v) + 1.5 for _, v, _ in panels]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(11, 0.42 * sum(heights) + 1.5), squeeze=False,
+                             gridspec_kw={"height_ratios": heights})
+    for ax, (name, verdicts, texts) in zip(axes[:, 0], panels):
+        values = verdicts.apply(lambda s: s.map(code)).astype(float)
+        sns.heatmap(values, mask=values.isna(), cmap=ListedColormap(list(colours.values())), vmin=-0.5,
+                    vmax=len(colours) - 0.5, annot=texts.to_numpy(), fmt="", cbar=False, linewidths=1,
+                    linecolor="white", annot_kws={"fontsize": 7.5}, ax=ax)
+        ax.set_title(name, fontsize=10, loc="left")
+        ax.set(xlabel="", ylabel="")
+        ax.tick_params(axis="y", rotation=0, labelsize=8)
+        ax.tick_params(axis="x", labelsize=8, top=True, labeltop=True, bottom=False, labelbottom=False)
+    handles = [Patch(color=c, label=v) for v, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    return _save(fig, stem)

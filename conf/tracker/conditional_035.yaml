@@ -1,0 +1,7 @@
+# The conditional field at good range 0.35 m: a tracker option of its own, so a sweep over trackers
+# (conf/experiment/robustness_tracking.yaml) runs each good range once and pure/weighted once,
+# where sweeping tracker.good_range would re-run the trackers that ignore it.
+defaults:
+  - conditional
+name: conditional_035
+good_range: 0.35   # m

@@ -1,0 +1,203 @@
+"""The robustness map (beyond the paper): the paper's claims under every interpretation of the
+choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.
+
+A row per interpretation: every swept key except the claim's own axes (search: the edge pull, and
+the no-memory baseline each memory is compared with; tracking: clustering x target motion x
+kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
+distinguishable), and the effect of the part that decides it (the first part with the worst
+verdict) with its paired 95 % interval. Writes outputs/figures/robustness.{csv,md,png}, then
+rewrites claims.md, which quotes the map.
+
+`python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+from pathlib import Path
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
+
+import pandas as pd
+
+from ..jobs import records
+from . import aggregate, figures
+from . import verdicts as V
+from .paper import ordered
+from .plots import use_theme, verdict_heatmap
+from .select import Selection, select
+from .tables import markdown
+
+STEM = "robustness"
+DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
+             "world.kinematics": "kinematics"}
+SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
+         "4a": "4a: best P ≈ 4.36", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
+SWEPT = "swept:"  # prefix of the columns holding a job's swept values as its overrides spell them
+
+
+class Family(NamedTuple):
+    experiment: str
+    axes: Tuple[str, ...]  # swept keys the claims compare along (not part of an interpretation)
+    claims: Tuple[str, ...]
+    # an interpretation's episodes -> (extra interpretation columns, its verdicts) per row
+    judge: Callable[[pd.DataFrame], List[Tuple[Dict[str, str], List[V.Verdict]]]]
+
+
+def _search(ep: pd.DataFrame) -> List[Tuple[Dict[str, str], List[V.Verdict]]]:
+    baselines = ordered(ep.loc[ep["search_policy.memory"] == "none", V.POLICY], ["none", "walk"])
+    return [({"baseline": b}, list(V.memory_claims(ep, b))) for b in baselines]
+
+
+def _tracking(ep: pd.DataFrame) -> List[Tuple[Dict[str, str], List[V.Verdict]]]:
+    return [({}, [V.tracker_claim(ep), *V.goodrange_claims(V.conditional_family(ep))])]
+
+
+FAMILIES = {"search": Family("robustness_search", ("search_policy", "targets.preference"), ("1", "2"), _search),
+            "tracking": Family("robustness_tracking", ("tracker",), ("3", "4a", "4b"), _tracking)}
+CLAIMS = [c for f in FAMILIES.values() for c in f.claims]
+
+
+def _swept(sel: Selection) -> Tuple[pd.DataFrame, Dict[str, List[str]]]:
+    """The selected episodes with each job's swept values, and each swept key's values in the
+    order the sweep lists them."""
+    values = {h: dict(o.split("=", 1) for o in label.split(",")) for h, label in sel.expected.items()}
+    order: Dict[str, List[str]] = {}
+    for v in values.values():
+        for k, x in v.items():
+            order.setdefault(k, [])
+            if x not in order[k]:
+                order[k].append(x)
+    swept = pd.DataFrame([{"config_hash": h, **{SWEPT + k: x for k, x in v.items()}} for h, v in values.items()])
+    return sel.table.merge(swept, on="config_hash", how="left"), order
+
+
+def _cells(v: V.Verdict) -> Dict[str, object]:
+    d = v.decisive
+    cells = {"": v.verdict, "_effect": d.diff.est if d else math.nan, "_ci95": d.diff.half if d else math.nan,
+             "_n": d.diff.n if d else 0, "_pairing": d.diff.method if d else "", "_part": d.what if d else v.note,
+             "_parts": "; ".join(f"{p.what} = {p.diff.text(V.DIGITS[v.claim])}: {p.verdict}" for p in v.parts)
+             + (f"; note: {v.note}" if v.note else "")}
+    return {f"claim_{v.claim}{k}": x for k, x in cells.items()}
+
+
+def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
+    """The map's rows of one family: one per interpretation, the claim cells of its verdicts."""
+    fam = FAMILIES[name]
+    if sel.table is None:
+        return []
+    ep, order = _swept(sel)
+    dims = [k for k in order if k not in fam.axes]
+    rows = []
+    for values in itertools.product(*(order[k] for k in dims)):
+        mask = pd.Series(True, index=ep.index)
+        for k, v in zip(dims, values):
+            mask &= ep[SWEPT + k] == v
+        group = ep[mask]
+        if not len(group):
+            continue
+        interpretation = {DIM_NAMES.get(k, k): v for k, v in zip(dims, values)}
+        for extra, verdicts in fam.judge(group):
+            label = {**interpretation, **extra}
+            rows.append({"family": name, "interpretation": ", ".join(f"{k}={v}" for k, v in label.items()),
+                         **label, "episodes": sel.episodes, "steps": sel.steps, "paper_scale": sel.paper_scale,
+                         **{k: x for v in verdicts for k, x in _cells(v).items()}})
+    return rows
+
+
+def _cell_text(row: pd.Series, claim: str, line_break: str) -> str:
+    """`holds` + the deciding part's effect ± its interval."""
+    verdict = row.get(f"claim_{claim}")
+    if not isinstance(verdict, str):
+        return ""
+    est, half, digits = row[f"claim_{claim}_effect"], row[f"claim_{claim}_ci95"], V.DIGITS[claim]
+    if not math.isfinite(est):
+        return verdict
+    effect = f"{est:+.{digits}f}" + (f" ± {half:.{digits}f}" if math.isfinite(half) else "")
+    return f"{verdict}{line_break}{effect}"
+
+
+def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
+    """robustness.md: how to read it, a table per family, every part of every verdict."""
+    lines = ["# Robustness map: the paper's claims under each interpretation", "",
+             "Generated by `python -m museum_lab.robustness` (`make robustness`). Beyond the paper: the claims of "
+             "Section 3 re-checked under each reading of what the paper leaves unstated (docs/model.md, "
+             "\"Robustness map\").", ""]
+    lines += [f"- {name}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")
+              for name, sel in sels.items()]
+    lines += ["", "Each cell: the verdict, and the effect of the part that decides it (the first part with the worst "
+              "verdict) ± its 95 % interval, paired by episode seed (the same targets) unless the parts below say "
+              "otherwise. **holds**: every part holds; **fails**: a part is contradicted beyond its interval; "
+              "**not distinguishable**: nothing contradicted, but some part's interval does not settle it.", "",
+              "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 1's gain is ss(baseline) − "
+              "ss(memory): ≈ 0 at preference 0 and larger at the highest preference than at 0 (paired difference of "
+              "gains), for local and shared memory. Claim 2 at every preference > 0. Claim 3 uses the conditional "
+              "field at 0.45 m (Fig. 4's setting). Claim 4a: the whole interval of P at the best good range within "
+              "±10 % of 4.36 (one sample, no pairing). Claim 4b: 0.45 m not distinguishable from the best good range, "
+              "and the best distinguishable from the worst."]
+    for name, fam in FAMILIES.items():
+        rows = rmap[rmap["family"] == name]
+        lines += ["", f"## {name.capitalize()} (`{fam.experiment}`)", ""]
+        if not len(rows):
+            lines.append(f"No complete jobs: run `python -m museum_lab +experiment={fam.experiment} -m` first.")
+            continue
+        t = pd.DataFrame({"interpretation": rows["interpretation"],
+                          **{f"claim {c}": [_cell_text(r, c, ": ") for _, r in rows.iterrows()] for c in fam.claims}})
+        lines.append(markdown(t))
+    lines += ["", "## Every part", ""]
+    for _, r in rmap.iterrows():
+        parts = [f"  - claim {c}: {r[f'claim_{c}_parts']}" for c in CLAIMS if isinstance(r.get(f"claim_{c}"), str)]
+        lines += [f"- {r['family']}: {r['interpretation']}", *parts]
+    return "\n".join(lines) + "\n"
+
+
+def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
+    panels = []
+    for name, fam in FAMILIES.items():
+        rows = rmap[rmap["family"] == name].set_index("interpretation")
+        if len(rows):
+            cols = [f"claim_{c}" for c in fam.claims]
+            texts = pd.DataFrame({c: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
+                                 index=rows.index)
+            verdicts = rows[cols].set_axis([SHORT[c] for c in fam.claims], axis=1)
+            panels.append((f"{name} ({fam.experiment})", verdicts, texts.set_axis(verdicts.columns, axis=1)))
+    return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; effect of the deciding part)",
+                           stem)
+
+
+def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:
+    """Write robustness.{csv,md,png} (the png only with data) and refresh claims.md."""
+    outputs = Path(outputs)
+    agg = aggregate.collect(outputs, [f.experiment for f in FAMILIES.values()])
+    sels = {name: select(agg, f.experiment, episodes, steps) for name, f in FAMILIES.items()}
+    rows = [r for name, sel in sels.items() for r in family_rows(name, sel)]
+    rmap = pd.DataFrame(rows, columns=list(dict.fromkeys(["family", "interpretation", *(k for r in rows for k in r)])))
+    out = outputs / aggregate.FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / STEM
+    written = [stem.with_suffix(".csv"), stem.with_suffix(".md")]
+    rmap.to_csv(written[0], index=False)
+    written[1].write_text(page(rmap, sels))
+    if len(rmap):
+        use_theme()
+        written += heatmap(rmap, stem)
+    else:
+        for ext in (".png", ".pdf"):  # never leave an older map looking current
+            stem.with_suffix(ext).unlink(missing_ok=True)
+    claims_md, verdicts = figures.refresh_claims(outputs, episodes, steps)
+    return {"map": rmap, "selections": sels, "written": [*written, claims_md], "verdicts": verdicts}
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.robustness", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
+    ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
+    ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
+    args = ap.parse_args(argv)
+    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    res = build(outputs, args.episodes, args.steps)
+    print(page(res["map"], res["selections"]).split("\n## Every part")[0])
+    print("claims.md at the defaults: " + "; ".join(res["verdicts"]))
+    print(f"wrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
+    return 0
