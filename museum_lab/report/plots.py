@@ -1,20 +1,26 @@
-"""The Fig. 3-5 plots, PNG and PDF, drawn from the tables and the selected episodes."""
+"""The Fig. 3-6 plots and the robustness heatmap, PNG and PDF, drawn from the tables and the
+selected episodes."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import matplotlib
 
 matplotlib.use("Agg")  # files only; works without a display
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
-from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, ordered  # noqa: E402
+from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
+                    ordered)
 from .select import Selection  # noqa: E402
+from .verdicts import FAILS, HOLDS, UNCLEAR  # noqa: E402
 
 
 def use_theme() -> None:
@@ -38,9 +44,17 @@ def _legend(ax, labels: Optional[List[str]] = None, title: Optional[str] = None)
     handles, names = ax.get_legend_handles_labels()
     if labels is not None:
         names = labels
-    keep = dict(zip(names, handles))  # stripplot adds one entry per category
+    keep = dict(zip(names, handles))  # a label drawn by several artists gets one entry
     ax.legend(keep.values(), keep.keys(), title=title, fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1),
               borderaxespad=0)
+
+
+def _episodes(ax, x: np.ndarray, y: np.ndarray, jitter: float) -> None:
+    """One grey dot per episode, shifted sideways by up to ±jitter with a fixed-seed generator, so
+    the files are the same on every run (seaborn's stripplot jitters with numpy's global state)."""
+    rng = np.random.default_rng(0)
+    ax.scatter(np.asarray(x, dtype=float) + rng.uniform(-jitter, jitter, len(x)), y, color="0.6", alpha=0.5,
+               s=3.5 ** 2, linewidths=0, label="one episode")
 
 
 def _save(fig, stem: Path) -> List[Path]:
@@ -73,8 +87,7 @@ def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     order = list(t["tracker"])
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.name", y="P", order=order, color="0.6", alpha=0.5, size=3.5,
-                  jitter=0.2, ax=ax, label="one episode")
+    _episodes(ax, sel.table["tracker.name"].map({tr: i for i, tr in enumerate(order)}), sel.table["P"], 0.2)
     ax.errorbar(range(len(order)), t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=8,
                 lw=2, label="mean ± 95 % CI")
     ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best conditional\nP = {PAPER_BEST_P}")
@@ -89,8 +102,8 @@ def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     sensor = float(sel.jobs["world.sensor_range"].iloc[0])
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    sns.stripplot(data=sel.table, x="tracker.good_range", y="P", native_scale=True, color="0.6", alpha=0.5,
-                  size=3.5, jitter=0.25, ax=ax, label="one episode")
+    spacing = np.diff(t["good_range"]).min() if len(t) > 1 else 0.05
+    _episodes(ax, sel.table["tracker.good_range"], sel.table["P"], 0.25 * spacing)
     sns.lineplot(data=t, x="good_range", y="P_mean", color="C3", errorbar=None, ax=ax)
     ax.errorbar(t["good_range"], t["P_mean"], yerr=t["P_ci95"], fmt="o", color="C3", ms=7, capsize=6, lw=2,
                 label=f"mean ± 95 % CI\n({_n_text(t['n_episodes'])} episodes/point)")
@@ -102,4 +115,53 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     ax.set_xticks(t["good_range"])
     _legend(ax)
     ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
+    return _save(fig, stem)
+
+
+FIG6_PANELS = [("P_mean", "P: targets tracked"), ("ss_new_mean", "ss_new: steps to a new target"),
+               ("drift_fraction_mean", "drift losses / all losses")]
+
+
+def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+    policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
+    palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
+    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers) + 2, 8.5),
+                             sharex=True, sharey="row", squeeze=False)
+    for row, (col, label) in zip(axes, FIG6_PANELS):
+        for ax, tracker in zip(row, trackers):
+            for p in policies:
+                g = t[(t["tracker"] == tracker) & (t["search_policy"] == p)]
+                ax.errorbar(g["pf"], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], fmt="-o", ms=5, capsize=3,
+                            lw=1.3, color=palette[p], label=POLICY_LABEL.get(p, p))
+        row[0].set_ylabel(label)
+    for ax, tracker in zip(axes[0], trackers):
+        ax.set_title(f"tracker: {tracker}", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("measured pf")
+    _legend(axes[0][-1], title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
+    return _save(fig, stem)
+
+
+def verdict_heatmap(panels: List[Tuple[str, pd.DataFrame, pd.DataFrame]], title: str, stem: Path) -> List[Path]:
+    """One heatmap per panel (title, verdicts: interpretation x claim, cell texts of the same shape),
+    coloured by verdict; an empty verdict (claim not tested there) is left blank."""
+    colours = {FAILS: "#d6604d", UNCLEAR: "#d9d9d9", HOLDS: "#4dac26"}
+    code = {v: i for i, v in enumerate(colours)}
+    heights = [len(v) + 1.5 for _, v, _ in panels]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(11, 0.42 * sum(heights) + 1.5), squeeze=False,
+                             gridspec_kw={"height_ratios": heights})
+    for ax, (name, verdicts, texts) in zip(axes[:, 0], panels):
+        values = verdicts.apply(lambda s: s.map(code)).astype(float)
+        sns.heatmap(values, mask=values.isna(), cmap=ListedColormap(list(colours.values())), vmin=-0.5,
+                    vmax=len(colours) - 0.5, annot=texts.to_numpy(), fmt="", cbar=False, linewidths=1,
+                    linecolor="white", annot_kws={"fontsize": 7.5}, ax=ax)
+        ax.set_title(name, fontsize=10, loc="left")
+        ax.set(xlabel="", ylabel="")
+        ax.tick_params(axis="y", rotation=0, labelsize=8)
+        ax.tick_params(axis="x", labelsize=8, top=True, labeltop=True, bottom=False, labelbottom=False)
+    handles = [Patch(color=c, label=v) for v, c in colours.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
     return _save(fig, stem)
