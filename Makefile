@@ -38,7 +38,7 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 	$(MAKE) venv VENV=$(CLUSTER_VENV) EXTRAS=dev,ray,tune
 	$(CLUSTER_VENV)/bin/python -m pytest -q -m cluster
 
-figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
+figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming), then Fig. 3-6 and claims.md in outputs/figures
 	$(BIN)/python -m museum_lab.engine.warm
 	@for e in $(EXPERIMENTS); do \
 	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \

@@ -12,8 +12,10 @@ from pathlib import Path
 
 from conftest import finish_cli, start_cli
 
+from museum_lab.config import compose
 from museum_lab.jobs import records
 
+CONF = Path(compose.CONF_DIR)
 SWEEP = ["-m", "hydra/launcher=basic", "name=new", "episodes=1", "steps=300"]
 
 
@@ -27,7 +29,8 @@ def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
     page = done.stdout
     assert "powered by Hydra" not in page  # not the stock page
     for needed in ("museum problem", "-m ", "+experiment=", "force=true", "dry_run=true", "--cfg job",
-                   "tracker: base_tracker, conditional, parker, pure, weighted", f"Results: {tmp_path}/<name>/",
+                   f"tracker: {', '.join(sorted(['base_tracker', *(f.stem for f in (CONF / 'tracker').glob('*.yaml'))]))}",
+                   f"Results: {tmp_path}/<name>/",
                    "MUSEUM_LAB_OUTPUTS", "python -m museum_lab.figures"):
         assert needed in page, needed
 
