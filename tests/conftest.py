@@ -120,3 +120,13 @@ def _run_kernel_fixture():
 @pytest.fixture(scope="session", name="episode_metrics")
 def _episode_metrics_fixture():
     return episode_metrics
+
+
+@pytest.fixture(scope="session", name="start_cli")
+def _start_cli_fixture():
+    return start_cli
+
+
+@pytest.fixture(scope="session", name="finish_cli")
+def _finish_cli_fixture():
+    return finish_cli

@@ -7,7 +7,7 @@ drive_force, robot_pairs, boundary_force, step_robot, move_targets, finish). The
 reference states plainly is what the engine does cleverly: sensing robot by robot rather than
 target by target through a neighbour grid, every robot's observable grids recomputed every step,
 G recomputed eagerly, grid indices by division. On the same random streams the two agree bit
-for bit (tests/test_kernel_vs_reference.py).
+for bit (tests/engine/test_kernel_vs_reference.py).
 """
 
 from __future__ import annotations

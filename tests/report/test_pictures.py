@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import compose_cfg
 from omegaconf import OmegaConf
 from PIL import Image
 
@@ -20,17 +19,20 @@ from museum_lab.config.validate import to_schema
 
 
 
-def make_job(outputs: Path, name: str, *overrides: str) -> Path:
-    """A complete job directory as a sweep writes it (config, episodes, arrays, summary)."""
-    cfg = compose_cfg(*overrides, f"name={name}")
-    c = to_schema(cfg)
-    res = run(c, progress=False)
-    job = outputs / name / ",".join(overrides)
-    records.write_job(job, c, res.episodes, res.summary, res.arrays, res.wall_s)
-    (job / ".hydra").mkdir()
-    OmegaConf.save(cfg, job / ".hydra" / "config.yaml", resolve=True)
-    return job
+@pytest.fixture(scope="session")  # a helper over session fixtures
+def make_job(compose_cfg):
+    def make_job_(outputs: Path, name: str, *overrides: str) -> Path:
+        """A complete job directory as a sweep writes it (config, episodes, arrays, summary)."""
+        cfg = compose_cfg(*overrides, f"name={name}")
+        c = to_schema(cfg)
+        res = run(c, progress=False)
+        job = outputs / name / ",".join(overrides)
+        records.write_job(job, c, res.episodes, res.summary, res.arrays, res.wall_s)
+        (job / ".hydra").mkdir()
+        OmegaConf.save(cfg, job / ".hydra" / "config.yaml", resolve=True)
+        return job
 
+    return make_job_
 
 SEARCH = ("world=search", "targets=doors", "search_policy=shared", "episodes=2", "steps=500")
 
@@ -44,7 +46,7 @@ def test_animate_cli_writes_a_small_gif(tmp_path, capsys):
     assert "20 frames (every 20 of 400 steps)" in capsys.readouterr().out
 
 
-def test_stored_trajectory_equals_rerun_of_the_first_episode(tmp_path):
+def test_stored_trajectory_equals_rerun_of_the_first_episode(make_job, tmp_path):
     stored = trajectory.from_job(make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20", "episode_offset=3"))
     rerun = trajectory.from_job(make_job(tmp_path, "s", *SEARCH, "episode_offset=3"), every=20)
     assert stored.robots.shape == (25, 4, 3) and stored.has_memory
@@ -53,7 +55,7 @@ def test_stored_trajectory_equals_rerun_of_the_first_episode(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def tiny_outputs(tmp_path_factory):
+def tiny_outputs(make_job, tmp_path_factory):
     outputs = tmp_path_factory.mktemp("pictures_outputs")
     for pref in ("0.0", "0.5"):
         make_job(outputs, "search_memory", *SEARCH, f"targets.preference={pref}", "metrics.trajectory_every=25")

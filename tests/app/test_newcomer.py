@@ -10,7 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import finish_cli, start_cli
 
 from museum_lab.config import compose
 from museum_lab.jobs import records
@@ -23,7 +22,7 @@ def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
 
 
-def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
+def test_help_says_what_the_app_does_its_groups_and_where_results_go(finish_cli, start_cli, tmp_path):
     done = finish_cli(start_cli(["--help"], tmp_path))
     assert done.returncode == 0, done.stderr
     page = done.stdout
@@ -35,7 +34,7 @@ def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
         assert needed in page, needed
 
 
-def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path):
+def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     first = finish_cli(start_cli([*SWEEP, "seed=0,1"], out))
     assert first.returncode == 0, first.stderr

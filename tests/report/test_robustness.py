@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab.config import compose
 from museum_lab.engine.warm import warm
@@ -46,7 +45,7 @@ def test_robustness_experiments_compose_to_the_intended_jobs():
 
 
 @pytest.fixture(scope="module")
-def tiny_map(tmp_path_factory) -> Path:
+def tiny_map(finish_cli, start_cli, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("outputs")
     warm()
     procs = [start_cli([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", *extra, "-m"], out)

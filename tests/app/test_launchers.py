@@ -1,13 +1,12 @@
 """Launchers are config only: the same tiny sweep under submitit_local gives byte-identical episode
 tables to joblib's and resumes the same way; the SLURM launcher config composes against the
-plugin's schema. (Ray and Optuna need their own venv: tests/test_cluster.py, `make test-cluster`.)"""
+plugin's schema. (Ray and Optuna need their own venv: tests/report/test_cluster.py, `make test-cluster`.)"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab import app
 from museum_lab.config import compose
@@ -24,7 +23,7 @@ def episode_tables(outputs: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def sweeps(tmp_path_factory):
+def sweeps(finish_cli, start_cli, tmp_path_factory):
     root = tmp_path_factory.mktemp("launchers")
     procs = {name: start_cli(sweep("0.2,0.45", *extra), root / name)
              for name, extra in [("joblib", []), ("submitit", ["hydra/launcher=submitit_local"])]}
@@ -41,7 +40,7 @@ def test_submitit_local_matches_joblib(sweeps):
     assert "sweep done: 2 jobs, 2 computed, 0 skipped" in done["submitit"].stdout
 
 
-def test_submitit_local_resumes_and_prints_a_summary(sweeps):
+def test_submitit_local_resumes_and_prints_a_summary(finish_cli, start_cli, sweeps):
     root, _ = sweeps
     before = episode_tables(root / "submitit")
     again = finish_cli(start_cli(sweep("0.2,0.45,0.5", "hydra/launcher=submitit_local"), root / "submitit"))

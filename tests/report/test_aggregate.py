@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import finish_cli, start_cli
 from omegaconf import OmegaConf
 from scipy import stats
 
@@ -24,7 +23,7 @@ from museum_lab.report import aggregate, figures
 from museum_lab.report.stats import lincomb
 from museum_lab.engine.warm import warm
 
-CONF = Path(__file__).resolve().parent.parent / "conf"
+CONF = Path(__file__).resolve().parents[2] / "conf"
 EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange", "museum"]
 EPISODES, STEPS = 2, 300
 
@@ -44,7 +43,7 @@ def n_jobs(experiment: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
+def tiny(finish_cli, start_cli, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("outputs")
     warm()  # compile once here, so the three CLIs below load the cache instead of each compiling
     # One process per experiment at once; the basic launcher avoids starting worker pools for 0.01 s jobs.

@@ -9,7 +9,6 @@ import itertools
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import compose_cfg, finish_cli, start_cli
 
 from museum_lab.config import schema
 from museum_lab.jobs import run
@@ -21,12 +20,15 @@ SEARCH = ("world=search", "targets=doors", "search_policy=shared", "targets.stay
 SCENARIOS = {"tracking": (), "searching": SEARCH}
 
 
-def results(*overrides: str) -> run.Results:
-    return run.run(to_schema(compose_cfg(*overrides, "steps=400", "progress=false")))
+@pytest.fixture(scope="session")  # a helper over session fixtures
+def results(compose_cfg):
+    def results_(*overrides: str) -> run.Results:
+        return run.run(to_schema(compose_cfg(*overrides, "steps=400", "progress=false")))
 
+    return results_
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
-def test_same_config_and_seed_give_identical_episodes(scenario):
+def test_same_config_and_seed_give_identical_episodes(results, scenario):
     a, b = (results(*SCENARIOS[scenario], "episodes=3", "seed=7") for _ in range(2))
     pd.testing.assert_frame_equal(a.episodes, b.episodes, check_exact=True)
     for name in a.arrays:
@@ -34,7 +36,7 @@ def test_same_config_and_seed_give_identical_episodes(scenario):
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
-def test_splitting_episodes_over_jobs_gives_the_same_rows(scenario):
+def test_splitting_episodes_over_jobs_gives_the_same_rows(results, scenario):
     whole = results(*SCENARIOS[scenario], "episodes=4", "seed=3")
     parts = [results(*SCENARIOS[scenario], "episodes=2", f"episode_offset={k}", "seed=3") for k in (0, 2)]
     joined = pd.concat([p.episodes for p in parts], ignore_index=True)
@@ -43,7 +45,7 @@ def test_splitting_episodes_over_jobs_gives_the_same_rows(scenario):
         assert np.array_equal(whole.arrays[name], np.concatenate([p.arrays[name] for p in parts]))
 
 
-def test_different_master_seeds_give_different_streams():
+def test_different_master_seeds_give_different_streams(results):
     a, b = results("episodes=3", "seed=0"), results("episodes=3", "seed=1")
     assert not set(a.episodes["seed"]) & set(b.episodes["seed"])
     metrics = [m for m in schema.METRIC_NAMES if m in a.episodes.columns]
@@ -62,7 +64,7 @@ SWEEP = ["-m", "tracker=pure,conditional", "episodes=3", "steps=400"]
 LAUNCHERS = {"basic": ["hydra/launcher=basic"], "joblib": []}  # joblib (2 workers) is the default
 
 
-def test_basic_and_joblib_launchers_write_identical_results(tmp_path):
+def test_basic_and_joblib_launchers_write_identical_results(results, finish_cli, start_cli, tmp_path):
     started = {name: start_cli([*SWEEP, *extra], tmp_path / name) for name, extra in LAUNCHERS.items()}
     for name, proc in started.items():
         done = finish_cli(proc)

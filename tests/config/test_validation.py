@@ -16,7 +16,6 @@ from dataclasses import fields, is_dataclass
 
 import numpy as np
 import pytest
-from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import HydraException
 
 from museum_lab.config import schema
@@ -168,15 +167,18 @@ BAD = {
 }
 
 
-def rejection(overrides) -> str:
-    """The error a Python caller gets, with Hydra's OmegaConf cause (which carries key and type)."""
-    with pytest.raises((HydraException, ConfigError)) as info:
-        to_schema(compose_cfg(*overrides))
-    e = info.value
-    return f"{e}\n{e.__cause__ or ''}"
+@pytest.fixture(scope="session")  # a helper over session fixtures
+def rejection(compose_cfg):
+    def rejection_(overrides) -> str:
+        """The error a Python caller gets, with Hydra's OmegaConf cause (which carries key and type)."""
+        with pytest.raises((HydraException, ConfigError)) as info:
+            to_schema(compose_cfg(*overrides))
+        e = info.value
+        return f"{e}\n{e.__cause__ or ''}"
 
+    return rejection_
 
-def test_plain_names_are_accepted():
+def test_plain_names_are_accepted(compose_cfg):
     for name in ("tracking_goodrange", "run-2", "v1.5", "_scratch", "A" * 100):
         assert to_schema(compose_cfg(f"name={name}")).name == name
 
@@ -185,11 +187,11 @@ def test_the_reserved_name_is_the_figures_folder():
     assert FIGURES_DIR == aggregate.FIGURES_DIR
 
 
-def test_a_job_above_the_memory_limit_runs_when_the_limit_is_raised():
+def test_a_job_above_the_memory_limit_runs_when_the_limit_is_raised(compose_cfg):
     assert to_schema(compose_cfg("metrics.trajectory_every=1", "steps=100000000", "max_memory_gb=1000"))
 
 
-def test_the_memory_limit_is_not_part_of_what_a_job_simulates():
+def test_the_memory_limit_is_not_part_of_what_a_job_simulates(compose_cfg):
     """Not hashed, so results computed before the key existed, or under another limit, still count."""
     default, raised = to_schema(compose_cfg()), to_schema(compose_cfg("max_memory_gb=64"))
     assert records.config_hash(default) == records.config_hash(raised)
@@ -241,7 +243,7 @@ def test_extreme_numbers_anywhere_are_rejected_as_config_errors_or_pack():
     assert not escaped, "\n".join(escaped)
 
 
-def test_the_memory_estimate_covers_what_an_episode_allocates():
+def test_the_memory_estimate_covers_what_an_episode_allocates(compose_cfg):
     """memory_bytes counts at least every array kernel.new_state allocates, and not wildly more."""
     c = to_schema(compose_cfg("world.grid=71", "world.robots=20", "metrics.trajectory_every=10", "steps=1000"))
     allocated = sum(a.nbytes for part in kernel.new_state(params.pack(c), 0)
@@ -252,14 +254,14 @@ def test_the_memory_estimate_covers_what_an_episode_allocates():
 
 
 @pytest.mark.parametrize("case", list(BAD))
-def test_bad_input_is_rejected_naming_the_key_and_range(case):
+def test_bad_input_is_rejected_naming_the_key_and_range(rejection, case):
     overrides, expected = BAD[case]
     message = rejection(overrides)
     for part in expected:
         assert part in message, message
 
 
-def test_the_table_rows_are_bad_only_in_the_named_way():
+def test_the_table_rows_are_bad_only_in_the_named_way(compose_cfg):
     """Each row breaks one thing: the same config without its last override is valid."""
     for case, (overrides, _) in BAD.items():
         if len(overrides) > 1:
@@ -295,7 +297,7 @@ def _command(args):
 
 
 @pytest.fixture(scope="module")
-def cli_runs(tmp_path_factory):
+def cli_runs(finish_cli, start_cli, tmp_path_factory):
     """All command lines at once (each is an interpreter start-up), each with its own outputs root."""
     root = tmp_path_factory.mktemp("validation_cli")
     started = {case: (start_cli(_command(args), root / str(i)), root / str(i))

@@ -9,7 +9,6 @@ from typing import Dict
 
 import pytest
 import yaml
-from conftest import finish_cli, start_cli
 
 from museum_lab.config import compose
 from museum_lab.jobs import records, run, tree
@@ -21,7 +20,7 @@ def files(job: Path) -> Dict[str, bytes]:
     return {p.name: p.read_bytes() for p in [job / ".hydra" / "config.yaml", *(job / f for f in records.RESULT_FILES)]}
 
 
-def test_another_experiment_under_the_same_name_is_refused_naming_the_folder_unless_forced(tmp_path):
+def test_another_experiment_under_the_same_name_is_refused_naming_the_folder_unless_forced(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     job = out / "c" / "episodes=1,steps=300"  # the experiment is not part of the folder name
     first = finish_cli(start_cli(["+experiment=search_memory", "name=c", *TINY], out))
@@ -41,7 +40,7 @@ def test_another_experiment_under_the_same_name_is_refused_naming_the_folder_unl
     assert records.check(job).job.record["config_hash"] == records.config_hash(tracking)
 
 
-def test_a_sweep_is_refused_before_any_job_starts_when_one_folder_holds_another_config(tmp_path):
+def test_a_sweep_is_refused_before_any_job_starts_when_one_folder_holds_another_config(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     sweep = ["-m", "hydra/launcher=basic", "name=c", "seed=0,1", *TINY]
     first = finish_cli(start_cli(sweep, out))
@@ -62,7 +61,7 @@ def test_a_sweep_is_refused_before_any_job_starts_when_one_folder_holds_another_
     assert after == before, "no job may start (Hydra rewrites .hydra/ at job start)"
 
 
-def test_a_job_another_process_is_running_is_skipped_with_a_message(tmp_path):
+def test_a_job_another_process_is_running_is_skipped_with_a_message(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     job = out / "single" / "episodes=1,steps=300"
     with records.lock(job) as mine:
@@ -98,7 +97,7 @@ def obstacles(radius: float) -> str:
     return "[" + ",".join(f"[{0.3 + 0.25 * i:.2f},2.5,{radius}]" for i in range(18)) + "]"
 
 
-def test_a_sweep_over_long_overrides_runs_and_resumes(tmp_path):
+def test_a_sweep_over_long_overrides_runs_and_resumes(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     sweep = ["-m", "hydra/launcher=basic", "name=long", *TINY, f"world.obstacles={obstacles(0.1)},{obstacles(0.12)}"]
     first = finish_cli(start_cli(sweep, out))

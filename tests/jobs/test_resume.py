@@ -21,7 +21,6 @@ from typing import List
 
 import pandas as pd
 import pytest
-from conftest import compose_cfg, finish_cli, start_cli
 
 from museum_lab import app
 from museum_lab.config import schema
@@ -65,7 +64,7 @@ def tiny():
     return c, run.run(c)
 
 
-def test_run_takes_a_validated_config_not_a_raw_dictconfig():
+def test_run_takes_a_validated_config_not_a_raw_dictconfig(compose_cfg):
     with pytest.raises(TypeError, match="validated MuseumConfig"):
         run.run(compose_cfg("episodes=1", "steps=10"))
 
@@ -207,7 +206,7 @@ SWEEP = ["-m", "hydra/launcher=basic", "name=resume", "tracker.good_range=0.3,0.
          "episodes=2", "steps=300"]
 
 
-def test_rerun_computes_only_missing_jobs_and_force_recomputes_all(tmp_path):
+def test_rerun_computes_only_missing_jobs_and_force_recomputes_all(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     first = finish_cli(start_cli(SWEEP, out))
     assert first.returncode == 0, first.stderr
@@ -245,7 +244,7 @@ VERDICT = ["-m", "hydra/launcher=basic", "name=verdict", "episodes=2", "steps=30
            "seed=" + ",".join(str(s) for s in range(len(SPOILED) + 1))]
 
 
-def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_complete(tmp_path):
+def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_complete(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     first = finish_cli(start_cli(VERDICT, out))
     assert first.returncode == 0, first.stderr
@@ -286,7 +285,7 @@ KILLED = ["-m", "hydra/launcher=basic", "+experiment=tracking_goodrange", "episo
 
 
 @pytest.mark.slow
-def test_sigkilled_sweep_leaves_nothing_that_looks_complete_and_rerun_finishes_the_rest(tmp_path):
+def test_sigkilled_sweep_leaves_nothing_that_looks_complete_and_rerun_finishes_the_rest(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     sweep = out / "tracking_goodrange"
     proc = start_cli(KILLED, out)
@@ -340,7 +339,7 @@ def session(pgid: int) -> List[int]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="lists processes through /proc")
-def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_completes_after(tmp_path):
+def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_completes_after(start_cli, tmp_path):
     out = tmp_path / "outputs"
     sweep = out / "tracking_goodrange"
     proc = start_cli(["-m", "+experiment=tracking_goodrange", "episodes=3", "steps=2000000"], out,
@@ -370,7 +369,7 @@ def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_complet
 
 
 @pytest.mark.slow
-def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(tmp_path):
+def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(start_cli, tmp_path):
     out = tmp_path / "outputs"
     job = ["name=long", "episodes=4", "steps=150000000"]  # some 2 min here: over run.LONG_JOB_S on any machine
     first = start_cli(job, out)

@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab.jobs import records
 
@@ -26,7 +25,7 @@ def one_line(done: subprocess.CompletedProcess) -> str:
     return done.stderr.strip()
 
 
-def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(tmp_path):
+def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(finish_cli, start_cli, tmp_path):
     conf, out = tmp_path / "my_conf", tmp_path / "outputs"
     (conf / "tracker").mkdir(parents=True)
     (conf / "tracker" / "broken.yaml").write_text("defaults: [conditional]\nname: broken\ngood_range: [0.4\n")
@@ -36,7 +35,7 @@ def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(tmp_path):
     assert list(out.iterdir()) == []
 
 
-def test_zero_joblib_workers_are_refused_naming_the_key_before_the_sweep_starts(tmp_path):
+def test_zero_joblib_workers_are_refused_naming_the_key_before_the_sweep_starts(finish_cli, start_cli, tmp_path):
     out = tmp_path / "outputs"
     done = finish_cli(start_cli(["-m", "hydra.launcher.n_jobs=0", *TINY], out))
     assert done.returncode == 2
@@ -75,7 +74,7 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
 
 
 @pytest.mark.parametrize("launcher", ["parallel", "basic"])
-def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(tmp_path, launcher):
+def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(finish_cli, start_cli, tmp_path, launcher):
     out = tmp_path / "outputs"
     proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=2000000", "seed=1,2,3"],
                      out, start_new_session=True)

@@ -1,13 +1,12 @@
 """Config groups: every YAML composes into the schema; a typo key, a wrong type or an impossible
 value is rejected with a message naming the key, in Python (plain dicts here, composed overrides in
-tests/test_validation.py) and on the command line, before any simulation (no result file written)."""
+tests/config/test_validation.py) and on the command line, before any simulation (no result file written)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-from conftest import compose_cfg, finish_cli, start_cli
 from hydra.errors import MissingConfigException
 
 from museum_lab import app
@@ -24,7 +23,7 @@ def override_for(rel: Path) -> str:
 
 
 @pytest.mark.parametrize("rel", GROUP_FILES, ids=str)
-def test_every_group_option_composes_into_the_schema(rel):
+def test_every_group_option_composes_into_the_schema(compose_cfg, rel):
     try:
         cfg = compose_cfg(override_for(rel))
     except MissingConfigException as e:
@@ -37,7 +36,7 @@ def test_every_group_option_composes_into_the_schema(rel):
         assert getattr(c, group).name == rel.stem  # the option's own values, not the default's
 
 
-def test_primary_config_composes_into_the_schema():
+def test_primary_config_composes_into_the_schema(compose_cfg):
     assert isinstance(to_schema(compose_cfg()), schema.MuseumConfig)
 
 
@@ -61,7 +60,7 @@ CLI_BAD = {
 
 
 @pytest.fixture(scope="module")
-def cli_rejections(tmp_path_factory):
+def cli_rejections(finish_cli, start_cli, tmp_path_factory):
     """Both bad command lines at once (each is an interpreter start-up), each with its own outputs root."""
     root = tmp_path_factory.mktemp("cli_rejections")
     started = {case: (start_cli([*args, "steps=100", "episodes=1"], root / str(i)), root / str(i))

@@ -5,7 +5,6 @@ skip."""
 from __future__ import annotations
 
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab.report import tune
 
@@ -14,7 +13,7 @@ pytestmark = pytest.mark.cluster
 SWEEP = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.2,0.45"]
 
 
-def test_ray_launcher_matches_joblib(tmp_path):
+def test_ray_launcher_matches_joblib(finish_cli, start_cli, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_ray_launcher", reason="needs .[ray]: make test-cluster")
     ray = start_cli(SWEEP + ["hydra/launcher=ray", "+hydra.launcher.ray.init.num_cpus=2",
                              "+hydra.launcher.ray.init.include_dashboard=false", "-m"], tmp_path / "ray")
@@ -26,7 +25,7 @@ def test_ray_launcher_matches_joblib(tmp_path):
     assert len(tables[1]) == 2 and tables[0] == tables[1]
 
 
-def test_optuna_study_persists_resumes_and_reports(tmp_path):
+def test_optuna_study_persists_resumes_and_reports(finish_cli, start_cli, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_optuna_sweeper", reason="needs .[tune]: make test-cluster")
     optuna = pytest.importorskip("optuna")
     args = ["+experiment=tune_goodrange", "episodes=2", "steps=300", "hydra.sweeper.n_trials=4", "-m"]

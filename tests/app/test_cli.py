@@ -8,13 +8,12 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import finish_cli, start_cli
 
 from museum_lab.config.schema import METRIC_NAMES
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
+def short_run(finish_cli, start_cli, tmp_path_factory):
     outputs = tmp_path_factory.mktemp("cli_outputs")
     return finish_cli(start_cli(["episodes=2", "steps=500"], outputs)), outputs
 
