@@ -16,7 +16,9 @@ import contextlib
 import dataclasses
 import enum
 import fcntl
+import functools
 import hashlib
+import importlib.metadata
 import json
 import math
 import os
@@ -86,6 +88,7 @@ def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
         raise
 
 
+@functools.lru_cache(maxsize=None)  # a process runs the code it loaded: one lookup serves all its jobs
 def _git_commit() -> Optional[str]:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
@@ -96,9 +99,6 @@ def _git_commit() -> Optional[str]:
 
 
 def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
-    import hydra
-    import numba
-
     from .. import __version__
 
     return {
@@ -107,8 +107,9 @@ def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
         "git_commit": _git_commit(),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "numba": numba.__version__,
-        "hydra": hydra.__version__,
+        # The installed versions, read without importing numba into a process that only writes records.
+        "numba": importlib.metadata.version("numba"),
+        "hydra": importlib.metadata.version("hydra-core"),
         "seed": c.seed,
         "episodes": [c.episode_offset, c.episode_offset + c.episodes],
         "wall_s": round(wall_s, 3),
