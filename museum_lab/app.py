@@ -6,8 +6,9 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, List, Optional
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -17,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
+from .config.schema import MuseumConfig
 from .config.validate import ConfigError, to_schema
 from .jobs import records, tree
 
@@ -54,16 +56,34 @@ class Preflight(Callback):
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             to_schema(config)  # other sweepers choose values as they go
             return
-        jobs = compose.sweep_job_overrides(config)
-        for overrides in jobs:
+        jobs = sweep_jobs(config)
+        for job in jobs:
+            records.claim(job.dir, job.config)
+        print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+
+
+@dataclass
+class SweepJob:
+    overrides: List[str]
+    composed: DictConfig  # as the launcher composes it, `hydra` node included
+    config: MuseumConfig  # validated
+    dir: Path
+
+
+def sweep_jobs(master: DictConfig) -> List[SweepJob]:
+    """Every job of a basic sweep, composed and validated; a ConfigError names the failing job."""
+    sweep = compose.Sweep(master)
+    out = []
+    with compose.session():
+        for overrides in sweep.jobs:
             try:
-                job = compose.compose(overrides, hydra_config=True)
+                job = sweep.config(overrides)
                 c = to_schema(job)
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
                 raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
-            records.claim(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c)
-        print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+            out.append(SweepJob(overrides, job, c, Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir)))
+    return out
 
 
 def _compose_error(e: Exception) -> str:

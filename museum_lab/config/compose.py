@@ -1,11 +1,13 @@
 """The one place that turns conf/ into configs: compose a command line's config, expand a sweep
-into its jobs' override lists, and type them. Hydra's private sweep expansion is used here only."""
+into its jobs' override lists and compose each job as its launcher would, and type them. Hydra's
+private sweep expansion and override application are used here only."""
 
 from __future__ import annotations
 
 import contextlib
+import copy
 from pathlib import Path
-from typing import Iterator, List, Sequence
+from typing import Dict, Iterator, List, Sequence, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -17,8 +19,9 @@ CONF_DIR = str(Path(__file__).resolve().parent.parent.parent / "conf")
 
 
 @contextlib.contextmanager
-def _hydra() -> Iterator[None]:
-    """Hydra's compose API, initialised on conf/ unless a running app already did."""
+def session() -> Iterator[None]:
+    """Hydra's compose API, initialised on conf/ unless a running app (or an enclosing session)
+    already did; initialising costs ~0.05 s, so a caller composing many configs holds one."""
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
@@ -34,7 +37,7 @@ def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictCo
     """The config `python -m museum_lab <overrides>` composes (with its `hydra` node if asked)."""
     from hydra import compose as hydra_compose
 
-    with _hydra():
+    with session():
         return hydra_compose(config_name="config", overrides=list(overrides), return_hydra_config=hydra_config)
 
 
@@ -60,3 +63,55 @@ def sweep_job_overrides(cfg: DictConfig) -> List[List[str]]:
 def sweep_jobs(overrides: Sequence[str]) -> List[List[str]]:
     """The jobs `python -m museum_lab <overrides> -m` would run, as override lists."""
     return sweep_job_overrides(compose(overrides, hydra_config=True))
+
+
+def multirun_config(overrides: Sequence[str]) -> DictConfig:
+    """The sweep's own config (its `hydra` node included), as `python -m museum_lab <overrides> -m`
+    composes it before its sweeper expands the jobs; Hydra's command line adds `hydra.mode` so."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    with session():
+        return GlobalHydra.instance().hydra.compose_config(
+            "config", [*overrides, "hydra.mode=MULTIRUN"], run_mode=RunMode.MULTIRUN)
+
+
+class Sweep:
+    """A basic sweep's jobs, each composed as its launcher composes it (`load_sweep_config`: the
+    job's config with its `hydra` node) at a fraction of the cost: Hydra composes once per
+    combination of config-group choices (0.1-0.2 s each), and a job's plain `key=value` overrides
+    are applied to a copy with the function Hydra itself applies them with after composing."""
+
+    def __init__(self, master: DictConfig) -> None:
+        self.master = master
+        self.jobs = sweep_job_overrides(master)
+        self._composed: Dict[Tuple[str, ...], DictConfig] = {}
+
+    def config(self, job: Sequence[str]) -> DictConfig:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
+        from hydra.core.global_hydra import GlobalHydra
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        with session():
+            loader = GlobalHydra.instance().config_loader()
+            if self.master.hydra.searchpath:  # groups may come from there: only a full compose sees them
+                return loader.load_sweep_config(self.master, list(job))
+            parser = OverridesParser.create()
+            parsed = parser.parse_overrides(list(job))
+            # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
+            group = [loader.repository.group_exists(o.key_or_group) and not isinstance(o.value(), dict)
+                     for o in parsed]
+            choices = tuple(o.input_line for o, g in zip(parsed, group) if g)
+            if choices not in self._composed:
+                self._composed[choices] = loader.load_sweep_config(self.master, list(choices))
+            cfg = copy.deepcopy(self._composed[choices])
+            ConfigLoaderImpl._apply_overrides_to_config([o for o, g in zip(parsed, group) if not g], cfg)
+            every = parser.parse_overrides([*self.master.hydra.overrides.hydra, *job])
+            task = [o for o in every if not o.is_hydra_override()]
+            cfg.hydra.overrides.hydra = [o.input_line for o in every if o.is_hydra_override()]
+            cfg.hydra.overrides.task = [o.input_line for o in task]
+            dirname = cfg.hydra.job.config.override_dirname
+            cfg.hydra.job.override_dirname = get_overrides_dirname(
+                overrides=task, exclude_keys=dirname.exclude_keys, item_sep=dirname.item_sep,
+                kv_sep=dirname.kv_sep)
+            return cfg
