@@ -60,11 +60,6 @@ def sweep_job_overrides(cfg: DictConfig) -> List[List[str]]:
     return [list(job) for batch in batches for job in batch]
 
 
-def sweep_jobs(overrides: Sequence[str]) -> List[List[str]]:
-    """The jobs `python -m museum_lab <overrides> -m` would run, as override lists."""
-    return sweep_job_overrides(compose(overrides, hydra_config=True))
-
-
 def multirun_config(overrides: Sequence[str]) -> DictConfig:
     """The sweep's own config (its `hydra` node included), as `python -m museum_lab <overrides> -m`
     composes it before its sweeper expands the jobs; Hydra's command line adds `hydra.mode` so."""
@@ -74,6 +69,11 @@ def multirun_config(overrides: Sequence[str]) -> DictConfig:
     with session():
         return GlobalHydra.instance().hydra.compose_config(
             "config", [*overrides, "hydra.mode=MULTIRUN"], run_mode=RunMode.MULTIRUN)
+
+
+def sweep_jobs(overrides: Sequence[str]) -> List[List[str]]:
+    """The jobs `python -m museum_lab <overrides> -m` would run, as override lists."""
+    return sweep_job_overrides(multirun_config(overrides))
 
 
 class Sweep:

@@ -13,6 +13,7 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from ..config import compose
+from ..config.validate import to_schema
 from ..jobs import records
 from . import aggregate
 
@@ -47,10 +48,10 @@ def experiment_scale(experiment: str) -> Tuple[int, int]:
 def expected_jobs(experiment: str, episodes: int, steps: int) -> Dict[str, str]:
     """config_hash -> swept overrides, for every job `+experiment=NAME episodes=.. steps=.. -m` runs."""
     base = [f"+experiment={experiment}", f"episodes={episodes}", f"steps={steps}"]
-    out = {}
-    for overrides in compose.sweep_jobs(base):
-        out[records.config_hash(compose.load(overrides))] = ",".join(o for o in overrides if o not in base)
-    return out
+    with compose.session():
+        sweep = compose.Sweep(compose.multirun_config(base))
+        return {records.config_hash(to_schema(sweep.config(overrides))): ",".join(o for o in overrides if o not in base)
+                for overrides in sweep.jobs}
 
 
 def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = None,
@@ -58,7 +59,7 @@ def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = 
     default_episodes, default_steps = experiment_scale(experiment)
     episodes, steps = episodes or default_episodes, steps or default_steps
     jobs = agg.jobs[agg.jobs["experiment"] == experiment] if len(agg.jobs) else agg.jobs
-    # Composing costs ~0.15 s per job: skip it when there is nothing to match.
+    # Composing costs ~0.15 s per combination of group choices: skip it when there is nothing to match.
     expected = expected_jobs(experiment, episodes, steps) if len(jobs) else {}
     jobs = jobs[jobs["config_hash"].isin(expected)] if len(jobs) else jobs
     table = agg.episodes[(agg.episodes["experiment"] == experiment)
