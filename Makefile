@@ -37,11 +37,10 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 	$(MAKE) venv VENV=$(CLUSTER_VENV) EXTRAS=dev,ray,tune
 	$(CLUSTER_VENV)/bin/python -m pytest -q -m cluster
 
-figures: $(STAMP)  ## run the paper's three sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
-	$(BIN)/python -m museum_lab.engine.warm
-	@for e in $(EXPERIMENTS); do \
-	  $(BIN)/python -m museum_lab +experiment=$$e $(SMALL) -m || exit $$?; \
-	done
+# The sweeps run from one process on one pool of workers, each as `python -m museum_lab +experiment=E
+# $(SMALL) -m` would run it (same job folders and files): one start-up and one pool instead of one per sweep.
+figures: $(STAMP)  ## run the paper's sweeps (resuming) and rebuild Fig. 3-5 in outputs/figures
+	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(EXPERIMENTS)) $(SMALL)
 	$(BIN)/python -m museum_lab.figures $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)

@@ -1,26 +1,35 @@
 """The Hydra application: a thin `@hydra.main` around `run.run`, plus the callback that checks a
-whole sweep and warms the numba cache before any job starts."""
+whole sweep and warms the numba cache before any job starts.
+
+A basic sweep on the default launcher (`python -m museum_lab ... -m`, and `python -m
+museum_lab.sweep` for several) runs on `jobs.batch.Pool` instead of Hydra's launcher: the same
+job folders and files, without Hydra composing and setting up every job in a worker. Each job is
+composed by `compose.Sweep` and written at its start as the launcher and Hydra's `run_job` write
+it (`_start`); every other command line is Hydra's app as before."""
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, List, Optional
+from typing import Any, Iterable, Iterator, List, Optional, Sequence
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
-from hydra.errors import ConfigCompositionException
-from omegaconf import DictConfig, OmegaConf
+from hydra.errors import ConfigCompositionException, HydraException
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.schema import MuseumConfig
 from .config.validate import ConfigError, to_schema
-from .jobs import records, tree
+from .jobs import batch, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
 
@@ -56,10 +65,7 @@ class Preflight(Callback):
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             to_schema(config)  # other sweepers choose values as they go
             return
-        jobs = sweep_jobs(config)
-        for job in jobs:
-            records.claim(job.dir, job.config)
-        print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
+        _checked(config)
 
 
 @dataclass
@@ -84,6 +90,15 @@ def sweep_jobs(master: DictConfig) -> List[SweepJob]:
                 raise ConfigError(f"{_compose_error(e)}  [sweep job: {' '.join(overrides)}]") from None
             out.append(SweepJob(overrides, job, c, Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir)))
     return out
+
+
+def _checked(master: DictConfig) -> List[SweepJob]:
+    """A basic sweep's jobs, every one validated and allowed into its folder, before any runs."""
+    jobs = sweep_jobs(master)
+    for job in jobs:
+        records.claim(job.dir, job.config)
+    print(f"[{master.name}] {len(jobs)} jobs validated", flush=True)
+    return jobs
 
 
 def _compose_error(e: Exception) -> str:
@@ -111,10 +126,7 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
             computed += 1
         else:
             skipped += 1
-    n = computed + skipped + running + failed
-    return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
-            f"{f', {running} running elsewhere' if running else ''}"
-            f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
+    return batch.summary_text(computed, skipped, running, failed, time.time() - t0)
 
 
 def _or_exit(check) -> None:
@@ -139,25 +151,11 @@ def execute(cfg: DictConfig) -> Optional[dict]:
     job_dir = Path(HydraConfig.get().runtime.output_dir)
     label = f"[{c.name}] {HydraConfig.get().job.override_dirname or 'default'}"
     with records.lock(job_dir) as mine:
-        if not mine:
-            print(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped",
-                  flush=True)
-            return None
-        if not c.force:
-            status = records.check(job_dir, c)
-            if status.complete:
-                print(f"{label}: complete, skipped", flush=True)
-                return status.job.record["summary"]
-            if records.has_results(job_dir):
-                print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
-        from .jobs.run import run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
-
-        records.clear_results(job_dir)
+        verdict = batch.resume(job_dir, c, label, mine)
+        if not verdict.run:
+            return verdict.summary
         t0 = time.perf_counter()
-        res = run(c)
-        records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
-        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s", flush=True)
-        return res.summary
+        return batch.record(job_dir, run.run(c), label, time.perf_counter() - t0)
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
@@ -168,5 +166,102 @@ def main(cfg: DictConfig) -> float:
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
+# -- the pool path: basic sweeps on the default launcher, without Hydra's per-job set-up -----------
+POOL_LAUNCHER = "parallel"  # conf/hydra/launcher/parallel.yaml, the default: joblib's settings, our pool
+
+
+def on_pool(master: DictConfig) -> bool:
+    """Whether a sweep (composed by `compose.multirun_config`) runs on the pool: a basic sweep on
+    the default launcher that asks for nothing of Hydra's job set-up the pool does not do alike."""
+    h = master.hydra
+    return ("BasicSweeper" in str(h.sweeper._target_) and h.runtime.choices.get("hydra/launcher") == POOL_LAUNCHER
+            and set(h.callbacks or {}) == {"preflight"} and not h.job.chdir and not h.job.env_set
+            and not h.job.env_copy)
+
+
+def _start(job: SweepJob, num: int) -> None:
+    """What the joblib launcher and Hydra's `run_job` do before a job's task, in their order:
+    number the job, set its output dir, configure its logging, save its configs and overrides."""
+    from hydra.core.utils import _save_config, configure_log
+
+    cfg = job.composed
+    with open_dict(cfg):
+        cfg.hydra.job.id = f"{cfg.hydra.job.name}_{num}"
+        cfg.hydra.job.num = num
+        cfg.hydra.runtime.output_dir = os.path.abspath(job.dir)
+    HydraConfig.instance().set_config(cfg)
+    job.dir.mkdir(parents=True, exist_ok=True)
+    configure_log(cfg.hydra.job_logging, cfg.hydra.verbose)
+    if cfg.hydra.output_subdir is not None:
+        out = job.dir / str(cfg.hydra.output_subdir)
+        task = copy.deepcopy(cfg)
+        with read_write(task), open_dict(task):
+            del task["hydra"]
+        _save_config(task, "config.yaml", out)
+        _save_config(HydraConfig.instance().cfg, "hydra.yaml", out)
+        _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
+
+
+def run_sweeps(masters: Iterable[DictConfig]) -> int:
+    """Run basic sweeps on one pool, in order: each sweep is validated and claimed in full before
+    its jobs are submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
+    pool = batch.Pool()
+    with compose.session():
+        for master in masters:
+            jobs: List[SweepJob] = []
+            _or_exit(lambda: jobs.extend(_checked(master)))
+            sweep_dir = Path(master.hydra.sweep.dir)
+            sweep_dir.mkdir(parents=True, exist_ok=True)
+            OmegaConf.save(master, sweep_dir / "multirun.yaml")  # as Hydra's basic sweeper does
+            pool.add(master.name, [batch.Job(j.dir, j.config, f"[{j.config.name}] "
+                                             f"{j.composed.hydra.job.override_dirname or 'default'}",
+                                             functools.partial(_start, j, num)) for num, j in enumerate(jobs)],
+                     master.hydra.launcher.n_jobs)
+    return 0 if pool.wait() else 1
+
+
+def _pool_master(argv: Sequence[str]) -> Optional[DictConfig]:
+    """The sweep a command line asks for when the pool runs it: `-m` and overrides only, no other
+    Hydra flag, composing (whatever it raises, Hydra's app raises and reports alike) to a sweep
+    `on_pool`."""
+    flags = [a for a in argv if a.startswith("-")]
+    if not flags or any(f not in ("-m", "--multirun") for f in flags):
+        return None
+    try:
+        master = compose.multirun_config([a for a in argv if not a.startswith("-")])
+    except Exception:
+        return None
+    return master if on_pool(master) else None
+
+
 def cli() -> None:
-    main()
+    """`python -m museum_lab`: a plain basic sweep on the default launcher runs on the pool, all
+    else (single runs, other launchers and sweepers, --cfg, --help, errors) is Hydra's app."""
+    master = _pool_master(sys.argv[1:])
+    if master is None:
+        main()
+    else:
+        sys.exit(run_sweeps([master]))
+
+
+def sweeps_main(argv: Sequence[str]) -> int:
+    """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
+    sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool."""
+    if any(a.startswith("-") for a in argv):
+        _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
+    shared = [a for a in argv if not a.startswith("+experiment=")]
+    experiments = [[a] for a in argv if a.startswith("+experiment=")] or [[]]
+
+    def masters() -> Iterator[DictConfig]:
+        for experiment in experiments:
+            overrides = [*experiment, *shared]
+            try:
+                master = compose.multirun_config(overrides)
+            except HydraException as e:
+                _exit(_compose_error(e))
+            if not on_pool(master):
+                _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
+                      f"`python -m museum_lab {' '.join(overrides)} -m`")
+            yield master
+
+    return run_sweeps(masters())

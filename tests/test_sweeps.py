@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from museum_lab.config import compose
-from museum_lab.jobs import run
+from museum_lab.jobs import records, run
 
 
 @pytest.mark.parametrize("overrides", [
@@ -59,3 +66,165 @@ def test_a_group_only_an_added_search_path_holds_is_composed_too(tmp_path):
         (tmp_path / "site").mkdir(exist_ok=True)
         (tmp_path / "site" / f"{option}.yaml").write_text(f"# @package _global_\nseed: {seed}\n")
     composed_alike([f"hydra.searchpath=[file://{tmp_path}]", "+site=a,b", "steps=300"])
+
+
+# -- the pool path writes what Hydra's launchers write ---------------------------------------------
+SWEEP = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.45", "-m"]
+LAUNCHERS = {"pool": [], "joblib": ["hydra/launcher=joblib"], "basic": ["hydra/launcher=basic"]}
+
+
+def _cli(args, outputs: Path, cwd: Path) -> subprocess.Popen:
+    """The CLI writing into `outputs`, all runs from one working directory (hydra.yaml records it)."""
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(outputs))
+    return subprocess.Popen([sys.executable, "-m", "museum_lab", *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _tree(root: Path) -> dict:
+    """Every file under `root` (locks aside) -> its bytes, the root itself written as ROOT."""
+    return {str(p.relative_to(root)): p.read_bytes().replace(str(root).encode(), b"ROOT")
+            for p in sorted(root.rglob("*")) if p.is_file() and p.name != records.LOCK_FILE}
+
+
+def _launcher_free(text: bytes) -> dict:
+    """A hydra.yaml or multirun.yaml without what names the launcher (and the job id it gives)."""
+    cfg = yaml.safe_load(text)
+    h = cfg["hydra"]
+    del h["launcher"], h["runtime"]["choices"]["hydra/launcher"], h["job"]["id"]
+    h["overrides"]["hydra"] = [o for o in h["overrides"]["hydra"] if not o.startswith("hydra/launcher=")]
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def launched(tmp_path_factory):
+    root = tmp_path_factory.mktemp("launched")
+    procs = {name: _cli([*SWEEP[:-1], *extra, "-m"], root / name, root) for name, extra in LAUNCHERS.items()}
+    done = {name: p.communicate(timeout=300) + (p.returncode,) for name, p in procs.items()}
+    for name, (out, err, code) in done.items():
+        assert code == 0, f"{name}: {err}"
+    return {name: (_tree(root / name), done[name][0]) for name in LAUNCHERS}
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "basic"])
+def test_the_pool_writes_the_job_directories_hydra_launchers_write(launched, launcher):
+    pool, hydra = launched["pool"][0], launched[launcher][0]
+    assert sorted(pool) == sorted(hydra) and len([f for f in pool if f.endswith("episodes.csv")]) == 2
+    for name in pool:
+        if name.endswith(("hydra.yaml", "multirun.yaml")):
+            assert _launcher_free(pool[name]) == _launcher_free(hydra[name]), name
+        elif name.endswith(records.SUMMARY_FILE):
+            ours, theirs = json.loads(pool[name]), json.loads(hydra[name])
+            for record in (ours, theirs):
+                del record["provenance"]["wall_s"], record["provenance"]["finished"]
+            assert ours == theirs, name
+        else:  # episodes.csv, arrays.npz, .hydra/config.yaml and overrides.yaml, museum_lab.log
+            assert pool[name] == hydra[name], name
+
+
+def test_the_pool_says_what_hydra_jobs_say(launched):
+    def said(out: str) -> list:
+        return sorted(line for line in out.splitlines() if line.startswith("[tracking_goodrange]")
+                      and not line.endswith(" s"))
+
+    pool, joblib = launched["pool"][1], launched["joblib"][1]
+    assert said(pool) == said(joblib) == ["[tracking_goodrange] 2 jobs validated"]
+    assert "[HYDRA]" in joblib and "[HYDRA]" not in pool  # the pool ran it, not Hydra's launcher
+    assert "sweep done: 2 jobs, 2 computed, 0 skipped" in pool
+
+
+def test_several_sweeps_on_one_pool_write_what_each_sweep_writes_alone(tmp_path):
+    small = ["episodes=2", "steps=300"]
+    experiments = ["tracking_algorithms", "tracking_goodrange"]
+    together = subprocess.run([sys.executable, "-m", "museum_lab.sweep", *(f"+experiment={e}" for e in experiments),
+                               *small], cwd=tmp_path, env=dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "one")),
+                              capture_output=True, text=True, timeout=300)
+    alone = [_cli([f"+experiment={e}", *small, "-m"], tmp_path / "each", tmp_path) for e in experiments]
+    for p in alone:
+        assert p.communicate(timeout=300) and p.returncode == 0
+    assert together.returncode == 0, together.stderr
+    assert _tree(tmp_path / "one").keys() == _tree(tmp_path / "each").keys()
+    for name, data in _tree(tmp_path / "one").items():
+        if not name.endswith(records.SUMMARY_FILE):  # provenance times differ
+            assert data == _tree(tmp_path / "each")[name], name
+    for e, n in zip(experiments, (4, 5)):
+        assert f"[{e}] sweep done: {n} jobs, {n} computed, 0 skipped" in together.stdout
+
+
+def test_a_sweep_the_pool_cannot_run_is_refused_naming_the_command_that_can(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "museum_lab.sweep", "+experiment=tracking_goodrange",
+                           "hydra/launcher=basic"], cwd=tmp_path, capture_output=True, text=True,
+                          env=dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path)), timeout=120)
+    assert done.returncode == 2 and "python -m museum_lab +experiment=tracking_goodrange hydra/launcher=basic -m" \
+        in done.stderr, done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+class Inline:
+    """An executor running each piece when submitted, recording what it was given."""
+
+    def __init__(self):
+        self.pieces = []
+
+    def submit(self, fn, *args):
+        import concurrent.futures
+
+        self.pieces.append(args)
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as e:
+            future.set_exception(e)
+        return future
+
+
+def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is_sent(tmp_path, monkeypatch, capsys):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
+    executor = Inline()
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
+    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert sorted(first for _, first, _ in executor.pieces) == [0, 0, 0, 1, 1, 1, 2, 2, 2]  # 3 jobs x 3 pieces
+    jobs = sorted(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
+    assert len(jobs) == 3 and all(records.check(j).complete for j in jobs)
+
+    def no_worker(workers):
+        raise AssertionError("a worker was asked for")
+
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(no_worker))
+    capsys.readouterr()
+    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert capsys.readouterr().out.count("complete, skipped") == 3
+
+    (jobs[1] / records.SUMMARY_FILE).unlink()
+    executor = Inline()
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
+    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert {c.tracker.good_range for c, _, _ in executor.pieces} == {0.35}
+    assert "sweep done: 3 jobs, 1 computed, 2 skipped" in capsys.readouterr().out
+
+
+def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_code_says_so(tmp_path, monkeypatch,
+                                                                                          capsys):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    def episodes(c, first, count):
+        if c.tracker.good_range == 0.35 and first > 0:  # a later piece: earlier ones of the job succeeded
+            raise RuntimeError("worker lost")
+        return real(c, first, count)
+
+    real = run.episodes
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(run, "episodes", episodes)
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
+    assert app.run_sweeps([compose.multirun_config(sweep)]) == 1
+    out, err = capsys.readouterr()
+    assert "tracker.good_range=0.35: failed: RuntimeError: worker lost" in err
+    assert "sweep done: 3 jobs, 2 computed, 0 skipped, 1 incomplete" in out
+    verdicts = {d.name.rsplit("=", 1)[1]: records.check(d).complete
+                for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir()}
+    assert verdicts == {"0.3": True, "0.35": False, "0.4": True}

@@ -4,8 +4,9 @@ or `config.validate.to_schema` make one from overrides or a composed config).
 
 A job's episodes can also be run in pieces (`episodes`, e.g. on several worker processes) and put
 together afterwards (`assemble`): the tables are the same bytes as one `run`, since every episode
-depends on (seed, index) only. pandas and scipy load only where the tables are made, so a worker
-that only runs episodes imports numpy and the kernel alone."""
+depends on (seed, index) only. Each library loads where it is used: the kernel (numba) where
+episodes run, pandas and scipy where tables are made, so a pool's workers never import pandas and
+the process assembling their tables never imports numba."""
 
 from __future__ import annotations
 
@@ -18,7 +19,6 @@ from typing import TYPE_CHECKING, Dict, Optional, Sequence
 import numpy as np
 
 from ..config.schema import METRIC_NAMES, MuseumConfig
-from ..engine import kernel
 from ..model.params import episode_seed, pack
 
 if TYPE_CHECKING:
@@ -74,6 +74,8 @@ def _progress(c: MuseumConfig):
 
 def episodes(c: MuseumConfig, first: int, count: int, bar=None) -> Episodes:
     """Run episodes [first, first + count) of the validated config `c`."""
+    from ..engine import kernel
+
     p = pack(c)
     t0 = time.perf_counter()
     seeds, metrics, visits, memory = [], [], [], []
