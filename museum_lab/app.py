@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import copy
 import functools
+import hashlib
+import importlib.metadata
+import json
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -202,46 +206,134 @@ def _start(job: SweepJob, num: int) -> None:
         _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
 
 
-def run_sweeps(masters: Iterable[DictConfig]) -> int:
-    """Run basic sweeps on one pool, in order: each sweep is validated and claimed in full before
-    its jobs are submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
-    pool = batch.Pool()
+@dataclass
+class _Plan:
+    """What the pool needs of one sweep."""
+    name: str
+    n_jobs: Any  # hydra.launcher.n_jobs
+    jobs: List[batch.Job]
+
+
+def _label(c: MuseumConfig, override_dirname: str) -> str:
+    return f"[{c.name}] {override_dirname or 'default'}"
+
+
+def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
+    """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
+    basic sweeper writes it, and the plan remembered for the next run of the same command line."""
+    jobs: List[SweepJob] = []
+    _or_exit(lambda: jobs.extend(_checked(master)))
+    sweep_dir = Path(master.hydra.sweep.dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(master, sweep_dir / "multirun.yaml")
+    _remember(overrides, master, jobs)
+    return _Plan(master.name, master.hydra.launcher.n_jobs,
+                 [batch.Job(j.dir, j.config, _label(j.config, j.composed.hydra.job.override_dirname),
+                            functools.partial(_start, j, num)) for num, j in enumerate(jobs)])
+
+
+# -- remembered plans: a sweep whose jobs are all complete and whose inputs are unchanged needs no
+# Hydra composition (0.1-0.2 s per group combination) to be skipped.
+PLANS_DIR = ".plans"  # under the outputs root, one file per sweep command line
+_OTHER_RESOLVER = re.compile(rb"\$\{(?!ml_outputs:|ml_dirname:)[\w.]+:")  # ${oc.env:..}, ${now:..}
+
+
+def _plan_file(overrides: Sequence[str]) -> Path:
+    key = hashlib.sha256(json.dumps(list(overrides)).encode()).hexdigest()[:16]
+    return Path(OUTPUTS_DIR) / PLANS_DIR / f"{key}.json"
+
+
+def _inputs(overrides: Sequence[str]) -> Optional[str]:
+    """A digest of all that composing a sweep reads: the command line, conf/, this package's
+    sources, Hydra's and OmegaConf's versions, the outputs root and the working directory. None
+    when the command line or conf/ call another resolver: what it returns is not in the digest."""
+    conf = sorted(p for p in Path(CONF_DIR).rglob("*") if p.is_file())
+    files = conf + sorted(Path(__file__).parent.rglob("*.py"))
+    texts = [p.read_bytes() for p in files]
+    if any(_OTHER_RESOLVER.search(t) for t in [*(o.encode() for o in overrides), *texts[:len(conf)]]):
+        return None
+    versions = [importlib.metadata.version(d) for d in ("hydra-core", "omegaconf")]
+    digest = hashlib.sha256(json.dumps([list(overrides), OUTPUTS_DIR, os.getcwd(), sys.version, versions]).encode())
+    for path, text in zip(files, texts):
+        digest.update(f"\0{path}\0".encode())
+        digest.update(text)
+    return digest.hexdigest()
+
+
+def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[SweepJob]) -> None:
+    inputs = _inputs(overrides)
+    if inputs is None:
+        return
+    plan = {"inputs": inputs, "name": master.name, "n_jobs": master.hydra.launcher.n_jobs,
+            "jobs": [{"dir": str(j.dir), "overrides": j.overrides, "config": records.config_dict(j.config),
+                      "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]}
+    path = _plan_file(overrides)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(plan))  # a torn file is no valid JSON: it is composed afresh
+
+
+def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
+    """The remembered plan of this command line if its inputs are unchanged and every job is
+    complete for its config (then nothing will run and nothing needs composing); else None."""
+    inputs = _inputs(overrides)
+    try:
+        plan = json.loads(_plan_file(overrides).read_text())
+        if inputs is None or plan["inputs"] != inputs:
+            return None
+        jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not all(not c.force and records.check(d, c).complete for d, c, _ in jobs):
+        return None
+    print(f"[{plan['name']}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
+    return _Plan(plan["name"], plan["n_jobs"], [batch.Job(d, c, j["label"], functools.partial(
+        _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])
+
+
+def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
+    """A recalled job found incomplete when it came to run (changed within the last moments):
+    compose it after all, and start it as a planned one."""
     with compose.session():
-        for master in masters:
-            jobs: List[SweepJob] = []
-            _or_exit(lambda: jobs.extend(_checked(master)))
-            sweep_dir = Path(master.hydra.sweep.dir)
-            sweep_dir.mkdir(parents=True, exist_ok=True)
-            OmegaConf.save(master, sweep_dir / "multirun.yaml")  # as Hydra's basic sweeper does
-            pool.add(master.name, [batch.Job(j.dir, j.config, f"[{j.config.name}] "
-                                             f"{j.composed.hydra.job.override_dirname or 'default'}",
-                                             functools.partial(_start, j, num)) for num, j in enumerate(jobs)],
-                     master.hydra.launcher.n_jobs)
+        cfg = compose.Sweep(compose.multirun_config(overrides)).config(job)
+    _start(SweepJob(job, cfg, to_schema(cfg), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir)), num)
+
+
+def run_sweeps(plans: Iterable[_Plan]) -> int:
+    """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
+    submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
+    pool = batch.Pool()
+    for plan in plans:
+        pool.add(plan.name, plan.jobs, plan.n_jobs)
     return 0 if pool.wait() else 1
 
 
-def _pool_master(argv: Sequence[str]) -> Optional[DictConfig]:
-    """The sweep a command line asks for when the pool runs it: `-m` and overrides only, no other
-    Hydra flag, composing (whatever it raises, Hydra's app raises and reports alike) to a sweep
-    `on_pool`."""
+def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:
+    """The overrides of a command line that is `-m` and overrides only, no other Hydra flag."""
     flags = [a for a in argv if a.startswith("-")]
     if not flags or any(f not in ("-m", "--multirun") for f in flags):
         return None
+    return [a for a in argv if not a.startswith("-")]
+
+
+def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
+    """The plan of the sweep these overrides ask for, None if it does not compose (Hydra's app
+    then raises and reports it alike, whatever it is) or is not `on_pool`."""
     try:
-        master = compose.multirun_config([a for a in argv if not a.startswith("-")])
+        master = compose.multirun_config(overrides)
     except Exception:
         return None
-    return master if on_pool(master) else None
+    return _planned(overrides, master) if on_pool(master) else None
 
 
 def cli() -> None:
     """`python -m museum_lab`: a plain basic sweep on the default launcher runs on the pool, all
     else (single runs, other launchers and sweepers, --cfg, --help, errors) is Hydra's app."""
-    master = _pool_master(sys.argv[1:])
-    if master is None:
+    overrides = _multirun_overrides(sys.argv[1:])
+    plan = None if overrides is None else _recalled(overrides) or _pool_plan(overrides)
+    if plan is None:
         main()
     else:
-        sys.exit(run_sweeps([master]))
+        sys.exit(run_sweeps([plan]))
 
 
 def sweeps_main(argv: Sequence[str]) -> int:
@@ -252,9 +344,13 @@ def sweeps_main(argv: Sequence[str]) -> int:
     shared = [a for a in argv if not a.startswith("+experiment=")]
     experiments = [[a] for a in argv if a.startswith("+experiment=")] or [[]]
 
-    def masters() -> Iterator[DictConfig]:
+    def plans() -> Iterator[_Plan]:
         for experiment in experiments:
             overrides = [*experiment, *shared]
+            recalled = _recalled(overrides)
+            if recalled is not None:
+                yield recalled
+                continue
             try:
                 master = compose.multirun_config(overrides)
             except HydraException as e:
@@ -262,6 +358,6 @@ def sweeps_main(argv: Sequence[str]) -> int:
             if not on_pool(master):
                 _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
                       f"`python -m museum_lab {' '.join(overrides)} -m`")
-            yield master
+            yield _planned(overrides, master)
 
-    return run_sweeps(masters())
+    return run_sweeps(plans())

@@ -81,9 +81,13 @@ def _cli(args, outputs: Path, cwd: Path) -> subprocess.Popen:
 
 
 def _tree(root: Path) -> dict:
-    """Every file under `root` (locks aside) -> its bytes, the root itself written as ROOT."""
+    """Every file under `root` -> its bytes, the root itself written as ROOT; locks and the pool's
+    remembered plans aside."""
+    from museum_lab.app import PLANS_DIR
+
     return {str(p.relative_to(root)): p.read_bytes().replace(str(root).encode(), b"ROOT")
-            for p in sorted(root.rglob("*")) if p.is_file() and p.name != records.LOCK_FILE}
+            for p in sorted(root.rglob("*")) if p.is_file() and p.name != records.LOCK_FILE
+            and PLANS_DIR not in p.relative_to(root).parts}
 
 
 def _launcher_free(text: bytes) -> dict:
@@ -185,7 +189,7 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
     sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
     executor = Inline()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
-    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert app.sweeps_main(sweep) == 0
     assert sorted(first for _, first, _ in executor.pieces) == [0, 0, 0, 1, 1, 1, 2, 2, 2]  # 3 jobs x 3 pieces
     jobs = sorted(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
     assert len(jobs) == 3 and all(records.check(j).complete for j in jobs)
@@ -195,13 +199,13 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
 
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(no_worker))
     capsys.readouterr()
-    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert app.sweeps_main(sweep) == 0
     assert capsys.readouterr().out.count("complete, skipped") == 3
 
     (jobs[1] / records.SUMMARY_FILE).unlink()
     executor = Inline()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
-    assert app.run_sweeps([compose.multirun_config(sweep)]) == 0
+    assert app.sweeps_main(sweep) == 0
     assert {c.tracker.good_range for c, _, _ in executor.pieces} == {0.35}
     assert "sweep done: 3 jobs, 1 computed, 2 skipped" in capsys.readouterr().out
 
@@ -221,10 +225,64 @@ def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_co
     monkeypatch.setattr(run, "episodes", episodes)
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
     sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
-    assert app.run_sweeps([compose.multirun_config(sweep)]) == 1
+    assert app.sweeps_main(sweep) == 1
     out, err = capsys.readouterr()
     assert "tracker.good_range=0.35: failed: RuntimeError: worker lost" in err
     assert "sweep done: 3 jobs, 2 computed, 0 skipped, 1 incomplete" in out
     verdicts = {d.name.rsplit("=", 1)[1]: records.check(d).complete
                 for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir()}
     assert verdicts == {"0.3": True, "0.35": False, "0.4": True}
+
+
+@pytest.mark.parametrize("experiment", ["search_memory", "tracking_algorithms", "tracking_goodrange"])
+def test_a_config_is_rebuilt_from_its_record_as_it_was(experiment):
+    for job in compose.sweep_jobs([f"+experiment={experiment}", "world.obstacles=[[1.0,1.0,0.2]]"]):
+        c = compose.load(job)
+        again = records.config_from_dict(json.loads(json.dumps(records.config_dict(c))))
+        assert again == c and records.config_hash(again) == records.config_hash(c)
+
+
+# -- remembered plans -------------------------------------------------------------------------------
+def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_path, monkeypatch, capsys):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.3,0.4"]
+    assert app.sweeps_main(sweep) == 0
+
+    def refused(*args, **kwargs):
+        raise AssertionError("asked for Hydra or a worker")
+
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(refused))
+    monkeypatch.setattr(compose, "multirun_config", refused)
+    capsys.readouterr()
+    assert app.sweeps_main(sweep) == 0
+    out = capsys.readouterr().out
+    assert "2 jobs validated (unchanged since they ran)" in out and out.count("complete, skipped") == 2
+    assert "sweep done: 2 jobs, 0 computed, 2 skipped" in out
+
+    job = next(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
+    (job / records.EPISODES_FILE).unlink()  # one job incomplete: the sweep is composed and checked again
+    with pytest.raises(AssertionError, match="asked for Hydra"):
+        app.sweeps_main(sweep)
+
+
+def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchanged(tmp_path, monkeypatch):
+    import shutil
+
+    from museum_lab import app
+
+    conf = tmp_path / "conf"
+    shutil.copytree(compose.CONF_DIR, conf)
+    monkeypatch.setattr(app, "CONF_DIR", str(conf))
+    sweep = ["+experiment=tracking_goodrange"]
+    before = app._inputs(sweep)
+    assert before == app._inputs(list(sweep)) and before != app._inputs([*sweep, "steps=300"])
+    (conf / "tracker" / "conditional.yaml").write_text((conf / "tracker" / "conditional.yaml").read_text() + "\n")
+    edited = app._inputs(sweep)
+    assert edited != before
+    monkeypatch.chdir(tmp_path)
+    assert app._inputs(sweep) != edited  # the working directory is an input (relative outputs roots)
+    assert app._inputs([*sweep, "name=${oc.env:USER}"]) is None  # what another resolver returns is not known

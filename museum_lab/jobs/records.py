@@ -26,6 +26,7 @@ import platform
 import secrets
 import subprocess
 import time
+import typing
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Dict, Iterator, Optional
@@ -63,6 +64,26 @@ def config_dict(c: MuseumConfig) -> Dict[str, Any]:
         return v
 
     return plain(dataclasses.asdict(c))
+
+
+def config_from_dict(d: Dict[str, Any], cls: type = MuseumConfig) -> MuseumConfig:
+    """The config `config_dict` made `d` from, rebuilt as it was (enums from their names). No
+    validation: `d` is this package's own record of a config validated at the boundary."""
+    hints = _hints(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        kind, v = hints[f.name], d[f.name]
+        if dataclasses.is_dataclass(kind):
+            v = config_from_dict(v, kind)
+        elif isinstance(kind, type) and issubclass(kind, enum.Enum):
+            v = kind[v]
+        out[f.name] = v
+    return cls(**out)
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(cls: type) -> Dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
 def config_hash(c: MuseumConfig) -> str:
