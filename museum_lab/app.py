@@ -247,17 +247,12 @@ def _inputs(overrides: Sequence[str]) -> Optional[str]:
     """A digest of all that composing a sweep reads: the command line, conf/, this package's
     sources, Hydra's and OmegaConf's versions, the outputs root and the working directory. None
     when the command line or conf/ call another resolver: what it returns is not in the digest."""
-    conf = sorted(p for p in Path(CONF_DIR).rglob("*") if p.is_file())
-    files = conf + sorted(Path(__file__).parent.rglob("*.py"))
-    texts = [p.read_bytes() for p in files]
-    if any(_OTHER_RESOLVER.search(t) for t in [*(o.encode() for o in overrides), *texts[:len(conf)]]):
+    files = tree.sources()
+    conf = [p.read_bytes() for p in files if p.suffix != ".py"]
+    if any(_OTHER_RESOLVER.search(t) for t in [*(o.encode() for o in overrides), *conf]):
         return None
     versions = [importlib.metadata.version(d) for d in ("hydra-core", "omegaconf")]
-    digest = hashlib.sha256(json.dumps([list(overrides), OUTPUTS_DIR, os.getcwd(), sys.version, versions]).encode())
-    for path, text in zip(files, texts):
-        digest.update(f"\0{path}\0".encode())
-        digest.update(text)
-    return digest.hexdigest()
+    return tree.digest(files, list(overrides), OUTPUTS_DIR, os.getcwd(), sys.version, versions)
 
 
 def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[SweepJob]) -> None:

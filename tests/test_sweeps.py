@@ -273,10 +273,11 @@ def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchan
     import shutil
 
     from museum_lab import app
+    from museum_lab.jobs import tree
 
     conf = tmp_path / "conf"
     shutil.copytree(compose.CONF_DIR, conf)
-    monkeypatch.setattr(app, "CONF_DIR", str(conf))
+    monkeypatch.setattr(tree, "CONF_DIR", str(conf))
     sweep = ["+experiment=tracking_goodrange"]
     before = app._inputs(sweep)
     assert before == app._inputs(list(sweep)) and before != app._inputs([*sweep, "steps=300"])
@@ -286,3 +287,33 @@ def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchan
     monkeypatch.chdir(tmp_path)
     assert app._inputs(sweep) != edited  # the working directory is an input (relative outputs roots)
     assert app._inputs([*sweep, "name=${oc.env:USER}"]) is None  # what another resolver returns is not known
+
+
+def test_figures_are_rebuilt_only_when_something_they_are_made_from_changed(tmp_path, monkeypatch, capsys):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+    from museum_lab.report import figures
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    assert app.sweeps_main(["+experiment=tracking_goodrange", "episodes=2", "steps=300"]) == 0
+    built = []
+    real = figures.build
+    monkeypatch.setattr(figures, "build", lambda *a, **k: built.append(a) or real(*a, **k))
+    args = ["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300", "--no-pictures"]
+
+    def rebuilt() -> bool:
+        before = len(built)
+        assert figures.main(args) == 0
+        return len(built) > before
+
+    assert rebuilt()
+    assert not rebuilt() and "up to date" in capsys.readouterr().out
+    job = next(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
+    summary = job / records.SUMMARY_FILE
+    os.utime(summary, ns=(summary.stat().st_atime_ns, summary.stat().st_mtime_ns + 1))  # a result replaced
+    assert rebuilt() and not rebuilt()
+    (tmp_path / "figures" / "fig5.png").unlink()  # what was built is gone
+    assert rebuilt() and not rebuilt()
+    args[3] = "3"  # other options (--episodes): other figures
+    assert rebuilt()

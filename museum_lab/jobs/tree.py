@@ -2,18 +2,23 @@
 
 A job directory is any directory holding `.hydra/config.yaml`; whether it is complete is
 `records.check`'s call. Dot directories and the figures stage's own folder are never jobs.
+
+What is made from the tree (the figures) can tell whether anything it was made from changed since
+(`Made`): the tree's files, conf/ and the package's sources, the options.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from pathlib import Path
-from typing import Iterable, List, Optional, Tuple
+from typing import Any, Iterable, List, Optional, Sequence, Tuple
 
 import yaml
 from omegaconf import OmegaConf
 
+from ..config.compose import CONF_DIR
 from . import records
 
 FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
@@ -75,3 +80,68 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[records.Job]:
         if all(OmegaConf.select(plain, k) == yaml.safe_load(v) for k, v in want):
             out.append(status.job)
     return sorted(out, key=lambda j: -j.config.episodes * j.config.steps)
+
+
+STAMP_FILE = ".inputs.json"  # in a folder of things made from the tree: what they were made from
+
+
+def sources() -> List[Path]:
+    """conf/ and the package's Python sources: what makes every config and every result."""
+    package = Path(__file__).resolve().parent.parent
+    return sorted(p for p in Path(CONF_DIR).rglob("*") if p.is_file()) + sorted(package.rglob("*.py"))
+
+
+def digest(files: Sequence[Path], *extra: Any) -> str:
+    """The files' bytes (with their paths) and `extra` (JSON), as one hash."""
+    h = hashlib.sha256(json.dumps(extra).encode())
+    for path in files:
+        h.update(f"\0{path}\0".encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+class Made:
+    """A folder of things made from the outputs tree with these options, and whether what it holds
+    is up to date: made since anything it was made from last changed. Its inputs are every file of
+    the tree (name, size and modification time: results are replaced, never edited in place) as it
+    was when this object was created, but the ones the folder itself made; conf/ and the sources;
+    the options. Locks, temp files, remembered plans and launcher logs (dot names) are no input,
+    jobs' `.hydra/` configs are."""
+
+    def __init__(self, outputs: Path, folder: Path, *options: Any) -> None:
+        self.folder = Path(folder)
+        self._files = []
+        for dirpath, dirnames, filenames in os.walk(os.path.abspath(outputs)):
+            dirnames[:] = sorted(d for d in dirnames if not d.startswith(".") or d == ".hydra")
+            for name in sorted(f for f in filenames if not f.startswith(".")):
+                path = os.path.join(dirpath, name)
+                st = os.stat(path)
+                self._files.append((path, st.st_size, st.st_mtime_ns))
+        self._rest = digest(sources(), options)
+
+    def up_to_date(self) -> bool:
+        stamped = _stamped(self.folder)
+        written = stamped.get("written", {})
+        try:
+            unchanged = all([(st := os.stat(p)).st_size, st.st_mtime_ns] == mark for p, mark in written.items())
+        except OSError:
+            return False
+        return unchanged and stamped.get("inputs") == self._inputs(written)
+
+    def stamp(self, written: Iterable[Path]) -> None:
+        """Record that the folder now holds `written`, made from the inputs."""
+        marks = {os.path.abspath(p): [(st := os.stat(p)).st_size, st.st_mtime_ns] for p in written}
+        (self.folder / STAMP_FILE).write_text(json.dumps({"inputs": self._inputs(marks), "written": marks}))
+
+    def _inputs(self, own: Iterable[str]) -> str:
+        own = set(own)
+        return hashlib.sha256(json.dumps([self._rest, [f for f in self._files if f[0] not in own]]).encode()
+                              ).hexdigest()
+
+
+def _stamped(folder: Path) -> dict:
+    try:
+        stamped = json.loads((Path(folder) / STAMP_FILE).read_text())
+        return stamped if isinstance(stamped, dict) and isinstance(stamped.get("written", {}), dict) else {}
+    except (OSError, ValueError):
+        return {}

@@ -15,7 +15,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
 
 import pandas as pd
 
-from ..jobs import records
+from ..jobs import records, tree
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, use_theme
 from .select import Selection, select
@@ -89,6 +89,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
+    if made.up_to_date():
+        print(f"{made.folder}: up to date (no result, source or option changed since it was built)")
+        return 0
     res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]
@@ -99,4 +103,5 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
     print("\n" + "\n".join(res["verdicts"]))
     print(f"\nwrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
+    made.stamp(res["written"])
     return 0
