@@ -7,6 +7,7 @@ geometry. Every error is a ConfigError whose message starts with the full key pa
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import fields, is_dataclass
@@ -66,7 +67,7 @@ def to_schema(cfg: Any) -> MuseumConfig:
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
     try:
-        merged = OmegaConf.merge(OmegaConf.structured(MuseumConfig), cfg)
+        merged = OmegaConf.merge(_schema(), cfg)
         obj = OmegaConf.to_object(merged)
     except OmegaConfBaseException as e:
         key = getattr(e, "full_key", None)
@@ -77,6 +78,12 @@ def to_schema(cfg: Any) -> MuseumConfig:
         raise ConfigError(f"{key or 'config'}: {msg}") from None
     validate(obj)
     return obj
+
+
+@functools.lru_cache(maxsize=None)
+def _schema() -> DictConfig:
+    """The schema as a structured config, built once (half of a `to_schema`): merging copies it."""
+    return OmegaConf.structured(MuseumConfig)
 
 
 def validate(c: MuseumConfig) -> None:
