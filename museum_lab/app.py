@@ -297,9 +297,12 @@ def run_sweeps(plans: Iterable[_Plan]) -> int:
     """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
     submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
     pool = batch.Pool()
-    for plan in plans:
-        pool.add(plan.name, plan.jobs, plan.n_jobs)
-    return 0 if pool.wait() else 1
+    try:
+        for plan in plans:
+            pool.add(plan.name, plan.jobs, plan.n_jobs)
+        return 0 if pool.wait() else 1
+    finally:
+        pool.close()
 
 
 def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:

@@ -12,9 +12,11 @@ episode (same seed), for
   scaled with it, memory grid kept at 10 x 10) and in the fixed 5 m arena, with the neighbour
   grid as chosen automatically and forced off/on,
 - cold compile (fresh MUSEUM_LAB_CACHE_DIR) and import + cache load, each in a new interpreter,
-- with `--full`: the paper's three sweeps end to end (warm + `python -m museum_lab
-  +experiment=X -m force=true` + figures, outputs in a temp dir), split into Hydra/start-up
-  overhead and job compute (the jobs' wall_s), with the parallel efficiency of the 2 workers.
+- with `--full`: `make figures` at paper scale (`python -m museum_lab.sweep` over the figures'
+  experiments, then `python -m museum_lab.figures`, outputs in a temp dir) into empty outputs and
+  again with nothing to do, and one sweep alone (`python -m museum_lab +experiment=X -m`): job
+  compute (the jobs' wall_s) against the overhead around it, start-up, figures and pictures, and
+  the goals of issue 12 as wall / allowed.
 
 No timing is asserted anywhere: speed targets are judged from this table (docs/performance.md).
 """
@@ -27,6 +29,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -41,7 +44,7 @@ from .config import compose as config_compose
 from .config.schema import MuseumConfig
 from .config.validate import validate
 from .engine import kernel, space
-from .jobs import records
+from .jobs import records, tree
 from .model import reference
 from .model.params import I, KernelParams, episode_seed, pack
 from .report.paper import POLICY_ORDER, TRACKER_ORDER
@@ -200,25 +203,32 @@ def bench_compile() -> Dict[str, Any]:
 
 
 def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
-    """Per job: compute seconds (metrics.json provenance) and start/end times (Hydra writes
-    .hydra/overrides.yaml when the job starts; metrics.json is the job's last write)."""
+    """Per job: compute seconds (metrics.json provenance), when it was handed to the workers (the
+    launcher writes .hydra/overrides.yaml as it starts a job) and when it ended (metrics.json is
+    its last write)."""
     jobs = []
     for summary in sweep_dir.glob("*/" + records.SUMMARY_FILE):
         job = summary.parent
-        wall = records.read_summary(job)["provenance"]["wall_s"]
-        jobs.append({"wall_s": wall, "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime,
-                     "end": summary.stat().st_mtime})
+        jobs.append({"wall_s": records.read_job(job).record["provenance"]["wall_s"],
+                     "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime, "end": summary.stat().st_mtime})
     return jobs
 
 
 def bench_full() -> Dict[str, Any]:
-    """`make figures` at paper scale into a temp outputs root: warm, the three sweeps (forced),
-    figures. Per sweep: wall; job compute (sum of the jobs' wall_s); the workers' span from the
-    first job start to the last job end, hence their parallel efficiency (compute / (2 x span));
-    start-up (launch to first job start: Hydra, preflight, warm, worker start); per-job overhead
-    (job duration minus its compute: Hydra's job set-up, config and record writing); and the
-    overhead in total (wall - compute / 2)."""
-    out: Dict[str, Any] = {"sweeps": {}}
+    """`make figures` at paper scale with a warm numba cache, three times into one temp outputs
+    root: empty (its sweeps on one pool, then the figures), with nothing to do, and with nothing to
+    do but its remembered plans deleted (every job composed, validated and checked: the planning
+    a first run pays too). Then `python -m museum_lab +experiment=tracking_goodrange -m` alone
+    into an empty root. Job compute is the jobs' own wall_s (the kernel's time, workers' first
+    cache load included); the rest of a command's wall time is overhead: start-up until the first
+    job is handed to the workers, the workers' idle or non-episode time between the first job
+    start and the last end (per job), and the figures."""
+    from . import app
+    from .report.figures import FIGURES
+
+    experiments = list(dict.fromkeys(f.experiment for f in FIGURES))  # as the Makefile's EXPERIMENTS
+    workers = int(config_compose.compose([], hydra_config=True).hydra.launcher.n_jobs)
+    out: Dict[str, Any] = {"experiments": experiments, "workers": workers}
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
         env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
 
@@ -228,31 +238,42 @@ def bench_full() -> Dict[str, Any]:
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             return time.perf_counter() - t0, w0
 
-        out["warm_s"] = run("museum_lab.engine.warm")[0]
-        for e in EXPERIMENTS:
-            wall, launched = run("museum_lab", f"+experiment={e}", "force=true", "progress=false", "-m")
-            jobs = _jobs(Path(tmp) / e)
-            compute = sum(j["wall_s"] for j in jobs)
-            first, last = min(j["start"] for j in jobs), max(j["end"] for j in jobs)
-            out["sweeps"][e] = {
-                "wall_s": wall, "jobs": len(jobs), "compute_s": compute, "workers_span_s": last - first,
-                "parallel_efficiency": compute / (2 * (last - first)), "startup_s": first - launched,
-                "job_overhead_s": statistics.mean(j["end"] - j["start"] - j["wall_s"] for j in jobs),
-                "overhead_s": wall - compute / 2}
-        out["figures_s"] = run("museum_lab.figures", "--outputs", tmp)[0]
-        out["figures_no_pictures_s"] = run("museum_lab.figures", "--outputs", tmp, "--no-pictures")[0]
-    sweeps = out["sweeps"].values()
-    compute = sum(s["compute_s"] for s in sweeps)
-    wall = sum(s["wall_s"] for s in sweeps)
-    out.update(total_s=out["warm_s"] + wall + out["figures_s"], sweeps_wall_s=wall,
-               compute_s=compute, overhead_s=wall - compute / 2,
-               overhead_fraction=(wall - compute / 2) / compute,
-               parallel_efficiency=compute / (2 * sum(s["workers_span_s"] for s in sweeps)))
+        sweeps = ["museum_lab.sweep", *(f"+experiment={e}" for e in experiments)]
+        figures = ["museum_lab.figures", "--outputs", tmp]
+        run("museum_lab.engine.warm")
+        wall, launched = run(*sweeps)
+        jobs = {e: _jobs(Path(tmp) / e) for e in experiments}
+        every = [j for js in jobs.values() for j in js]
+        compute = sum(j["wall_s"] for j in every)
+        first, last = min(j["start"] for j in every), max(j["end"] for j in every)
+        out["warm"] = {
+            "sweeps_s": wall, "figures_s": run(*figures)[0], "jobs": len(every), "compute_s": compute,
+            "startup_s": first - launched, "span_s": last - first, "span_efficiency": compute / (workers * (last - first)),
+            "job_overhead_s": (workers * (last - first) - compute) / len(every),
+            "per_experiment": {e: {"jobs": len(js), "compute_s": sum(j["wall_s"] for j in js)} for e, js in jobs.items()}}
+        out["unchanged"] = {"sweeps_s": run(*sweeps)[0], "figures_s": run(*figures)[0]}
+        shutil.rmtree(Path(tmp) / app.PLANS_DIR)
+        out["planning_s"] = run(*sweeps)[0]
+        (Path(tmp) / tree.FIGURES_DIR / tree.STAMP_FILE).unlink()
+        out["warm"]["figures_no_pictures_s"] = run(*figures, "--no-pictures")[0]
+    with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
+        env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
+        wall = run("museum_lab", "+experiment=tracking_goodrange", "-m")[0]
+        out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall,
+                            "compute_s": sum(j["wall_s"] for j in _jobs(Path(tmp) / "tracking_goodrange"))}
+    w = out["warm"]
+    w["total_s"] = w["sweeps_s"] + w["figures_s"]
+    w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
+    # issue 12's goals, as wall / allowed (met when <= 1)
+    out["goal_warm"] = w["total_s"] / (1.3 * w["compute_s"] / workers + 3)
+    out["unchanged"]["total_s"] = out["unchanged"]["sweeps_s"] + out["unchanged"]["figures_s"]
+    o = out["one_sweep"]
+    out["goal_one_sweep"] = o["wall_s"] / (1.3 * o["compute_s"] / workers + 2)
     return out
 
 
 # -- report --------------------------------------------------------------------------------------
-TARGETS = (  # (label, path into the results, limit, "max"/"min"), from issue 5
+TARGETS = (  # (label, path into the results, limit, "max"/"min"), from issues 5 and 12
     ("tracking kernel 3x9 conditional, ns/step",
      ("models", "tracking", "conditional", "kernel", "ns_per_step"), 150, "max"),
     ("search kernel 4x8 shared memory, ns/step",
@@ -261,9 +282,9 @@ TARGETS = (  # (label, path into the results, limit, "max"/"min"), from issue 5
     ("200x600 constant density, us/step", ("scaling_200x600_density_us",), 50, "max"),
     ("cold compile, s", ("compile", "cold_compile_s"), 8, "max"),
     ("import + cache load (kernel only), s", ("compile", "kernel_only", "total_s"), 0.6, "max"),
-    ("full reproduction, s", ("full", "total_s"), 15, "max"),
-    ("parallel efficiency", ("full", "parallel_efficiency"), 0.9, "min"),
-    ("Hydra overhead / compute", ("full", "overhead_fraction"), 0.2, "max"),
+    ("make figures warm / (1.3 x compute / workers + 3 s)", ("full", "goal_warm"), 1.0, "max"),
+    ("make figures with nothing to do, s", ("full", "unchanged", "total_s"), 3.0, "max"),
+    ("one sweep / (1.3 x compute / workers + 2 s)", ("full", "goal_one_sweep"), 1.0, "max"),
 )
 
 
@@ -351,17 +372,22 @@ def table(res: Dict[str, Any]) -> str:
                          f"load {c[key]['first_call_s']:.2f})")
     if "full" in res:
         f = res["full"]
-        lines += ["", "Full paper-scale reproduction (make figures, 2 workers)",
-                  f"  total {f['total_s']:.1f} s = warm {f['warm_s']:.1f} + sweeps {f['sweeps_wall_s']:.1f} "
-                  f"+ figures {f['figures_s']:.1f} ({f['figures_no_pictures_s']:.1f} with --no-pictures); "
-                  f"job compute {f['compute_s']:.1f} s, overhead "
-                  f"{f['overhead_s']:.1f} s ({100 * f['overhead_fraction']:.0f} % of compute), "
-                  f"parallel efficiency {f['parallel_efficiency']:.2f}"]
-        for e, s in f["sweeps"].items():
-            lines.append(f"  {e:20s} {s['jobs']:3d} jobs  wall {s['wall_s']:5.1f} s  compute "
-                         f"{s['compute_s']:5.1f} s  start-up {s['startup_s']:4.1f} s  span "
-                         f"{s['workers_span_s']:5.1f} s  efficiency {s['parallel_efficiency']:.2f}  "
-                         f"per-job overhead {s['job_overhead_s']:.2f} s")
+        w, u, o = f["warm"], f["unchanged"], f["one_sweep"]
+        lines += ["", f"make figures at paper scale, warm numba cache, {f['workers']} workers "
+                      f"({', '.join(f['experiments'])})",
+                  f"  empty outputs:    {w['total_s']:5.1f} s = sweeps {w['sweeps_s']:.1f} + figures "
+                  f"{w['figures_s']:.1f} ({w['figures_no_pictures_s']:.1f} with --no-pictures); {w['jobs']} jobs, "
+                  f"compute {w['compute_s']:.1f} s (ideal {w['compute_s'] / f['workers']:.1f} s), "
+                  f"efficiency {w['efficiency']:.2f}",
+                  f"    sweeps: start-up {w['startup_s']:.1f} s to the first job handed out, span "
+                  f"{w['span_s']:.1f} s (workers {100 * w['span_efficiency']:.0f} % in episodes), per-job "
+                  f"overhead {w['job_overhead_s']:.2f} s, after the last job {w['sweeps_s'] - w['startup_s'] - w['span_s']:.1f} s",
+                  f"    planning alone (compose, validate, check every job; nothing to run): {f['planning_s']:.1f} s",
+                  f"  nothing to do:    {u['total_s']:5.1f} s = sweeps {u['sweeps_s']:.1f} + figures {u['figures_s']:.1f}",
+                  f"  one sweep ({o['experiment']}, python -m museum_lab ... -m): {o['wall_s']:.1f} s, "
+                  f"compute {o['compute_s']:.1f} s"]
+        for e, x in w["per_experiment"].items():
+            lines.append(f"    {e:20s} {x['jobs']:3d} jobs  compute {x['compute_s']:5.1f} s")
     lines += ["", "Targets"]
     for t in res["targets"]:
         op = "<=" if t["kind"] == "max" else ">="

@@ -61,14 +61,17 @@ def test_table_renders_every_section():
            "compile": {"cold_compile_s": 9.0,
                        "kernel_only": {"import_s": 0.3, "first_call_s": 0.3, "total_s": 0.6},
                        "worker": {"import_s": 1.0, "first_call_s": 0.2, "total_s": 1.2}},
-           "full": {"total_s": 14.0, "warm_s": 0.6, "sweeps_wall_s": 12.0, "figures_s": 1.4,
-                    "figures_no_pictures_s": 1.0, "compute_s": 20.0, "overhead_s": 2.0,
-                    "overhead_fraction": 0.1, "parallel_efficiency": 0.95,
-                    "sweeps": {"search_memory": {"jobs": 18, "wall_s": 8.0, "compute_s": 14.0,
-                                                 "startup_s": 3.0, "job_overhead_s": 0.1,
-                                                 "workers_span_s": 7.5, "parallel_efficiency": 0.93}}}}
+           "full": {"experiments": ["search_memory"], "workers": 2, "planning_s": 1.5,
+                    "warm": {"total_s": 14.0, "sweeps_s": 11.0, "figures_s": 3.0, "figures_no_pictures_s": 2.0,
+                             "jobs": 18, "compute_s": 20.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
+                             "span_efficiency": 0.99, "job_overhead_s": 0.01,
+                             "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
+                    "unchanged": {"total_s": 2.0, "sweeps_s": 0.6, "figures_s": 1.4},
+                    "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0},
+                    "goal_warm": 0.8, "goal_one_sweep": 0.9}}
     res["targets"] = bench.check_targets(res)
     text = bench.table(res)
-    for heading in ("Kernel vs reference", "Scaling", "Compile and load", "Full paper-scale", "Targets"):
+    for heading in ("Kernel vs reference", "Scaling", "Compile and load", "make figures at paper scale", "Targets"):
         assert heading in text
     assert "met     tracking kernel" in text and "NOT met cold compile" in text
+    assert "met     make figures with nothing to do" in text

@@ -169,6 +169,9 @@ class Inline:
     def __init__(self):
         self.pieces = []
 
+    def shutdown(self, **how):
+        pass
+
     def submit(self, fn, *args):
         import concurrent.futures
 

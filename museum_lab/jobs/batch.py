@@ -97,12 +97,14 @@ def pieces(episodes: int, workers: int) -> List[int]:
 
 class Pool:
     def __init__(self) -> None:
+        self._executor = None
         self._futures: Dict[concurrent.futures.Future, _Running] = {}
         self.failed = 0
 
-    def add(self, name: str, jobs: Sequence[Job], workers: int) -> None:
+    def add(self, name: str, jobs: Sequence[Job], n_jobs: int) -> None:
         """Take each job's lock, decide whether it runs (`resume`) and submit the pieces of those
-        that do, without waiting for any; `wait` collects them."""
+        that do, without waiting for any; `wait` collects them. `n_jobs` counts workers as joblib
+        does (-1: one per CPU)."""
         sweep = _Sweep(name, time.time(), len(jobs))
         for job in jobs:
             lock = contextlib.ExitStack()
@@ -111,14 +113,17 @@ class Pool:
                 lock.close()
                 self._finish(sweep, "skipped" if verdict.summary is not None else "running")
                 continue
+            from joblib import effective_n_jobs  # here: a sweep with nothing to run never imports joblib
+
             job.start()
             c = job.config
+            workers = effective_n_jobs(n_jobs)
             counts = pieces(c.episodes, workers)
             running = _Running(job, sweep, lock, len(counts))
-            executor = self._pool(workers)
+            self._executor = self._pool(workers)
             first = c.episode_offset
             for count in counts:
-                self._futures[executor.submit(run.episodes, c, first, count)] = running
+                self._futures[self._executor.submit(run.episodes, c, first, count)] = running
                 first += count
 
     def wait(self) -> bool:
@@ -128,6 +133,12 @@ class Pool:
             for future in finished:
                 self._collect(self._futures.pop(future), future)
         return not self.failed
+
+    def close(self) -> None:
+        """Stop the workers, if any started. Idle ones are killed: ending them gracefully takes
+        ~0.5 s (numba's teardown), and they hold nothing that a kill could lose."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, kill_workers=True)
 
     @staticmethod
     def _pool(workers: int):
