@@ -148,12 +148,17 @@ def _exit(message: str) -> None:
     raise SystemExit(2) from None
 
 
+def _label(c: MuseumConfig, override_dirname: str) -> str:
+    """How the console names a job."""
+    return f"[{c.name}] {override_dirname or 'default'}"
+
+
 def execute(cfg: DictConfig) -> Optional[dict]:
     """One Hydra job: skip if complete for this exact config or being run by another process,
     else run and write atomically. Returns the summary, None when another process runs the job."""
     c = to_schema(cfg)
     job_dir = Path(HydraConfig.get().runtime.output_dir)
-    label = f"[{c.name}] {HydraConfig.get().job.override_dirname or 'default'}"
+    label = _label(c, HydraConfig.get().job.override_dirname)
     with records.lock(job_dir) as mine:
         verdict = batch.resume(job_dir, c, label, mine)
         if not verdict.run:
@@ -212,10 +217,6 @@ class _Plan:
     name: str
     n_jobs: Any  # hydra.launcher.n_jobs
     jobs: List[batch.Job]
-
-
-def _label(c: MuseumConfig, override_dirname: str) -> str:
-    return f"[{c.name}] {override_dirname or 'default'}"
 
 
 def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
