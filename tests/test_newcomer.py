@@ -10,12 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from conftest import finish_cli, start_cli
 
 from museum_lab.jobs import records
-
-SWEEP = ["-m", "hydra/launcher=basic", "name=new", "episodes=1", "steps=300"]
-
 
 def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
@@ -32,16 +30,18 @@ def test_help_says_what_the_app_does_its_groups_and_where_results_go(tmp_path):
         assert needed in page, needed
 
 
-def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path):
+@pytest.mark.parametrize("launcher", [["hydra/launcher=basic"], []], ids=["hydra", "pool"])
+def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_writing(tmp_path, launcher):
     out = tmp_path / "outputs"
-    first = finish_cli(start_cli([*SWEEP, "seed=0,1"], out))
+    sweep = ["-m", *launcher, "name=new", "episodes=1", "steps=300"]  # the default launcher: the pool
+    first = finish_cli(start_cli([*sweep, "seed=0,1"], out))
     assert first.returncode == 0, first.stderr
     finished = [line for line in first.stdout.splitlines() if " P = " in line]
     assert re.search(r"  \[1/2, ETA \d+:\d\d:\d\d\]$", finished[0]) and finished[1].endswith("  [2/2]"), finished
     (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
     before = tree(out)
 
-    dry = finish_cli(start_cli([*SWEEP, "seed=0,1,2", "dry_run=true"], out))
+    dry = finish_cli(start_cli([*sweep, "seed=0,1,2", "dry_run=true"], out))
     assert dry.returncode == 0, dry.stderr
     assert dry.stdout.splitlines() == [
         "[new] 3 jobs validated",
@@ -50,13 +50,17 @@ def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_wr
         "would be recomputed",
         "[new] episodes=1,seed=2,steps=300: would be computed",
         "[new] dry run: 3 jobs, 2 to compute, 1 to skip. Nothing was run."]
-    assert tree(out) == before  # no folder, no multirun.yaml, no log
+    assert tree(out) == before  # no folder, no multirun.yaml, no log, no remembered plan
+    again = finish_cli(start_cli([*sweep, "seed=0", "dry_run=true"], out))  # every job complete
+    assert again.returncode == 0 and again.stdout.splitlines()[-1] == (
+        "[new] dry run: 1 jobs, 0 to compute, 1 to skip. Nothing was run."), again.stdout + again.stderr
+    assert tree(out) == before
 
     single = finish_cli(start_cli(["name=new", "episodes=1", "steps=300", "seed=5", "dry_run=true"], out))
     assert single.returncode == 0 and single.stdout.splitlines() == [
         "[new] episodes=1,seed=5,steps=300: would be computed",
         "[new] dry run: 1 jobs, 1 to compute, 0 to skip. Nothing was run."], single.stdout + single.stderr
-    bad = finish_cli(start_cli([*SWEEP, "seed=0,-1", "dry_run=true"], out))
+    bad = finish_cli(start_cli([*sweep, "seed=0,-1", "dry_run=true"], out))
     assert bad.returncode == 2 and "seed: must be >= 0" in bad.stderr
     assert tree(out) == before
 

@@ -16,7 +16,9 @@ import contextlib
 import dataclasses
 import enum
 import fcntl
+import functools
 import hashlib
+import importlib.metadata
 import io
 import json
 import math
@@ -26,6 +28,7 @@ import secrets
 import stat
 import subprocess
 import time
+import typing
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optional
@@ -69,6 +72,26 @@ def config_dict(c: MuseumConfig) -> Dict[str, Any]:
     return plain(dataclasses.asdict(c))
 
 
+def config_from_dict(d: Dict[str, Any], cls: type = MuseumConfig) -> MuseumConfig:
+    """The config `config_dict` made `d` from, rebuilt as it was (enums from their names). No
+    validation: `d` is this package's own record of a config validated at the boundary."""
+    hints = _hints(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        kind, v = hints[f.name], d[f.name]
+        if dataclasses.is_dataclass(kind):
+            v = config_from_dict(v, kind)
+        elif isinstance(kind, type) and issubclass(kind, enum.Enum):
+            v = kind[v]
+        out[f.name] = v
+    return cls(**out)
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(cls: type) -> Dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def config_hash(c: MuseumConfig) -> str:
     d = {k: v for k, v in config_dict(c).items() if k not in _NOT_HASHED}
     blob = json.dumps({"model": MODEL_VERSION, "config": d}, sort_keys=True)
@@ -92,6 +115,7 @@ def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
         raise
 
 
+@functools.lru_cache(maxsize=None)  # a process runs the code it loaded: one lookup serves all its jobs
 def _git_commit() -> Optional[str]:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
@@ -102,9 +126,6 @@ def _git_commit() -> Optional[str]:
 
 
 def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
-    import hydra
-    import numba
-
     from .. import __version__
 
     return {
@@ -113,8 +134,9 @@ def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
         "git_commit": _git_commit(),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "numba": numba.__version__,
-        "hydra": hydra.__version__,
+        # The installed versions, read without importing numba into a process that only writes records.
+        "numba": importlib.metadata.version("numba"),
+        "hydra": importlib.metadata.version("hydra-core"),
         "seed": c.seed,
         "episodes": [c.episode_offset, c.episode_offset + c.episodes],
         "wall_s": round(wall_s, 3),

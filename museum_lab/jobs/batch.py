@@ -1,0 +1,247 @@
+"""Jobs on one pool of worker processes, kept for the whole process, and the resume decision every
+path shares.
+
+`resume` is what a job does first, under its lock, on any launcher: skip it (complete for this
+config, or run by another process) or clear its old results and run it. `Pool` runs many jobs, of
+several sweeps, on the same workers: each job's episodes are cut into pieces (`run.episodes`), so
+a sweep of a few long jobs still keeps every worker busy to its end and a short job costs no
+process start; the tables are put together (`run.assemble`) and recorded in this process as each
+job's last piece comes in. The workers start only when a piece is submitted: a sweep whose jobs
+are all complete starts none.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import ctypes
+import datetime
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Sequence
+
+from ..config.schema import MuseumConfig
+from . import records, run
+
+PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
+COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by the command line, inherited by the launcher's worker processes
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def stop_with_the_command(command: Optional[int] = None) -> None:
+    """In a worker process the command started (joblib's loky workers, submitit_local; this pool's,
+    which name their parent `command`): ask Linux to kill it when the command dies. A plain `kill
+    <pid>` of the command would otherwise leave the workers running, and writing jobs, on their
+    own. SIGKILL, as if killed with it: the results written so far stay and a job half done never
+    looks complete (metrics.json is last). Without `command`, the process named by COMMAND_PID, and
+    only in its children: not the command itself (basic launcher), nor a process another one
+    started (SLURM, Ray). A pool's worker whose parent is gone already ends at once."""
+    named = command is not None
+    if not named:
+        command = os.environ.get(COMMAND_PID)
+    if command is None or not sys.platform.startswith("linux"):
+        return
+    if os.getppid() != int(command):
+        if named:  # it died while this worker was starting
+            os._exit(1)
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != int(command):  # it died before the request took effect
+        os._exit(1)
+
+
+def progress(i: int, n: int, elapsed_s: float) -> str:
+    """"  [i/N, ETA h:mm:ss]" after the i-th of a sweep's n jobs finished `elapsed_s` after its
+    start: the rest take about as long per job as the first i did."""
+    if i >= n:
+        return f"  [{i}/{n}]"
+    return f"  [{i}/{n}, ETA {datetime.timedelta(seconds=round(elapsed_s / i * (n - i)))}]"
+
+
+class Verdict(NamedTuple):
+    run: bool
+    summary: Optional[dict] = None  # a complete job's summary; None when another process runs it
+
+
+def resume(job_dir: Path, c: MuseumConfig, label: str, mine: bool,
+           progress: Callable[[], str] = lambda: "") -> Verdict:
+    """Decide, holding the job's lock if `mine`, whether this job runs, and say so: a job another
+    process runs or that is complete for `c` is skipped (a complete one with its sweep's
+    `progress`); one that runs has its old results cleared."""
+    if not mine:
+        print(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped",
+              flush=True)
+        return Verdict(False)
+    if not c.force:
+        status = records.check(job_dir, c)
+        if status.complete:
+            print(f"{label}: complete, skipped{progress()}", flush=True)
+            return Verdict(False, status.job.record["summary"])
+        if records.has_results(job_dir):
+            print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
+    records.clear_results(job_dir)
+    return Verdict(True)
+
+
+def record(job_dir: Path, res: run.Results, label: str, seconds: float, progress: str = "") -> dict:
+    """Write a job's results (then drop the episodes it kept), print its headline."""
+    records.write_job(job_dir, res.config, res.episodes, res.summary, res.arrays, res.wall_s)
+    run.discard_kept(job_dir)
+    print(f"{label}: {res.headline()}  {seconds:.1f} s{progress}", flush=True)
+    return res.summary
+
+
+def summary_text(computed: int, skipped: int, running: int, failed: int, seconds: float) -> str:
+    n = computed + skipped + running + failed
+    return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
+            f"{f', {running} running elsewhere' if running else ''}"
+            f"{f', {failed} incomplete' if failed else ''}, {seconds:.1f} s")
+
+
+@dataclass
+class Job:
+    dir: Path
+    config: MuseumConfig  # validated
+    label: str  # how the console names it
+    start: Callable[[], None]  # once it is known to run, before its episodes: what a launcher writes first
+
+
+@dataclass
+class _Sweep:
+    name: str
+    t0: float
+    left: int  # jobs not finished yet
+    counts: Dict[str, int] = field(default_factory=lambda: dict(computed=0, skipped=0, running=0, failed=0))
+
+    def progress(self) -> str:
+        """The progress text of the job finishing now (jobs finish in any order: counted as they do)."""
+        n = sum(self.counts.values()) + self.left
+        return progress(n - self.left + 1, n, time.time() - self.t0)
+
+
+@dataclass
+class _Running:
+    job: Job
+    sweep: _Sweep
+    lock: contextlib.ExitStack  # held until the job is recorded or has failed
+    pieces: int
+    done: List[run.Episodes] = field(default_factory=list)
+    failed: bool = False
+
+
+def pieces(episodes: int, workers: int) -> List[int]:
+    """A job's episode counts per piece: as even as they can be, at most PIECES_PER_WORKER per worker."""
+    n = max(1, min(episodes, PIECES_PER_WORKER * workers))
+    return [episodes // n + (k < episodes % n) for k in range(n)]
+
+
+@contextlib.contextmanager
+def _ctrl_c_for_this_process_only() -> Iterator[None]:
+    """SIGINT blocked while workers may be started (in `submit`): they inherit the mask, so Ctrl-C
+    on the terminal, which signals the whole process group, interrupts this process alone (one
+    line, then `close` kills the workers) instead of printing a worker's traceback, say from the
+    middle of its imports. A Ctrl-C meanwhile is delivered once the block ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+class Pool:
+    def __init__(self) -> None:
+        self._executor = None
+        self._futures: Dict[concurrent.futures.Future, _Running] = {}
+        self.failed = 0
+
+    def add(self, name: str, jobs: Sequence[Job], n_jobs: int) -> None:
+        """Take each job's lock, decide whether it runs (`resume`) and submit the pieces of those
+        that do, without waiting for any; `wait` collects them. `n_jobs` counts workers as joblib
+        does (-1: one per CPU)."""
+        sweep = _Sweep(name, time.time(), len(jobs))
+        for job in jobs:
+            lock = contextlib.ExitStack()
+            verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)),
+                             sweep.progress)
+            if not verdict.run:
+                lock.close()
+                self._finish(sweep, "skipped" if verdict.summary is not None else "running")
+                continue
+            from joblib import effective_n_jobs  # here: a sweep with nothing to run never imports joblib
+
+            job.start()
+            c = job.config
+            workers = effective_n_jobs(n_jobs)
+            counts = pieces(c.episodes, workers)
+            running = _Running(job, sweep, lock, len(counts))
+            with _ctrl_c_for_this_process_only():
+                self._executor = self._pool(workers)
+                first = c.episode_offset
+                for count in counts:
+                    self._futures[self._executor.submit(run.episodes, c, first, count)] = running
+                    first += count
+
+    def wait(self) -> bool:
+        """Record every job as its last piece comes in; True when none failed."""
+        while self._futures:
+            finished, _ = concurrent.futures.wait(self._futures, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in finished:
+                self._collect(self._futures.pop(future), future)
+        return not self.failed
+
+    def close(self) -> None:
+        """Stop the workers, if any started. Idle ones are killed: ending them gracefully takes
+        ~0.5 s (numba's teardown), and they hold nothing that a kill could lose."""
+        if self._executor is not None:
+            # An interrupted sweep's pieces still queued: loky's manager thread fails on them (a
+            # KeyError traceback on stderr) once kill_workers dropped their work items; unqueue them.
+            with contextlib.suppress(AttributeError, queue.Empty):
+                while True:
+                    self._executor._work_ids.get_nowait()
+            self._executor.shutdown(wait=True, kill_workers=True)
+
+    @staticmethod
+    def _pool(workers: int):
+        from joblib.externals.loky import get_reusable_executor
+
+        # One executor per process, started at its first task; a sweep asking for another size resizes it.
+        # Its workers die with this process, however it ends (stop_with_the_command).
+        return get_reusable_executor(max_workers=workers, initializer=stop_with_the_command, initargs=(os.getpid(),))
+
+    def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:
+        if running.failed:
+            return
+        error = future.exception()
+        if error is not None:
+            running.failed = True
+            print(f"{running.job.label}: failed: {type(error).__name__}: {error}", file=sys.stderr, flush=True)
+            for other, owner in self._futures.items():
+                if owner is running:
+                    other.cancel()
+            self.failed += 1
+            running.lock.close()
+            self._finish(running.sweep, "failed")
+            return
+        running.done.append(future.result())
+        if len(running.done) < running.pieces:
+            return
+        res = run.assemble(running.job.config, running.done)
+        record(running.job.dir, res, running.job.label, res.wall_s, running.sweep.progress())
+        running.lock.close()
+        self._finish(running.sweep, "computed")
+
+    @staticmethod
+    def _finish(sweep: _Sweep, outcome: str) -> None:
+        sweep.counts[outcome] += 1
+        sweep.left -= 1
+        if not sweep.left:
+            print(f"[{sweep.name}] {summary_text(**sweep.counts, seconds=time.time() - sweep.t0)}", flush=True)
