@@ -1,18 +1,27 @@
 """The Hydra application: a thin `@hydra.main` around `run.run`, plus the callback that checks a
-whole sweep and warms the numba cache before any job starts."""
+whole sweep and warms the numba cache before any job starts.
+
+A basic sweep on the default launcher (`python -m museum_lab ... -m`, and `python -m
+museum_lab.sweep` for several) runs on `jobs.batch.Pool` instead of Hydra's launcher: the same
+job folders and files, without Hydra composing and setting up every job in a worker. Each job is
+composed by `compose.Sweep` and written at its start as the launcher and Hydra's `run_job` write
+it (`_start`); every other command line is Hydra's app as before."""
 
 from __future__ import annotations
 
-import ctypes
-import datetime
+import copy
 import functools
+import hashlib
+import importlib.metadata
+import json
 import math
 import os
-import signal
+import re
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, List, Optional, Tuple
+from typing import Any, Callable, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 import hydra
 import yaml
@@ -20,13 +29,14 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import ConfigCompositionException, HydraException
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 from omegaconf.errors import OmegaConfBaseException
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
+from .config.schema import MuseumConfig
 from .config.validate import ConfigError, check_launcher, to_schema
-from .jobs import records, tree
+from .jobs import batch, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
 
@@ -62,22 +72,45 @@ class Preflight(Callback):
     def _check_sweep(config: DictConfig) -> Optional[List[Tuple[Path, schema.MuseumConfig]]]:
         """The sweep's jobs (folder, config), each validated and claimed; None when the sweeper
         chooses them as it goes."""
-        check_launcher(config.hydra.launcher)
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
+            check_launcher(config.hydra.launcher)
             to_schema(config)  # other sweepers choose values as they go
             return None
-        jobs = compose.sweep_job_overrides(config)
-        claimed = []
-        for overrides in jobs:
+        return [(job.dir, job.config) for job in _checked(config)]  # checks the launcher too
+
+
+@dataclass
+class SweepJob:
+    overrides: List[str]
+    composed: DictConfig  # as the launcher composes it, `hydra` node included
+    config: MuseumConfig  # validated
+    dir: Path
+
+
+def sweep_jobs(master: DictConfig) -> List[SweepJob]:
+    """Every job of a basic sweep, composed and validated; a ConfigError names the failing job."""
+    sweep = compose.Sweep(master)
+    out = []
+    with compose.session():
+        for overrides in sweep.jobs:
             try:
-                job = compose.compose(overrides, hydra_config=True)
+                job = sweep.config(overrides)
                 c = to_schema(job)
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
                 raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
-            claimed.append(_claimed(Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir), c))
-        print(f"[{config.name}] {len(jobs)} jobs validated", flush=True)
-        return claimed
+            out.append(SweepJob(overrides, job, c, Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir)))
+    return out
+
+
+def _checked(master: DictConfig) -> List[SweepJob]:
+    """A basic sweep's jobs, every one validated and allowed into its folder, before any runs."""
+    check_launcher(master.hydra.launcher)
+    jobs = sweep_jobs(master)
+    for job in jobs:
+        records.claim(job.dir, job.config)
+    print(f"[{master.name}] {len(jobs)} jobs validated", flush=True)
+    return jobs
 
 
 def sweep_summary(sweep_dir: Path, t0: float) -> str:
@@ -97,10 +130,7 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
             computed += 1
         else:
             skipped += 1
-    n = computed + skipped + running + failed
-    return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
-            f"{f', {running} running elsewhere' if running else ''}"
-            f"{f', {failed} incomplete' if failed else ''}, {time.time() - t0:.1f} s")
+    return batch.summary_text(computed, skipped, running, failed, time.time() - t0)
 
 
 def _or_exit(check):
@@ -123,6 +153,12 @@ def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumCo
     before Hydra makes a single folder."""
     if not config.dry_run:
         return
+    _list_jobs(config, jobs)
+    raise SystemExit(0)
+
+
+def _list_jobs(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumConfig]]]) -> None:
+    """What each validated job would do, as `execute` and the pool decide: the dry run's listing."""
     todo = 0
     for job_dir, c in jobs or []:
         status = records.check(job_dir, c)
@@ -142,7 +178,6 @@ def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumCo
     else:
         print(f"[{config.name}] dry run: {len(jobs)} jobs, {todo} to compute, {len(jobs) - todo} to skip. "
               "Nothing was run.", flush=True)
-    raise SystemExit(0)
 
 
 def _exit(message: str, code: int = 2) -> None:
@@ -150,33 +185,23 @@ def _exit(message: str, code: int = 2) -> None:
     raise SystemExit(code) from None
 
 
+def _label(c: MuseumConfig, override_dirname: str) -> str:
+    """How the console names a job."""
+    return f"[{c.name}] {override_dirname or 'default'}"
+
+
 def execute(cfg: DictConfig) -> Optional[dict]:
     """One Hydra job: skip if complete for this exact config or being run by another process,
     else run and write atomically. Returns the summary, None when another process runs the job."""
     c = to_schema(cfg)
     job_dir = Path(HydraConfig.get().runtime.output_dir)
-    label = f"[{c.name}] {HydraConfig.get().job.override_dirname or 'default'}"
+    label = _label(c, HydraConfig.get().job.override_dirname)
     with records.lock(job_dir) as mine:
-        if not mine:
-            print(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped",
-                  flush=True)
-            return None
-        if not c.force:
-            status = records.check(job_dir, c)
-            if status.complete:
-                print(f"{label}: complete, skipped{_sweep_progress()}", flush=True)
-                return status.job.record["summary"]
-            if records.has_results(job_dir):
-                print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
-        from .jobs.run import discard_kept, run  # numba/scipy/pandas load only for jobs that run: config errors stay fast
-
-        records.clear_results(job_dir)
+        verdict = batch.resume(job_dir, c, label, mine, _sweep_progress)
+        if not verdict.run:
+            return verdict.summary
         t0 = time.perf_counter()
-        res = run(c, job_dir=job_dir)
-        records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
-        discard_kept(job_dir)
-        print(f"{label}: {res.headline()}  {time.perf_counter() - t0:.1f} s{_sweep_progress()}", flush=True)
-        return res.summary
+        return batch.record(job_dir, run.run(c, job_dir=job_dir), label, time.perf_counter() - t0, _sweep_progress())
 
 
 def _sweep_progress() -> str:
@@ -188,10 +213,7 @@ def _sweep_progress() -> str:
     if hc.mode != RunMode.MULTIRUN or "BasicSweeper" not in str(hc.sweeper.get("_target_")) or not multirun.exists():
         return ""
     i, n = hc.job.num + 1, _sweep_size(str(multirun), multirun.stat().st_mtime)
-    if i >= n:
-        return f"  [{i}/{n}]"
-    eta = (time.time() - multirun.stat().st_mtime) / i * (n - i)
-    return f"  [{i}/{n}, ETA {datetime.timedelta(seconds=round(eta))}]"
+    return batch.progress(i, n, time.time() - multirun.stat().st_mtime)
 
 
 @functools.lru_cache(maxsize=4)
@@ -204,27 +226,9 @@ def _sweep_size(multirun_yaml: str, mtime: float) -> int:
 def main(cfg: DictConfig) -> float:
     """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
     (the full summary is in the job's metrics.json); NaN when another process runs the job."""
-    _stop_with_the_command()
+    batch.stop_with_the_command()
     summary = execute(cfg)
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
-
-
-_COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by cli(), inherited by the launcher's worker processes
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _stop_with_the_command() -> None:
-    """In a worker process the command started (joblib's loky workers, submitit_local): ask Linux
-    to kill it when the command dies. A plain `kill <pid>` of the command would otherwise leave
-    the workers running, and writing jobs, on their own. SIGKILL, as if killed with it: the
-    results written so far stay and a job half done never looks complete (metrics.json is last).
-    Not the command itself (basic launcher), nor a process another one started (SLURM, Ray)."""
-    command = os.environ.get(_COMMAND_PID)
-    if command is None or not sys.platform.startswith("linux") or os.getppid() != int(command):
-        return
-    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != int(command):  # it died before the request took effect
-        os._exit(1)
 
 
 def _user_error(e: BaseException) -> Optional[tuple]:
@@ -252,15 +256,215 @@ def _exit_if_user_error(e: BaseException) -> None:
         _exit(*said)
 
 
-def cli() -> None:
-    """`python -m museum_lab`: every user error and Ctrl-C leaves as one line on stderr and an exit
-    code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1."""
-    full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
-    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
-    os.environ[_COMMAND_PID] = str(os.getpid())
+# -- the pool path: basic sweeps on the default launcher, without Hydra's per-job set-up -----------
+POOL_LAUNCHER = "parallel"  # conf/hydra/launcher/parallel.yaml, the default: joblib's settings, our pool
+
+
+def on_pool(master: DictConfig) -> bool:
+    """Whether a sweep (composed by `compose.multirun_config`) runs on the pool: a basic sweep on
+    the default launcher that asks for nothing of Hydra's job set-up the pool does not do alike."""
+    h = master.hydra
+    return ("BasicSweeper" in str(h.sweeper._target_) and h.runtime.choices.get("hydra/launcher") == POOL_LAUNCHER
+            and set(h.callbacks or {}) == {"preflight"} and not h.job.chdir and not h.job.env_set
+            and not h.job.env_copy)
+
+
+def _start(job: SweepJob, num: int) -> None:
+    """What the joblib launcher and Hydra's `run_job` do before a job's task, in their order:
+    number the job, set its output dir, configure its logging, save its configs and overrides."""
+    from hydra.core.utils import _save_config, configure_log
+
+    cfg = job.composed
+    with open_dict(cfg):
+        cfg.hydra.job.id = f"{cfg.hydra.job.name}_{num}"
+        cfg.hydra.job.num = num
+        cfg.hydra.runtime.output_dir = os.path.abspath(job.dir)
+    HydraConfig.instance().set_config(cfg)
+    job.dir.mkdir(parents=True, exist_ok=True)
+    configure_log(cfg.hydra.job_logging, cfg.hydra.verbose)
+    if cfg.hydra.output_subdir is not None:
+        out = job.dir / str(cfg.hydra.output_subdir)
+        task = copy.deepcopy(cfg)
+        with read_write(task), open_dict(task):
+            del task["hydra"]
+        _save_config(task, "config.yaml", out)
+        _save_config(HydraConfig.instance().cfg, "hydra.yaml", out)
+        _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
+
+
+@dataclass
+class _Plan:
+    """What the pool needs of one sweep."""
+    name: str
+    n_jobs: Any  # hydra.launcher.n_jobs
+    jobs: List[batch.Job]
+
+
+def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
+    """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
+    basic sweeper writes it, and the plan remembered for the next run of the same command line.
+    A dry run lists the jobs instead and plans none: nothing is written, nothing remembered."""
+    jobs: List[SweepJob] = []
+    _or_exit(lambda: jobs.extend(_checked(master)))
+    if master.dry_run:
+        _list_jobs(master, [(j.dir, j.config) for j in jobs])
+        return _Plan(master.name, master.hydra.launcher.n_jobs, [])
+    sweep_dir = Path(master.hydra.sweep.dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(master, sweep_dir / "multirun.yaml")
+    _remember(overrides, master, jobs)
+    return _Plan(master.name, master.hydra.launcher.n_jobs,
+                 [batch.Job(j.dir, j.config, _label(j.config, j.composed.hydra.job.override_dirname),
+                            functools.partial(_start, j, num)) for num, j in enumerate(jobs)])
+
+
+# -- remembered plans: a sweep whose jobs are all complete and whose inputs are unchanged needs no
+# Hydra composition (0.1-0.2 s per group combination) to be skipped.
+PLANS_DIR = ".plans"  # under the outputs root, one file per sweep command line
+_OTHER_RESOLVER = re.compile(rb"\$\{(?!ml_outputs:|ml_dirname:)[\w.]+:")  # ${oc.env:..}, ${now:..}
+
+
+def _plan_file(overrides: Sequence[str]) -> Path:
+    key = hashlib.sha256(json.dumps(list(overrides)).encode()).hexdigest()[:16]
+    return Path(OUTPUTS_DIR) / PLANS_DIR / f"{key}.json"
+
+
+def _inputs(overrides: Sequence[str]) -> Optional[str]:
+    """A digest of all that composing a sweep reads: the command line, conf/, this package's
+    sources, Hydra's and OmegaConf's versions, the outputs root and the working directory. None
+    when the command line or conf/ call another resolver: what it returns is not in the digest."""
+    files = tree.sources()
+    conf = [p.read_bytes() for p in files if p.suffix != ".py"]
+    if any(_OTHER_RESOLVER.search(t) for t in [*(o.encode() for o in overrides), *conf]):
+        return None
+    versions = [importlib.metadata.version(d) for d in ("hydra-core", "omegaconf")]
+    return tree.digest(files, list(overrides), OUTPUTS_DIR, os.getcwd(), sys.version, versions)
+
+
+def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[SweepJob]) -> None:
+    inputs = _inputs(overrides)
+    if inputs is None:
+        return
+    plan = {"inputs": inputs, "name": master.name, "n_jobs": master.hydra.launcher.n_jobs,
+            "jobs": [{"dir": str(j.dir), "overrides": j.overrides, "config": records.config_dict(j.config),
+                      "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]}
+    path = _plan_file(overrides)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(plan))  # a torn file is no valid JSON: it is composed afresh
+
+
+def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
+    """The remembered plan of this command line if its inputs are unchanged and every job is
+    complete for its config (then nothing will run and nothing needs composing); else None."""
+    inputs = _inputs(overrides)
     try:
-        main()
+        plan = json.loads(_plan_file(overrides).read_text())
+        if inputs is None or plan["inputs"] != inputs:
+            return None
+        jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not all(not c.force and not c.dry_run and records.check(d, c).complete for d, c, _ in jobs):
+        return None  # (a dry run is never remembered: it composes, to list its jobs as planned)
+    print(f"[{plan['name']}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
+    return _Plan(plan["name"], plan["n_jobs"], [batch.Job(d, c, j["label"], functools.partial(
+        _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])
+
+
+def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
+    """A recalled job found incomplete when it came to run (changed within the last moments):
+    compose it after all, and start it as a planned one."""
+    with compose.session():
+        cfg = compose.Sweep(compose.multirun_config(overrides)).config(job)
+    _start(SweepJob(job, cfg, to_schema(cfg), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir)), num)
+
+
+def run_sweeps(plans: Iterable[_Plan]) -> int:
+    """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
+    submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
+    pool = batch.Pool()
+    try:
+        for plan in plans:
+            pool.add(plan.name, plan.jobs, plan.n_jobs)
+        return 0 if pool.wait() else 1
+    finally:
+        pool.close()
+
+
+def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:
+    """The overrides of a command line that is `-m` and overrides only, no other Hydra flag."""
+    flags = [a for a in argv if a.startswith("-")]
+    if not flags or any(f not in ("-m", "--multirun") for f in flags):
+        return None
+    return [a for a in argv if not a.startswith("-")]
+
+
+def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
+    """The plan of the sweep these overrides ask for, None if it does not compose (Hydra's app
+    then raises and reports it alike, whatever it is) or is not `on_pool`."""
+    try:
+        master = compose.multirun_config(overrides)
+    except Exception:
+        return None
+    return _planned(overrides, master) if on_pool(master) else None
+
+
+def _guarded(command: Callable[[], Optional[int]]) -> int:
+    """Run a command line: every user error and Ctrl-C leaves as one line on stderr and an exit
+    code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1. The command's
+    worker processes (a launcher's, the pool's) learn its pid, to die with it."""
+    before = {k: os.environ.get(k) for k in ("HYDRA_FULL_ERROR", batch.COMMAND_PID)}
+    full_error = before["HYDRA_FULL_ERROR"] == "1"
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
+    os.environ[batch.COMMAND_PID] = str(os.getpid())
+    try:
+        return command() or 0
     except (Exception, KeyboardInterrupt) as e:
         if not full_error:
             _exit_if_user_error(e)
         raise
+    finally:  # as it was, for a caller in the same process (tests)
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def cli() -> None:
+    """`python -m museum_lab`: a plain basic sweep on the default launcher runs on the pool, all
+    else (single runs, other launchers and sweepers, --cfg, --help, errors) is Hydra's app."""
+
+    def command() -> Optional[int]:
+        overrides = _multirun_overrides(sys.argv[1:])
+        plan = None if overrides is None else _recalled(overrides) or _pool_plan(overrides)
+        if plan is None:
+            main()
+            return None
+        return run_sweeps([plan])
+
+    sys.exit(_guarded(command))
+
+
+def sweeps_main(argv: Sequence[str]) -> int:
+    """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
+    sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool."""
+    if any(a.startswith("-") for a in argv):
+        _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
+    shared = [a for a in argv if not a.startswith("+experiment=")]
+    experiments = [[a] for a in argv if a.startswith("+experiment=")] or [[]]
+
+    def plans() -> Iterator[_Plan]:
+        for experiment in experiments:
+            overrides = [*experiment, *shared]
+            recalled = _recalled(overrides)
+            if recalled is not None:
+                yield recalled
+                continue
+            master = compose.multirun_config(overrides)  # an error: one line, by _guarded
+            if not on_pool(master):
+                _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
+                      f"`python -m museum_lab {' '.join(overrides)} -m`")
+            yield _planned(overrides, master)
+
+    return _guarded(lambda: run_sweeps(plans()))

@@ -2,9 +2,16 @@
 tests, launchers and notebooks call `run(c)` directly with a typed config (`config.compose.load`
 or `config.validate.to_schema` make one from overrides or a composed config).
 
-A long job (expected to take LONG_JOB_S or more) says so before it starts and, given its job
-folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until the job
-is written: a rerun after a kill takes them up and loses at most the episodes that were running.
+A job's episodes can also be run in pieces (`episodes`, e.g. on several worker processes) and put
+together afterwards (`assemble`): the tables are the same bytes as one `run`, since every episode
+depends on (seed, index) only. Each library loads where it is used: the kernel (numba) where
+episodes run, pandas and scipy where tables are made, so a pool's workers never import pandas and
+the process assembling their tables never imports numba.
+
+A long job run by `run` (expected to take LONG_JOB_S or more) says so before it starts and, given
+its job folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until
+the job is written: a rerun after a kill takes them up and loses at most the episodes that were
+running. A job run in pieces on a pool keeps none (`episodes` without `kept`).
 """
 
 from __future__ import annotations
@@ -17,14 +24,11 @@ import time
 import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Dict, Optional, Tuple
+from typing import TYPE_CHECKING, Dict, Optional, Sequence, Tuple
 
 import numpy as np
-import pandas as pd
-from scipy import stats
 
 from ..config.schema import METRIC_NAMES, MuseumConfig
-from ..engine import kernel
 from ..model.params import episode_seed, pack
 from . import records
 
@@ -33,11 +37,14 @@ _PROBE_STEPS = 2000  # of the first episode, timed to estimate a job's duration
 _KEPT = ".episodes-"  # + config hash: a job folder's finished episodes, until the job is written
 _OUTPUTS = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")  # of kernel.run_episode
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 
 @dataclass
 class Results:
     config: MuseumConfig
-    episodes: pd.DataFrame  # one row per episode: episode, seed, every recorded metric
+    episodes: "pd.DataFrame"  # one row per episode: episode, seed, every recorded metric
     summary: Dict[str, Dict[str, float]]  # metric -> mean, std, ci, level, n
     arrays: Dict[str, np.ndarray]  # visits/memory per episode, trajectory of the first episode
     wall_s: float
@@ -48,8 +55,22 @@ class Results:
         return f"{m} = {s['mean']:.3f} ± {s['ci']:.3f} (n={s['n']})"
 
 
+@dataclass
+class Episodes:
+    """Consecutive episodes [first, first + len) of one config, as the kernel returned them."""
+    first: int
+    seeds: np.ndarray  # uint64, one per episode
+    metrics: np.ndarray  # episodes x N_METRICS
+    visits: np.ndarray
+    memory: np.ndarray
+    trajectory: Dict[str, np.ndarray]  # of the first episode, when the config records one
+    wall_s: float
+
+
 def summarize(values: np.ndarray, level: float) -> Dict[str, float]:
     """Mean, sample std and the t-interval half-width (`ci`, at `level`) over the finite values."""
+    from scipy import stats
+
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     n = int(v.size)
@@ -73,6 +94,8 @@ def _expected_s(c: MuseumConfig) -> float:
     too small to take long, for which the probe would cost more than 1 % of the job."""
     if c.steps * c.episodes < 100 * _PROBE_STEPS:
         return 0.0
+    from ..engine import kernel
+
     seed, steps = episode_seed(c.seed, c.episode_offset), min(c.steps, _PROBE_STEPS)
     kernel.run_episode(pack(replace(c, steps=1)), seed)
     probe = pack(replace(c, steps=steps))
@@ -95,6 +118,55 @@ def _kept(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
         return None
 
 
+def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[Path] = None,
+             take_up: bool = False, keep: bool = False) -> Episodes:
+    """Run episodes [first, first + count) of the validated config `c`. Given the folder `kept`:
+    with `take_up`, the episodes found there are taken up instead of run; with `keep`, the ones
+    run are saved there."""
+    from ..engine import kernel
+
+    p = pack(c)
+    t0 = time.perf_counter()
+    seeds, metrics, visits, memory = [], [], [], []
+    trajectory: Dict[str, np.ndarray] = {}
+    for e in range(first, first + count):
+        seed = episode_seed(c.seed, e)
+        out = _kept(kept, e) if take_up else None
+        if out is None:
+            out = kernel.run_episode(p, seed)
+            if keep:
+                records._atomic_write(kept / f"{e}.npz",
+                                      lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
+        m, v, mem, traj_r, traj_t, traj_g = out
+        seeds.append(seed)
+        metrics.append(m)
+        visits.append(v)
+        memory.append(mem)
+        if not trajectory and traj_r.shape[0]:
+            trajectory = {"traj_robots": traj_r, "traj_targets": traj_t, "traj_memory": traj_g}
+        if bar is not None:
+            bar.update()
+    return Episodes(first, np.array(seeds, dtype=np.uint64), np.stack(metrics), np.stack(visits),
+                    np.stack(memory), trajectory, time.perf_counter() - t0)
+
+
+def assemble(c: MuseumConfig, parts: Sequence[Episodes]) -> Results:
+    """The job's tables from its episodes, run in one piece or several (in any order)."""
+    import pandas as pd
+
+    parts = sorted(parts, key=lambda part: part.first)
+    rows = [{"episode": part.first + k, "seed": str(int(seed)), **dict(zip(METRIC_NAMES, m.tolist()))}
+            for part in parts for k, (seed, m) in enumerate(zip(part.seeds, part.metrics))]
+    keep = ["episode", "seed"] + [m for m in METRIC_NAMES if m in c.metrics.record]
+    table = pd.DataFrame(rows)[keep]
+    summary = {m: summarize(table[m].to_numpy(), c.metrics.ci_level)
+               for m in METRIC_NAMES if m in c.metrics.record}
+    trajectory = next((part.trajectory for part in parts if part.trajectory), {})
+    arrays = {"visits": np.concatenate([part.visits for part in parts]),
+              "memory": np.concatenate([part.memory for part in parts]), **trajectory}
+    return Results(c, table, summary, arrays, sum(part.wall_s for part in parts))
+
+
 def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path] = None) -> Results:
     """Run the episodes of the validated config `c`, return the tables. With `job_dir`, the
     episodes a killed run of the same config kept there are taken up (unless c.force), and a long
@@ -103,7 +175,6 @@ def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path
         raise TypeError(f"run() takes a validated MuseumConfig, got {type(c).__name__}")
     if progress is not None:
         c = replace(c, progress=progress)
-    p = pack(c)
     kept = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.config_hash(c)}"
     expected = _expected_s(c)
     keep = kept is not None and expected >= LONG_JOB_S
@@ -115,32 +186,8 @@ def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path
     if take_up:
         print(f"[{c.name}] resuming: {sum((kept / f'{e}.npz').is_file() for e in indices)} of {c.episodes} "
               f"episodes were kept by an interrupted run in {kept}", flush=True)
-    t0 = time.perf_counter()
-    rows, visits, memory = [], [], []
-    trajectory: Dict[str, np.ndarray] = {}
     bar = _progress(c)
-    for e in indices:
-        seed = episode_seed(c.seed, e)
-        out = _kept(kept, e) if take_up else None
-        if out is None:
-            out = kernel.run_episode(p, seed)
-            if keep:
-                records._atomic_write(kept / f"{e}.npz",
-                                      lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
-        metrics, v, mem, traj_r, traj_t, traj_g = out
-        rows.append({"episode": e, "seed": str(seed), **dict(zip(METRIC_NAMES, metrics.tolist()))})
-        visits.append(v)
-        memory.append(mem)
-        if not trajectory and traj_r.shape[0]:
-            trajectory = {"traj_robots": traj_r, "traj_targets": traj_t, "traj_memory": traj_g}
-        if bar is not None:
-            bar.update()
+    part = episodes(c, c.episode_offset, c.episodes, bar, kept, take_up, keep)
     if bar is not None:
         bar.close()
-    wall = time.perf_counter() - t0
-    keep = ["episode", "seed"] + [m for m in METRIC_NAMES if m in c.metrics.record]
-    episodes = pd.DataFrame(rows)[keep]
-    summary = {m: summarize(episodes[m].to_numpy(), c.metrics.ci_level)
-               for m in METRIC_NAMES if m in c.metrics.record}
-    arrays = {"visits": np.stack(visits), "memory": np.stack(memory), **trajectory}
-    return Results(c, episodes, summary, arrays, wall)
+    return assemble(c, [part])

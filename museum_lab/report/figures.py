@@ -20,7 +20,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Set, Tu
 
 import pandas as pd
 
-from ..jobs import records
+from ..jobs import records, tree
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
@@ -180,6 +180,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for key in ("episodes", "steps"):
         if getattr(args, key) is not None and getattr(args, key) < 1:
             ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
+    made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
+    if made.up_to_date():
+        print(f"{made.folder}: up to date (no result, source or option changed since it was built)")
+        return 0
     try:
         res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
     except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
@@ -193,4 +197,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
     print("\n" + "\n".join(res["verdicts"]))
     print(f"\nwrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
+    try:
+        made.stamp(res["written"])
+    except OSError:  # the figures are written; without a stamp the next run only builds them again
+        pass
     return 0
