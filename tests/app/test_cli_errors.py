@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from museum_lab.engine.warm import warm
 from museum_lab.jobs import records
 
 TINY = ["episodes=1", "steps=10"]
@@ -75,6 +76,7 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
 
 @pytest.mark.parametrize("launcher", ["parallel", "basic"])
 def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(finish_cli, start_cli, tmp_path, launcher):
+    warm()  # compiled and cached first: a Ctrl-C inside numba's compiler prints llvmlite's own complaint
     out = tmp_path / "outputs"
     proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=2000000", "seed=1,2,3"],
                      out, start_new_session=True)
