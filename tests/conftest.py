@@ -92,41 +92,13 @@ def finish_cli(proc: subprocess.Popen) -> subprocess.CompletedProcess:
 
 
 # The helpers above, as fixtures: tests ask for them by name instead of importing conftest.
-@pytest.fixture(scope="session", name="compose_cfg")
-def _compose_cfg_fixture():
-    return compose_cfg
+def _as_fixture(helper):
+    @pytest.fixture(scope="session", name=helper.__name__)
+    def fixture():
+        return helper
+
+    return fixture
 
 
-@pytest.fixture(scope="session", name="make_params")
-def _make_params_fixture():
-    return make_params
-
-
-@pytest.fixture(scope="session", name="hand_episode")
-def _hand_episode_fixture():
-    return hand_episode
-
-
-@pytest.fixture(scope="session", name="forces_now")
-def _forces_now_fixture():
-    return forces_now
-
-
-@pytest.fixture(scope="session", name="run_kernel")
-def _run_kernel_fixture():
-    return run_kernel
-
-
-@pytest.fixture(scope="session", name="episode_metrics")
-def _episode_metrics_fixture():
-    return episode_metrics
-
-
-@pytest.fixture(scope="session", name="start_cli")
-def _start_cli_fixture():
-    return start_cli
-
-
-@pytest.fixture(scope="session", name="finish_cli")
-def _finish_cli_fixture():
-    return finish_cli
+for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli):
+    globals()[f"_{_helper.__name__}_fixture"] = _as_fixture(_helper)
