@@ -3,7 +3,7 @@ path shares.
 
 `resume` is what a job does first, under its lock, on any launcher: skip it (complete for this
 config, or run by another process) or clear its old results and run it. `Pool` runs many jobs, of
-several sweeps, on the same workers: each job's episodes are cut into pieces (`run.episodes`), so
+several sweeps, on the same workers: each job's episodes are cut into pieces (`run.piece`), so
 a sweep of a few long jobs still keeps every worker busy to its end and a short job costs no
 process start; the tables are put together (`run.assemble`) and recorded in this process as each
 job's last piece comes in. The workers start only when a piece is submitted: a sweep whose jobs
@@ -187,7 +187,7 @@ class Pool:
                 self._executor = self._pool(workers)
                 first = c.episode_offset
                 for count in counts:
-                    self._futures[self._executor.submit(run.episodes, c, first, count)] = running
+                    self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
                     first += count
 
     def wait(self) -> bool:

@@ -8,10 +8,10 @@ depends on (seed, index) only. Each library loads where it is used: the kernel (
 episodes run, pandas and scipy where tables are made, so a pool's workers never import pandas and
 the process assembling their tables never imports numba.
 
-A long job run by `run` (expected to take LONG_JOB_S or more) says so before it starts and, given
-its job folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until
-the job is written: a rerun after a kill takes them up and loses at most the episodes that were
-running. A job run in pieces on a pool keeps none (`episodes` without `kept`).
+A long job (expected to take LONG_JOB_S or more) says so before it starts and, given its job
+folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until the job
+is written: a rerun after a kill takes them up and loses at most the episodes that were running.
+Run whole (`run`) or in pieces on a pool (`piece`), the same rule (`keeping`) decides.
 """
 
 from __future__ import annotations
@@ -110,7 +110,32 @@ def discard_kept(job_dir: Path) -> None:
         shutil.rmtree(kept, ignore_errors=True)
 
 
-def _kept(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
+@dataclass(frozen=True)
+class Kept:
+    folder: Path  # the job folder's .episodes-<config hash>
+    take_up: bool  # the episodes found there are taken up instead of run
+    keep: bool  # the episodes run are saved there
+
+
+def keeping(c: MuseumConfig, job_dir: Optional[Path], say: bool = True) -> Optional[Kept]:
+    """How a job of `c` treats kept episodes in `job_dir` (None: no folder, nothing kept): taken up
+    unless c.force, its own kept if it is long. With `say`, a long job and a take-up are announced."""
+    expected = _expected_s(c)
+    folder = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.config_hash(c)}"
+    if expected >= LONG_JOB_S and say:
+        print(f"[{c.name}] a long job: about {datetime.timedelta(seconds=round(expected))} for {c.episodes} episodes "
+              f"of {c.steps:,} steps{f'; finished episodes are kept in {folder}' if folder else ''}", flush=True)
+    if folder is None:
+        return None
+    take_up = not c.force and folder.is_dir()
+    if take_up and say:
+        indices = range(c.episode_offset, c.episode_offset + c.episodes)
+        print(f"[{c.name}] resuming: {sum((folder / f'{e}.npz').is_file() for e in indices)} of {c.episodes} "
+              f"episodes were kept by an interrupted run in {folder}", flush=True)
+    return Kept(folder, take_up, expected >= LONG_JOB_S)
+
+
+def _taken_up(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
     try:
         with np.load(folder / f"{e}.npz", allow_pickle=False) as z:
             return tuple(z[k] for k in _OUTPUTS)
@@ -118,11 +143,9 @@ def _kept(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
         return None
 
 
-def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[Path] = None,
-             take_up: bool = False, keep: bool = False) -> Episodes:
-    """Run episodes [first, first + count) of the validated config `c`. Given the folder `kept`:
-    with `take_up`, the episodes found there are taken up instead of run; with `keep`, the ones
-    run are saved there."""
+def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[Kept] = None) -> Episodes:
+    """Run episodes [first, first + count) of the validated config `c`, taking up and keeping
+    finished ones as `kept` says."""
     from ..engine import kernel
 
     p = pack(c)
@@ -131,11 +154,11 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[P
     trajectory: Dict[str, np.ndarray] = {}
     for e in range(first, first + count):
         seed = episode_seed(c.seed, e)
-        out = _kept(kept, e) if take_up else None
+        out = _taken_up(kept.folder, e) if kept is not None and kept.take_up else None
         if out is None:
             out = kernel.run_episode(p, seed)
-            if keep:
-                records._atomic_write(kept / f"{e}.npz",
+            if kept is not None and kept.keep:
+                records._atomic_write(kept.folder / f"{e}.npz",
                                       lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
         m, v, mem, traj_r, traj_t, traj_g = out
         seeds.append(seed)
@@ -148,6 +171,12 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[P
             bar.update()
     return Episodes(first, np.array(seeds, dtype=np.uint64), np.stack(metrics), np.stack(visits),
                     np.stack(memory), trajectory, time.perf_counter() - t0)
+
+
+def piece(c: MuseumConfig, first: int, count: int, job_dir: Path) -> Episodes:
+    """Episodes [first, first + count) of a job run in pieces (a pool worker's task): kept and
+    taken up in `job_dir` as `run` keeps them; the job's first piece speaks for the job."""
+    return episodes(c, first, count, kept=keeping(c, job_dir, say=first == c.episode_offset))
 
 
 def assemble(c: MuseumConfig, parts: Sequence[Episodes]) -> Results:
@@ -175,19 +204,9 @@ def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path
         raise TypeError(f"run() takes a validated MuseumConfig, got {type(c).__name__}")
     if progress is not None:
         c = replace(c, progress=progress)
-    kept = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.config_hash(c)}"
-    expected = _expected_s(c)
-    keep = kept is not None and expected >= LONG_JOB_S
-    if expected >= LONG_JOB_S:
-        print(f"[{c.name}] a long job: about {datetime.timedelta(seconds=round(expected))} for {c.episodes} episodes "
-              f"of {c.steps:,} steps{f'; finished episodes are kept in {kept}' if keep else ''}", flush=True)
-    indices = range(c.episode_offset, c.episode_offset + c.episodes)
-    take_up = kept is not None and not c.force and kept.is_dir()
-    if take_up:
-        print(f"[{c.name}] resuming: {sum((kept / f'{e}.npz').is_file() for e in indices)} of {c.episodes} "
-              f"episodes were kept by an interrupted run in {kept}", flush=True)
+    kept = keeping(c, job_dir)
     bar = _progress(c)
-    part = episodes(c, c.episode_offset, c.episodes, bar, kept, take_up, keep)
+    part = episodes(c, c.episode_offset, c.episodes, bar, kept)
     if bar is not None:
         bar.close()
     return assemble(c, [part])

@@ -201,7 +201,7 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
     executor = Inline()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
     assert app.sweeps_main(sweep) == 0
-    assert sorted(first for _, first, _ in executor.pieces) == [0, 0, 0, 1, 1, 1, 2, 2, 2]  # 3 jobs x 3 pieces
+    assert sorted(first for _, first, _, _ in executor.pieces) == [0, 0, 0, 1, 1, 1, 2, 2, 2]  # 3 jobs x 3 pieces
     jobs = sorted(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
     assert len(jobs) == 3 and all(records.check(j).complete for j in jobs)
 
@@ -217,7 +217,7 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
     executor = Inline()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
     assert app.sweeps_main(sweep) == 0
-    assert {c.tracker.good_range for c, _, _ in executor.pieces} == {0.35}
+    assert {c.tracker.good_range for c, *_ in executor.pieces} == {0.35}
     assert "sweep done: 3 jobs, 1 computed, 2 skipped" in capsys.readouterr().out
 
 
@@ -226,10 +226,10 @@ def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_co
     from museum_lab import app
     from museum_lab.jobs import batch
 
-    def episodes(c, first, count):
+    def episodes(c, first, count, **kept):
         if c.tracker.good_range == 0.35 and first > 0:  # a later piece: earlier ones of the job succeeded
             raise RuntimeError("worker lost")
-        return real(c, first, count)
+        return real(c, first, count, **kept)
 
     real = run.episodes
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
@@ -243,6 +243,45 @@ def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_co
     verdicts = {d.name.rsplit("=", 1)[1]: records.check(d).complete
                 for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir()}
     assert verdicts == {"0.3": True, "0.35": False, "0.4": True}
+
+
+def test_a_long_job_on_the_pool_keeps_its_finished_episodes_and_a_rerun_takes_them_up(tmp_path, monkeypatch,
+                                                                                        capsys):
+    """As a job run whole does (tests/jobs/test_resume.py), in pieces on the pool."""
+    from museum_lab import app
+    from museum_lab.engine import kernel
+    from museum_lab.jobs import batch
+    from museum_lab.model import params
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(run, "LONG_JOB_S", 0.0)  # so that this one counts as long
+    sweep = ["+experiment=tracking_goodrange", "name=long", "episodes=4", "steps=300", "tracker.good_range=0.45",
+             "hydra.launcher.n_jobs=2"]  # 4 pieces of one episode
+    whole = run.run(compose.load(sweep[:-1]))
+    episode, ran, lost = kernel.run_episode, [], []
+
+    def counted(p, seed):
+        ran.append(seed)
+        if seed in lost:
+            raise RuntimeError("worker lost")
+        return episode(p, seed)
+
+    monkeypatch.setattr(kernel, "run_episode", counted)
+    lost.append(params.episode_seed(whole.config.seed, 2))
+    assert app.sweeps_main(sweep) == 1
+    (job,) = (d for d in (tmp_path / "long").iterdir() if d.is_dir())
+    (kept,) = job.glob(".episodes-*")
+    assert sorted(f.name for f in kept.iterdir()) == ["0.npz", "1.npz", "3.npz"]
+    assert "finished episodes are kept in" in capsys.readouterr().out
+
+    ran.clear(), lost.clear()
+    assert app.sweeps_main(sweep) == 0
+    out = capsys.readouterr().out
+    assert out.count(f"[long] resuming: 3 of 4 episodes were kept by an interrupted run in {kept}") == 1, out
+    assert ran == [params.episode_seed(whole.config.seed, 2)]  # only the lost one ran again
+    assert (job / records.EPISODES_FILE).read_bytes() == whole.episodes.to_csv(index=False).encode()
+    assert not kept.exists()  # dropped once the job is written
 
 
 @pytest.mark.parametrize("experiment", ["search_memory", "tracking_algorithms", "tracking_goodrange"])

@@ -369,9 +369,10 @@ def test_sigterm_to_the_parent_alone_stops_its_joblib_workers_and_no_job_complet
 
 
 @pytest.mark.slow
-def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(start_cli, tmp_path):
+@pytest.mark.parametrize("sweep", [[], ["-m"]], ids=["job", "pool"])  # -m: in pieces on the pool's workers
+def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(start_cli, tmp_path, sweep):
     out = tmp_path / "outputs"
-    job = ["name=long", "episodes=4", "steps=150000000"]  # some 2 min here: over run.LONG_JOB_S on any machine
+    job = ["name=long", "episodes=4", "steps=150000000", *sweep]  # some 2 min here: over run.LONG_JOB_S on any machine
     first = start_cli(job, out)
     deadline = time.monotonic() + 600
     while first.poll() is None and time.monotonic() < deadline and not list(out.glob("long/*/.episodes-*/0.npz")):
@@ -383,6 +384,8 @@ def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(start_cli, tmp_p
                      r"episodes are kept in ", said, re.M), said
     (job_dir,) = out.glob("long/*/")
     assert not (job_dir / SUMMARY_FILE).exists()
+    (kept,) = job_dir.glob(".episodes-*")
+    n_kept = len(list(kept.glob("*.npz")))  # on the pool, both workers' first episodes may have finished
 
     rerun = start_cli(job, out)
     lines = []
@@ -391,5 +394,5 @@ def test_a_long_cli_job_killed_after_an_episode_resumes_from_it(start_cli, tmp_p
     rerun.send_signal(signal.SIGKILL)
     rerun.communicate()
     assert [line for line in lines if "resuming" in line] == [
-        f"[long] resuming: 1 of 4 episodes were kept by an interrupted run in {next(job_dir.glob('.episodes-*'))}\n"]
+        f"[long] resuming: {n_kept} of 4 episodes were kept by an interrupted run in {kept}\n"]
     assert_nothing_half_done_looks_complete(job_dir)
