@@ -183,6 +183,8 @@ class Pool:
             workers = effective_n_jobs(n_jobs)
             counts = pieces(c.episodes, workers)
             running = _Running(job, sweep, lock, len(counts))
+            if self._executor is None:  # the first job to run: its tables need pandas once it is back
+                threading.Thread(target=run.load_table_libraries, daemon=True).start()
             with _ctrl_c_for_this_process_only():
                 self._executor = self._pool(workers)
                 first = c.episode_offset

@@ -179,6 +179,12 @@ def piece(c: MuseumConfig, first: int, count: int, job_dir: Path) -> Episodes:
     return episodes(c, first, count, kept=keeping(c, job_dir, say=first == c.episode_offset))
 
 
+def load_table_libraries() -> None:
+    """Import what `assemble` and `summarize` use (pandas, scipy: ~1 s), e.g. while workers start."""
+    import pandas  # noqa: F401
+    from scipy import stats  # noqa: F401
+
+
 def assemble(c: MuseumConfig, parts: Sequence[Episodes]) -> Results:
     """The job's tables from its episodes, run in one piece or several (in any order)."""
     import pandas as pd
