@@ -11,12 +11,8 @@ from __future__ import annotations
 
 import copy
 import functools
-import hashlib
-import importlib.metadata
-import json
 import math
 import os
-import re
 import sys
 import time
 from dataclasses import dataclass
@@ -36,7 +32,7 @@ from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.schema import MuseumConfig
 from .config.validate import ConfigError, check_launcher, to_schema
-from .jobs import batch, records, run, tree
+from .jobs import batch, plans, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
 
@@ -318,56 +314,28 @@ def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
                             functools.partial(_start, j, num)) for num, j in enumerate(jobs)])
 
 
-# -- remembered plans: a sweep whose jobs are all complete and whose inputs are unchanged needs no
-# Hydra composition (0.1-0.2 s per group combination) to be skipped.
-PLANS_DIR = ".plans"  # under the outputs root, one file per sweep command line
-_OTHER_RESOLVER = re.compile(rb"\$\{(?!ml_outputs:|ml_dirname:)[\w.]+:")  # ${oc.env:..}, ${now:..}
-
-
-def _plan_file(overrides: Sequence[str]) -> Path:
-    key = hashlib.sha256(json.dumps(list(overrides)).encode()).hexdigest()[:16]
-    return Path(OUTPUTS_DIR) / PLANS_DIR / f"{key}.json"
-
-
-def _inputs(overrides: Sequence[str]) -> Optional[str]:
-    """A digest of all that composing a sweep reads: the command line, conf/, this package's
-    sources, Hydra's and OmegaConf's versions, the outputs root and the working directory. None
-    when the command line or conf/ call another resolver: what it returns is not in the digest."""
-    files = tree.sources()
-    conf = [p.read_bytes() for p in files if p.suffix != ".py"]
-    if any(_OTHER_RESOLVER.search(t) for t in [*(o.encode() for o in overrides), *conf]):
-        return None
-    versions = [importlib.metadata.version(d) for d in ("hydra-core", "omegaconf")]
-    return tree.digest(files, list(overrides), OUTPUTS_DIR, os.getcwd(), sys.version, versions)
-
-
+# -- remembered plans (jobs/plans.py): a sweep whose jobs are all complete and whose inputs are
+# unchanged needs no Hydra composition (0.1-0.2 s per group combination) to be skipped.
 def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[SweepJob]) -> None:
-    inputs = _inputs(overrides)
-    if inputs is None:
-        return
-    plan = {"inputs": inputs, "name": master.name, "n_jobs": master.hydra.launcher.n_jobs,
-            "jobs": [{"dir": str(j.dir), "overrides": j.overrides, "config": records.config_dict(j.config),
-                      "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]}
-    path = _plan_file(overrides)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(plan))  # a torn file is no valid JSON: it is composed afresh
+    plans.remember(overrides, OUTPUTS_DIR, {
+        "name": master.name, "n_jobs": master.hydra.launcher.n_jobs,
+        "jobs": [{"dir": str(j.dir), "overrides": j.overrides, "config": records.config_dict(j.config),
+                  "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]})
 
 
 def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
     """The remembered plan of this command line if its inputs are unchanged and every job is
     complete for its config (then nothing will run and nothing needs composing); else None."""
-    inputs = _inputs(overrides)
+    plan = plans.recall(overrides, OUTPUTS_DIR)
     try:
-        plan = json.loads(_plan_file(overrides).read_text())
-        if inputs is None or plan["inputs"] != inputs:
-            return None
+        name, n_jobs = plan["name"], plan["n_jobs"]
         jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError):  # None, or a plan edited by hand
         return None
     if not all(not c.force and not c.dry_run and records.check(d, c).complete for d, c, _ in jobs):
         return None  # (a dry run is never remembered: it composes, to list its jobs as planned)
-    print(f"[{plan['name']}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
-    return _Plan(plan["name"], plan["n_jobs"], [batch.Job(d, c, j["label"], functools.partial(
+    print(f"[{name}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
+    return _Plan(name, n_jobs, [batch.Job(d, c, j["label"], functools.partial(
         _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])
 
 

@@ -44,7 +44,7 @@ from .config import compose as config_compose
 from .config.schema import MuseumConfig
 from .config.validate import validate
 from .engine import kernel, space
-from .jobs import records, tree
+from .jobs import plans, records, tree
 from .model import reference
 from .model.params import I, KernelParams, episode_seed, pack
 from .report.paper import POLICY_ORDER, TRACKER_ORDER
@@ -223,7 +223,6 @@ def bench_full() -> Dict[str, Any]:
     cache load included); the rest of a command's wall time is overhead: start-up until the first
     job is handed to the workers, the workers' idle or non-episode time between the first job
     start and the last end (per job), and the figures."""
-    from . import app
     from .report.figures import FIGURES
 
     experiments = list(dict.fromkeys(f.experiment for f in FIGURES))  # as the Makefile's EXPERIMENTS
@@ -252,7 +251,7 @@ def bench_full() -> Dict[str, Any]:
             "job_overhead_s": (workers * (last - first) - compute) / len(every),
             "per_experiment": {e: {"jobs": len(js), "compute_s": sum(j["wall_s"] for j in js)} for e, js in jobs.items()}}
         out["unchanged"] = {"sweeps_s": run(*sweeps)[0], "figures_s": run(*figures)[0]}
-        shutil.rmtree(Path(tmp) / app.PLANS_DIR)
+        shutil.rmtree(Path(tmp) / plans.PLANS_DIR)
         out["planning_s"] = run(*sweeps)[0]
         (Path(tmp) / tree.FIGURES_DIR / tree.STAMP_FILE).unlink()
         out["warm"]["figures_no_pictures_s"] = run(*figures, "--no-pictures")[0]

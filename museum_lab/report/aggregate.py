@@ -38,6 +38,7 @@ class Aggregate:
     jobs: pd.DataFrame  # one row per job: flattened config, provenance, <metric>_mean/_ci/_n
     episodes: pd.DataFrame  # one row per episode: the same config columns + per-episode metrics
     skipped: List[Tuple[str, str]] = field(default_factory=list)  # (dir relative to outputs, reason)
+    outputs: Optional[Path] = None  # the outputs root read
 
 
 def flatten(d: Dict[str, Any], prefix: str = "") -> Dict[str, Any]:
@@ -114,7 +115,7 @@ def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggrega
         tables.append(episodes)
     jobs = pd.DataFrame(rows) if rows else pd.DataFrame(columns=JOB_COLUMNS)
     episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=JOB_COLUMNS[:3])
-    return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped)
+    return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped, outputs)
 
 
 def _inside(path: Path, folder: Path) -> bool:

@@ -1,7 +1,9 @@
 """Which jobs a figure uses: exactly the ones its experiment's sweep would run now, at the chosen
-scale. The experiment is composed with Hydra (the experiment file's episodes/steps, or others for
-a quick run) and each sweep job's config hash is looked up in the aggregate, so stale or off-scale
-results are never mixed in and missing jobs can be named."""
+scale. The sweep's jobs are the plan the sweep remembered when it ran (jobs/plans.py: valid only
+while conf/, the sources and the rest it was composed from are unchanged), else the experiment
+composed with Hydra (the experiment file's episodes/steps, or others for a quick run); each job's
+config hash is looked up in the aggregate, so stale or off-scale results are never mixed in and
+missing jobs can be named."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from omegaconf import OmegaConf
 
 from ..config import compose
 from ..config.validate import to_schema
-from ..jobs import records
+from ..jobs import plans, records
 from . import aggregate
 
 
@@ -45,13 +47,38 @@ def experiment_scale(experiment: str) -> Tuple[int, int]:
     return int(cfg.episodes), int(cfg.steps)
 
 
-def expected_jobs(experiment: str, episodes: int, steps: int) -> Dict[str, str]:
-    """config_hash -> swept overrides, for every job `+experiment=NAME episodes=.. steps=.. -m` runs."""
+def expected_jobs(experiment: str, episodes: int, steps: int, outputs: Optional[Path] = None) -> Dict[str, str]:
+    """config_hash -> swept overrides, for every job `+experiment=NAME episodes=.. steps=.. -m` runs:
+    as its sweep remembered them under `outputs` if it did, else composed."""
     base = [f"+experiment={experiment}", f"episodes={episodes}", f"steps={steps}"]
+    remembered = _remembered(base, outputs) if outputs is not None else None
+    if remembered is not None:
+        return remembered
     with compose.session():
         sweep = compose.Sweep(compose.multirun_config(base))
-        return {records.config_hash(to_schema(sweep.config(overrides))): ",".join(o for o in overrides if o not in base)
+        return {records.config_hash(to_schema(sweep.config(overrides))): _label(overrides, base)
                 for overrides in sweep.jobs}
+
+
+def _label(overrides: List[str], base: List[str]) -> str:
+    return ",".join(o for o in overrides if o not in base)
+
+
+def _remembered(base: List[str], outputs: Path) -> Optional[Dict[str, str]]:
+    """The jobs of the sweep run as `base` (a quick run's command line) or, at the experiment's own
+    scale, as plain `+experiment=NAME` (the paper's), from the plan it remembered; None without one.
+    The plain sweep's jobs are the same only if all run at this scale: a sweep over episodes or
+    steps is not."""
+    episodes, steps = (int(o.split("=", 1)[1]) for o in base[1:])
+    for command in (base, base[:1]):
+        plan = plans.recall(command, str(outputs))
+        try:
+            jobs = [(j["overrides"], records.config_from_dict(j["config"])) for j in plan["jobs"]]
+        except (ValueError, KeyError, TypeError):  # none remembered, or a plan edited by hand
+            continue
+        if all((c.episodes, c.steps) == (episodes, steps) for _, c in jobs):
+            return {records.config_hash(c): _label(overrides, base) for overrides, c in jobs}
+    return None
 
 
 def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = None,
@@ -60,7 +87,7 @@ def select(agg: aggregate.Aggregate, experiment: str, episodes: Optional[int] = 
     episodes, steps = episodes or default_episodes, steps or default_steps
     jobs = agg.jobs[agg.jobs["experiment"] == experiment] if len(agg.jobs) else agg.jobs
     # Composing costs ~0.15 s per combination of group choices: skip it when there is nothing to match.
-    expected = expected_jobs(experiment, episodes, steps) if len(jobs) else {}
+    expected = expected_jobs(experiment, episodes, steps, agg.outputs) if len(jobs) else {}
     jobs = jobs[jobs["config_hash"].isin(expected)] if len(jobs) else jobs
     table = agg.episodes[(agg.episodes["experiment"] == experiment)
                          & agg.episodes["config_hash"].isin(set(jobs["config_hash"]))] if len(jobs) else None

@@ -84,7 +84,7 @@ def _cli(args, outputs: Path, cwd: Path) -> subprocess.Popen:
 def _tree(root: Path) -> dict:
     """Every file under `root` -> its bytes, the root itself written as ROOT; locks and the pool's
     remembered plans aside."""
-    from museum_lab.app import PLANS_DIR
+    from museum_lab.jobs.plans import PLANS_DIR
 
     return {str(p.relative_to(root)): p.read_bytes().replace(str(root).encode(), b"ROOT")
             for p in sorted(root.rglob("*")) if p.is_file() and p.name != records.LOCK_FILE
@@ -283,21 +283,64 @@ def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_pa
 def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchanged(tmp_path, monkeypatch):
     import shutil
 
-    from museum_lab import app
-    from museum_lab.jobs import tree
+    from museum_lab.jobs import plans, tree
 
     conf = tmp_path / "conf"
     shutil.copytree(compose.CONF_DIR, conf)
     monkeypatch.setattr(tree, "CONF_DIR", str(conf))
-    sweep = ["+experiment=tracking_goodrange"]
-    before = app._inputs(sweep)
-    assert before == app._inputs(list(sweep)) and before != app._inputs([*sweep, "steps=300"])
+    sweep, out = ["+experiment=tracking_goodrange"], str(tmp_path / "outputs")
+    before = plans.inputs(sweep, out)
+    assert before == plans.inputs(list(sweep), out) and before != plans.inputs([*sweep, "steps=300"], out)
     (conf / "tracker" / "conditional.yaml").write_text((conf / "tracker" / "conditional.yaml").read_text() + "\n")
-    edited = app._inputs(sweep)
+    edited = plans.inputs(sweep, out)
     assert edited != before
+    assert plans.inputs(sweep, out + "/") == edited != plans.inputs(sweep, str(tmp_path))  # the root, however spelt
     monkeypatch.chdir(tmp_path)
-    assert app._inputs(sweep) != edited  # the working directory is an input (relative outputs roots)
-    assert app._inputs([*sweep, "name=${oc.env:USER}"]) is None  # what another resolver returns is not known
+    assert plans.inputs(sweep, out) != edited  # the working directory is an input (relative outputs roots)
+    assert plans.inputs([*sweep, "name=${oc.env:USER}"], out) is None  # what another resolver returns is not known
+
+
+def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(tmp_path, monkeypatch):
+    import shutil
+
+    from museum_lab import app
+    from museum_lab.jobs import batch, plans, tree
+    from museum_lab.report import aggregate, select
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    experiment, quick = "tracking_goodrange", ["episodes=2", "steps=300"]
+    assert app.sweeps_main([f"+experiment={experiment}", *quick]) == 0
+    composed = select.expected_jobs(experiment, 2, 300)  # no outputs root: no plan to read
+    agg = aggregate.collect(tmp_path)
+
+    def refused(*args, **kwargs):
+        raise AssertionError("composed")
+
+    real = compose.multirun_config
+    monkeypatch.setattr(compose, "multirun_config", refused)
+    sel = select.select(agg, experiment, 2, 300)
+    assert list(sel.expected.items()) == list(composed.items()) and len(sel.jobs) == len(composed) == 5
+    with pytest.raises(AssertionError, match="composed"):
+        select.select(agg, experiment, 3, 300)  # another scale: another sweep, never remembered
+    # The plain command's plan serves only a selection at the scale all its jobs ran at.
+    plan = plans.recall([f"+experiment={experiment}", *quick], str(tmp_path))
+    shutil.rmtree(tmp_path / plans.PLANS_DIR)
+    plans.remember([f"+experiment={experiment}"], str(tmp_path), plan)
+    assert select.select(agg, experiment, 2, 300).expected == composed
+    with pytest.raises(AssertionError, match="composed"):
+        select.select(agg, experiment)  # the experiment file's own scale: the plan's jobs ran at another
+    # A changed conf/ (or source) is another composition: the plan no longer holds.
+    conf = tmp_path / "conf"
+    shutil.copytree(compose.CONF_DIR, conf)
+    monkeypatch.setattr(tree, "CONF_DIR", str(conf))
+    plans.remember([f"+experiment={experiment}"], str(tmp_path), plan)  # as planned from the copy
+    assert select.select(agg, experiment, 2, 300).expected == composed
+    (conf / "tracker" / "conditional.yaml").write_text((conf / "tracker" / "conditional.yaml").read_text() + "\n")
+    with pytest.raises(AssertionError, match="composed"):
+        select.select(agg, experiment, 2, 300)
+    monkeypatch.setattr(compose, "multirun_config", real)
+    assert select.select(agg, experiment, 2, 300).expected == composed
 
 
 def test_figures_are_rebuilt_only_when_something_they_are_made_from_changed(tmp_path, monkeypatch, capsys):
