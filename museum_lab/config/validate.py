@@ -7,11 +7,13 @@ geometry. Every error is a ConfigError whose message starts with the full key pa
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 import re
+import typing
 from dataclasses import fields, is_dataclass
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
@@ -66,6 +68,10 @@ def to_schema(cfg: Any) -> MuseumConfig:
         cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
+    obj = exact(cfg)
+    if obj is not None:
+        validate(obj)
+        return obj
     try:
         merged = OmegaConf.merge(_schema(), cfg)
         obj = OmegaConf.to_object(merged)
@@ -78,6 +84,49 @@ def to_schema(cfg: Any) -> MuseumConfig:
         raise ConfigError(f"{key or 'config'}: {msg}") from None
     validate(obj)
     return obj
+
+
+def exact(d: Any, cls: type = MuseumConfig) -> Optional[Any]:
+    """`d` as the schema's dataclass `cls` when it holds exactly its keys, each value of exactly its
+    type (enums by name or as members, no interpolation), as a typed composed config, Hydra's
+    config.yaml of one and a config's JSON record do; else None. Then the merge into the schema
+    decides what `d` means (it converts, fills defaults, resolves) or names what is wrong: the same
+    result where both apply, without the merge's deep copies (~25 ms a config). No value checks."""
+    if not isinstance(d, dict) or d.keys() != _hints(cls).keys():
+        return None
+    out = {}
+    for key, kind in _hints(cls).items():
+        ok, out[key] = _exactly(kind, d[key])
+        if not ok:
+            return None
+    return cls(**out)
+
+
+def _exactly(kind: Any, v: Any) -> tuple:
+    """(whether `v` is exactly of type `kind`, `v` as the schema holds it)."""
+    if is_dataclass(kind):
+        obj = exact(v, kind)
+        return obj is not None, obj
+    if isinstance(kind, type) and issubclass(kind, enum.Enum):
+        if isinstance(v, kind):
+            return True, v
+        return (True, kind[v]) if type(v) is str and v in kind.__members__ else (False, None)
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin is typing.Union and type(None) in args:  # Optional[X]
+        return (True, None) if v is None else _exactly(next(a for a in args if a is not type(None)), v)
+    if origin is list:
+        if type(v) is not list:
+            return False, None
+        items = [_exactly(args[0], x) for x in v]
+        return all(ok for ok, _ in items), [x for _, x in items]
+    if kind in (float, int, bool, str):  # type(): a bool is no int, an int no float, to OmegaConf
+        return type(v) is kind and not (kind is str and "${" in v), v
+    return False, None
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(cls: type) -> Dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
 @functools.lru_cache(maxsize=None)

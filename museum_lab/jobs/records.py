@@ -28,7 +28,6 @@ import secrets
 import stat
 import subprocess
 import time
-import typing
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optional
@@ -37,7 +36,7 @@ import numpy as np
 import yaml
 
 from ..config.schema import MuseumConfig
-from ..config.validate import ConfigError, memory_bytes, to_schema
+from ..config.validate import ConfigError, exact, memory_bytes, to_schema
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -72,24 +71,14 @@ def config_dict(c: MuseumConfig) -> Dict[str, Any]:
     return plain(dataclasses.asdict(c))
 
 
-def config_from_dict(d: Dict[str, Any], cls: type = MuseumConfig) -> MuseumConfig:
+def config_from_dict(d: Dict[str, Any]) -> MuseumConfig:
     """The config `config_dict` made `d` from, rebuilt as it was (enums from their names). No
-    validation: `d` is this package's own record of a config validated at the boundary."""
-    hints = _hints(cls)
-    out = {}
-    for f in dataclasses.fields(cls):
-        kind, v = hints[f.name], d[f.name]
-        if dataclasses.is_dataclass(kind):
-            v = config_from_dict(v, kind)
-        elif isinstance(kind, type) and issubclass(kind, enum.Enum):
-            v = kind[v]
-        out[f.name] = v
-    return cls(**out)
-
-
-@functools.lru_cache(maxsize=None)
-def _hints(cls: type) -> Dict[str, Any]:
-    return typing.get_type_hints(cls)
+    value checks: `d` is this package's own record of a config validated at the boundary. Raises
+    ValueError when `d` is not one (edited, or of another schema)."""
+    c = exact(d)
+    if c is None:
+        raise ValueError("not the record of a museum_lab config")
+    return c
 
 
 def config_hash(c: MuseumConfig) -> str:
@@ -167,12 +156,17 @@ class _NoAliasLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
 
+_FAST_LOADER = getattr(yaml, "CSafeLoader", None)
+
+
 def read_config(job_dir: Path) -> MuseumConfig:
     """The job's validated config from Hydra's `.hydra/config.yaml`, read with a safe YAML loader
     that refuses aliases. Raises OSError/yaml.YAMLError when unreadable, NotComplete when it is
     not a plain file of the job or too large to be one, ConfigError when it is not a museum_lab config."""
     with _open(Path(job_dir), ".hydra/config.yaml", CONFIG_MAX_BYTES) as f:
-        loader = _NoAliasLoader(f.read(CONFIG_MAX_BYTES).decode())
+        text = f.read(CONFIG_MAX_BYTES).decode()
+    # A text without `*` holds no alias: then libyaml's safe loader (~20x faster), when installed.
+    loader = (_NoAliasLoader if "*" in text or _FAST_LOADER is None else _FAST_LOADER)(text)
     try:
         raw = loader.get_single_data()
     finally:

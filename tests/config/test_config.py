@@ -74,3 +74,41 @@ def test_cli_rejects_bad_config_before_writing_anything(case, cli_rejections):
     assert done.returncode != 0, done.stdout
     assert CLI_BAD[case][1] in done.stderr
     assert [p for p in outputs.rglob("*") if p.is_file()] == []
+
+
+
+def test_a_config_already_of_the_schemas_keys_and_types_is_typed_without_the_merge(compose_cfg, monkeypatch):
+    """Hydra's config.yaml of a job (as every reader of results reads it) and a typed composed
+    config take the short way to the dataclass; anything else the merge, which converts, fills
+    defaults and names errors. Both give the same config."""
+    import copy
+
+    import yaml
+    from omegaconf import OmegaConf
+
+    from museum_lab.config import validate
+
+    def merged(d):
+        return OmegaConf.to_object(OmegaConf.merge(validate._schema(), d))
+
+    composed = compose_cfg("+experiment=museum")
+    plain = yaml.safe_load(OmegaConf.to_yaml(composed))  # as a job's config.yaml holds it
+    merges = []
+    real = OmegaConf.merge
+    monkeypatch.setattr(OmegaConf, "merge", lambda *a, **k: merges.append(a) or real(*a, **k))
+    assert to_schema(plain) == to_schema(composed) == merged(plain) and len(merges) == 1  # the comparison's
+    # An int for a float, a float list holding an int, a bool for an int, a missing key (its default).
+    for path, value in [(("world", "size"), 5), (("world", "doors"), [[0, 1.5]]), (("world", "grid"), None),
+                        (("seed",), True)]:
+        d = copy.deepcopy(plain)
+        node = d if len(path) == 1 else d[path[0]]
+        if value is None:
+            del node[path[-1]]
+        else:
+            node[path[-1]] = value
+        merges.clear()
+        try:
+            assert to_schema(d) == merged(d), path
+        except ConfigError:  # the merge refuses it: the short way must not have taken it
+            pass
+        assert merges, path
