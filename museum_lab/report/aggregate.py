@@ -131,6 +131,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     "next to it as <name>_episodes.csv")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    if not outputs.is_dir():  # as museum_lab.figures: a typo would otherwise read as an empty outputs root
+        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
     if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
         ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
                  "(anything else there would be scanned as a foreign directory)")

@@ -257,12 +257,14 @@ def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny
     assert (fig / "fig5.csv").read_bytes() != before["fig5.csv"]
 
 
-def test_figures_cli_refuses_an_outputs_folder_that_does_not_exist(tmp_path):
+@pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate"])
+def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, command):
     typo = tmp_path / "outptus"
-    done = subprocess.run([sys.executable, "-m", "museum_lab.figures", "--outputs", str(typo)], capture_output=True,
+    out = ["--out", str(typo / "jobs.csv")] if command == "museum_lab.aggregate" else []  # nor would this make it
+    done = subprocess.run([sys.executable, "-m", command, "--outputs", str(typo), *out], capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 2
-    assert done.stderr.splitlines() == [f"python -m museum_lab.figures: --outputs {typo}: no such folder "
+    assert done.stderr.splitlines() == [f"python -m {command}: --outputs {typo}: no such folder "
                                         "(the sweeps write their jobs there)"]
     assert not typo.exists()
 
