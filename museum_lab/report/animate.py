@@ -113,7 +113,8 @@ class Scene:
         self.heat = None
         if tr.has_memory:
             self.heat = ax.imshow(tr.memory[0].reshape(g, g), origin="lower", extent=(0, L, 0, L),
-                                  cmap=MEMORY_CMAP, norm=memory_norm(tr.memory), zorder=0)
+                                  cmap=MEMORY_CMAP, norm=memory_norm(tr.memory), zorder=0,
+                                  interpolation="nearest", interpolation_stage="rgba")
             cb = memory_colorbar(self.fig, self.heat, cax=self.fig.add_axes((0.2, 0.125, 0.6, 0.02)),
                                  orientation="horizontal")
             cb.set_label("team memory G (Eq. 1)", fontsize=8, labelpad=1)
@@ -127,7 +128,7 @@ class Scene:
         self.robots = ax.scatter(np.zeros(R), np.zeros(R), s=36, zorder=8, edgecolors="white", linewidths=0.5)
         self.inside = ax.scatter([], [], s=12, color="black", zorder=7)
         self.leaving = ax.scatter([], [], s=16, marker="x", color="0.4", zorder=7)
-        self.text = ax.set_title("", fontsize=9)
+        self.text = ax.set_title("", fontsize=9, y=1.0)
         self.fig.legend(handles=legend_handles(tr), loc="lower center", ncol=3, fontsize=7, frameon=False,
                         bbox_to_anchor=(0.5, 0.0))
         ax.set_animated(True)
