@@ -95,7 +95,7 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[records.Job]:
         status = records.check(job_dir)
         if not status.complete:
             continue
-        plain = OmegaConf.create(records.config_dict(status.job.config))
+        plain = OmegaConf.create(records.config_dict(status.job.config)) if want else None  # ~10 ms a job
         if all(OmegaConf.select(plain, k) == yaml.safe_load(v) for k, v in want):
             out.append(status.job)
     return sorted(out, key=lambda j: -j.config.episodes * j.config.steps)

@@ -12,9 +12,11 @@ which tests search and tracking apart: both together in the door world.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import shutil
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Set, Tuple
 
@@ -134,8 +136,26 @@ def _commit(stage: Path, figures: Path, copied: Set[Path]) -> None:
 
 def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
             pictures: bool) -> Dict[str, object]:
-    agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     use_theme()
+    if not pictures:
+        return _tables_and_plots(outputs, out, episodes, steps)
+    from . import pictures as pics
+
+    scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
+    # The animation takes as long as everything else together: a second process (forked, so it
+    # starts with this one's imports and theme) renders it meanwhile. Leaving the block waits
+    # for it, so nothing writes into the folder after build() has moved or removed it.
+    animated = pics.animated_job(outputs, scale)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        animation = pool.submit(pics.make_animation, animated, out)
+        res = _tables_and_plots(outputs, out, episodes, steps)
+        res["written"] += pics.make_stills(outputs, out, scale, animated) + animation.result()
+    return res
+
+
+def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]
+                      ) -> Dict[str, object]:
+    agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
     written: List[Path] = []
@@ -158,11 +178,6 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
         written.append(stem.with_suffix(".md"))
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
     written.append(claims_md)
-    if pictures:
-        from .pictures import make_pictures
-
-        scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
-        written += make_pictures(outputs, out, scale)
     return {"tables": tables, "selections": sels, "verdicts": verdicts, "written": written,
             "skipped": agg.skipped}
 

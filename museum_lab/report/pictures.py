@@ -111,23 +111,32 @@ def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
     return any((Path(j) / records.SUMMARY_FILE).stat().st_mtime > made for j in job_dirs)
 
 
-def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> List[Path]:
-    """Per experiment with complete jobs under `outputs_dir` (matching `select`, see
-    tree.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
-    highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
-    against the good range. Returns the files written."""
+def animated_job(outputs_dir: Path, select: str = "") -> Optional[Path]:
+    """The job the pictures show search by: shared memory at the highest preference."""
+    shared = [j for j in tree.complete_jobs(Path(outputs_dir) / "search_memory", select)
+              if j.config.search_policy.memory is Memory.shared and j.config.search_policy.communication]
+    if not shared:
+        return None
+    top = max(j.config.targets.preference for j in shared)
+    return next(j.dir for j in shared if j.config.targets.preference == top)
+
+
+def make_animation(job_dir: Optional[Path], figures_dir: Path) -> List[Path]:
+    """The episode animation of `animated_job` (see make_pictures), rendered only when its results
+    changed (it dominates a warm `make figures`). Returns the files written."""
+    gif = Path(figures_dir) / "search_memory_episode.gif"
+    if job_dir is None or not _stale(gif, [job_dir]):
+        return []
+    return animate.save(trajectory.from_job(job_dir), gif)
+
+
+def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> List[Path]:
+    """The pictures but the animation (see make_pictures); `animated` is `animated_job`. Returns
+    the files written."""
     outputs_dir, figures_dir = Path(outputs_dir), Path(figures_dir)
     written: List[Path] = []
-    jobs = tree.complete_jobs(outputs_dir / "search_memory", select)
-    shared = [j for j in jobs
-              if j.config.search_policy.memory is Memory.shared and j.config.search_policy.communication]
-    if shared:
-        top = max(j.config.targets.preference for j in shared)
-        job_dir = next(j.dir for j in shared if j.config.targets.preference == top)
-        gif = figures_dir / "search_memory_episode.gif"
-        if _stale(gif, [job_dir]):  # rendering dominates a warm `make figures`: only when results changed
-            written += animate.save(trajectory.from_job(job_dir), gif)
-        written.append(memory_vs_visits(job_dir, figures_dir / "search_memory_memory_vs_visits.png"))
+    if animated is not None:
+        written.append(memory_vs_visits(animated, figures_dir / "search_memory_memory_vs_visits.png"))
     jobs = tree.complete_jobs(outputs_dir / "tracking_algorithms", select)
     by_tracker = {}
     for job in jobs:  # most work first: keep the fullest run of each tracker
@@ -143,6 +152,15 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
     if tune.trials(outputs_dir / tune.NAME, select):
         written.append(tune.plot(outputs_dir / tune.NAME, figures_dir / f"{tune.NAME}.png", select))
     return written
+
+
+def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> List[Path]:
+    """Per experiment with complete jobs under `outputs_dir` (matching `select`, see
+    tree.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
+    highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
+    against the good range. Returns the files written."""
+    job_dir = animated_job(outputs_dir, select)
+    return make_animation(job_dir, figures_dir) + make_stills(outputs_dir, figures_dir, select, job_dir)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:

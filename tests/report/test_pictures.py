@@ -93,3 +93,36 @@ def test_tune_report_compares_trials_of_one_setting(tiny_outputs):
     assert r["paper_good_range"] == pytest.approx(0.45) and r["nearest_paper"]["good_range"] == 0.45
     assert "90 %" in tune.format_report(r)
     assert tune.report(tiny_outputs / tune.NAME, "steps=300")["n_trials"] == 1
+
+
+def test_the_figures_render_the_animation_in_a_second_process_and_fail_with_it(tiny_outputs, tmp_path, monkeypatch):
+    import os
+
+    from museum_lab.report import figures
+
+    out = tmp_path / "outputs"
+    shutil.copytree(tiny_outputs, out)
+    rendered_by = tmp_path / "pids"
+    save = animate.save
+
+    def recording(tr, gif, *args, **kwargs):
+        with open(rendered_by, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        return save(tr, gif, *args, **kwargs)
+
+    monkeypatch.setattr(animate, "save", recording)
+    res = figures.build(out, 2, 500)
+    gif = out / "figures" / "search_memory_episode.gif"
+    assert gif in res["written"] and gif.is_file() and out / "figures" / "tracking_algorithms_paths.png" in res["written"]
+    assert [int(p) != os.getpid() for p in rendered_by.read_text().split()] == [True]
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("the animation failed")
+
+    before = {p.name: p.read_bytes() for p in (out / "figures").iterdir()}
+    summary = next((out / "search_memory").glob("*preference=0.5*")) / records.SUMMARY_FILE
+    os.utime(summary, (gif.stat().st_mtime + 10,) * 2)  # newer results: the animation is drawn again
+    monkeypatch.setattr(animate, "save", failing)
+    with pytest.raises(RuntimeError, match="the animation failed"):
+        figures.build(out, 2, 500)
+    assert {p.name: p.read_bytes() for p in (out / "figures").iterdir()} == before  # no copy left behind either
