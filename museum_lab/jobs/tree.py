@@ -127,8 +127,8 @@ class Made:
     the options. Locks, temp files, remembered plans and launcher logs (dot names) are no input,
     jobs' `.hydra/` configs are."""
 
-    def __init__(self, outputs: Path, folder: Path, *options: Any) -> None:
-        self.folder = Path(folder)
+    def __init__(self, outputs: Path, folder: Path, *options: Any, stamp: str = STAMP_FILE) -> None:
+        self.folder, self._stamp = Path(folder), stamp  # one stamp per maker of things in the folder
         self._files = []
         for dirpath, dirnames, filenames in os.walk(os.path.abspath(outputs)):
             dirnames[:] = sorted(d for d in dirnames if not d.startswith(".") or d == ".hydra")
@@ -145,7 +145,7 @@ class Made:
         self._rest = digest(sources(), options)
 
     def up_to_date(self) -> bool:
-        stamped = _stamped(self.folder)
+        stamped = _stamped(self.folder / self._stamp)
         written = stamped.get("written", {})
         try:
             unchanged = all([(st := os.stat(p)).st_size, st.st_mtime_ns] == mark for p, mark in written.items())
@@ -156,7 +156,7 @@ class Made:
     def stamp(self, written: Iterable[Path]) -> None:
         """Record that the folder now holds `written`, made from the inputs."""
         marks = {os.path.abspath(p): [(st := os.stat(p)).st_size, st.st_mtime_ns] for p in written}
-        (self.folder / STAMP_FILE).write_text(json.dumps({"inputs": self._inputs(marks), "written": marks}))
+        (self.folder / self._stamp).write_text(json.dumps({"inputs": self._inputs(marks), "written": marks}))
 
     def _inputs(self, own: Iterable[str]) -> str:
         own = set(own)
@@ -164,9 +164,9 @@ class Made:
                               ).hexdigest()
 
 
-def _stamped(folder: Path) -> dict:
+def _stamped(stamp: Path) -> dict:
     try:
-        stamped = json.loads((Path(folder) / STAMP_FILE).read_text())
+        stamped = json.loads(stamp.read_text())
         return stamped if isinstance(stamped, dict) and isinstance(stamped.get("written", {}), dict) else {}
     except (OSError, ValueError):
         return {}

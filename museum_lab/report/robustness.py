@@ -21,7 +21,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import pandas as pd
 
-from ..jobs import records
+from ..jobs import records, tree
 from . import aggregate, figures
 from . import verdicts as V
 from .paper import ordered
@@ -30,6 +30,7 @@ from .select import Selection, select
 from .tables import markdown
 
 STEM = "robustness"
+STAMP_FILE = ".robustness-inputs.json"  # beside the figures' own stamp (jobs/tree.Made) in their folder
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
              "world.kinematics": "kinematics"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
@@ -196,8 +197,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, stamp=STAMP_FILE)
+    if made.up_to_date():
+        print(f"{made.folder / STEM}.*: up to date (no result, source or option changed since it was built)")
+        return 0
     res = build(outputs, args.episodes, args.steps)
     print(page(res["map"], res["selections"]).split("\n## Every part")[0])
     print("claims.md at the defaults: " + "; ".join(res["verdicts"]))
     print(f"wrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
+    try:
+        made.stamp(res["written"])
+    except OSError:  # the map is written; without a stamp the next run only builds it again
+        pass
     return 0

@@ -343,22 +343,27 @@ def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(
     assert select.select(agg, experiment, 2, 300).expected == composed
 
 
-def test_figures_are_rebuilt_only_when_something_they_are_made_from_changed(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("maker, options, own", [("figures", ["--no-pictures"], "fig5.png"),
+                                                  ("robustness", [], "robustness.csv")])
+def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made_from_changed(
+        tmp_path, monkeypatch, capsys, maker, options, own):
+    import importlib
+
     from museum_lab import app
     from museum_lab.jobs import batch
-    from museum_lab.report import figures
 
+    report = importlib.import_module(f"museum_lab.report.{maker}")
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
     assert app.sweeps_main(["+experiment=tracking_goodrange", "episodes=2", "steps=300"]) == 0
     built = []
-    real = figures.build
-    monkeypatch.setattr(figures, "build", lambda *a, **k: built.append(a) or real(*a, **k))
-    args = ["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300", "--no-pictures"]
+    real = report.build
+    monkeypatch.setattr(report, "build", lambda *a, **k: built.append(a) or real(*a, **k))
+    args = ["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300", *options]
 
     def rebuilt() -> bool:
         before = len(built)
-        assert figures.main(args) == 0
+        assert report.main(args) == 0
         return len(built) > before
 
     assert rebuilt()
@@ -367,7 +372,9 @@ def test_figures_are_rebuilt_only_when_something_they_are_made_from_changed(tmp_
     summary = job / records.SUMMARY_FILE
     os.utime(summary, ns=(summary.stat().st_atime_ns, summary.stat().st_mtime_ns + 1))  # a result replaced
     assert rebuilt() and not rebuilt()
-    (tmp_path / "figures" / "fig5.png").unlink()  # what was built is gone
+    (tmp_path / "figures" / own).unlink()  # what was built is gone
+    assert rebuilt() and not rebuilt()
+    (tmp_path / "figures" / "claims.md").write_text("rewritten by another build")  # both write it
     assert rebuilt() and not rebuilt()
     args[3] = "3"  # other options (--episodes): other figures
     assert rebuilt()
