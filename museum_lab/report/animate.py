@@ -13,11 +13,12 @@ Writes a GIF (Pillow, no extra dependency) and an MP4 when ffmpeg is on the PATH
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import shutil
 import subprocess
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import matplotlib
 import numpy as np
@@ -175,6 +176,40 @@ def _swatch(width: int, band: int = 40) -> np.ndarray:
     return (255 * np.concatenate(rows)).round().astype(np.uint8)
 
 
+def _frame(scene: Scene, palette: Image.Image, k: int) -> Tuple[np.ndarray, Image.Image]:
+    """Frame k as RGB and as the GIF stores it (the palette's colours, no dithering)."""
+    scene.update(k)
+    rgb = scene.rgb()
+    return rgb, Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE)
+
+
+def _in_two(scene: Scene, palette: Image.Image, n: int) -> List[Image.Image]:
+    """The GIF's n frames, the second half drawn by a forked copy of this process. A frame is a
+    function of its index alone (every moving artist is set from the trajectory), so the copies
+    draw the same pixels one process would."""
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    half = n // 2
+
+    def second_half() -> None:
+        try:
+            send.send([_frame(scene, palette, k)[1] for k in range(half, n)])
+        except BaseException as e:  # said to the first half, which raises it
+            send.send(e)
+
+    helper = ctx.Process(target=second_half, daemon=True)
+    helper.start()
+    try:
+        frames = [_frame(scene, palette, k)[1] for k in range(half)]
+        rest = receive.recv()
+    finally:
+        helper.terminate()  # done by now, unless this half failed
+        helper.join()
+    if isinstance(rest, BaseException):
+        raise rest
+    return frames + rest
+
+
 def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: bool = True) -> List[Path]:
     """Write the GIF (and the MP4 beside it when ffmpeg exists); returns the files written.
 
@@ -201,12 +236,13 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
             [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
              "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
              "-pix_fmt", "yuv420p", str(gif.with_suffix(".mp4"))], stdin=subprocess.PIPE)
-    frames = []
-    for k in range(n):
-        scene.update(k)
-        rgb = scene.rgb()
-        frames.append(Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE))
-        if movie is not None:
+    if movie is None:
+        frames = _in_two(scene, palette, n)
+    else:  # the movie takes the RGB frames in order, through one pipe
+        frames = []
+        for k in range(n):
+            rgb, frame = _frame(scene, palette, k)
+            frames.append(frame)
             movie.stdin.write(np.ascontiguousarray(rgb).tobytes())
     tmp = gif.with_name(f".{gif.name}.tmp")
     frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)

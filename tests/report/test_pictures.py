@@ -126,3 +126,27 @@ def test_the_figures_render_the_animation_in_a_second_process_and_fail_with_it(t
     with pytest.raises(RuntimeError, match="the animation failed"):
         figures.build(out, 2, 500)
     assert {p.name: p.read_bytes() for p in (out / "figures").iterdir()} == before  # no copy left behind either
+
+
+def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(compose_cfg, tmp_path, monkeypatch):
+    import os
+
+    tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
+    scene = animate.Scene(tr, trail_s=10.0)
+    palette = Image.fromarray(scene.rgb().copy()).quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    one = [animate._frame(scene, palette, k)[1] for k in range(20)]
+    drawn_by = tmp_path / "pids"
+    frame = animate._frame
+
+    def recording(scene, palette, k):
+        with open(drawn_by, "a") as f:
+            f.write(f"{k} {os.getpid()}\n")
+        return frame(scene, palette, k)
+
+    monkeypatch.setattr(animate, "_frame", recording)
+    two = animate._in_two(scene, palette, 20)
+    assert [np.asarray(f).tobytes() for f in two] == [np.asarray(f).tobytes() for f in one]
+    assert all(f.getpalette() == one[0].getpalette() for f in two)
+    pids = dict(line.split() for line in drawn_by.read_text().splitlines())
+    assert {pids[str(k)] for k in range(10)} == {str(os.getpid())}  # the first half here, the second elsewhere
+    assert str(os.getpid()) not in {pids[str(k)] for k in range(10, 20)}
