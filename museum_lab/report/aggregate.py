@@ -38,6 +38,7 @@ class Aggregate:
     jobs: pd.DataFrame  # one row per job: flattened config, provenance, <metric>_mean/_ci/_n
     episodes: pd.DataFrame  # one row per episode: the same config columns + per-episode metrics
     skipped: List[Tuple[str, str]] = field(default_factory=list)  # (dir relative to outputs, reason)
+    outputs: Optional[Path] = None  # the outputs root read
 
 
 def flatten(d: Dict[str, Any], prefix: str = "") -> Dict[str, Any]:
@@ -114,7 +115,7 @@ def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggrega
         tables.append(episodes)
     jobs = pd.DataFrame(rows) if rows else pd.DataFrame(columns=JOB_COLUMNS)
     episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=JOB_COLUMNS[:3])
-    return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped)
+    return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped, outputs)
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -130,6 +131,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     "next to it as <name>_episodes.csv")
     args = ap.parse_args(argv)
     outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    if not outputs.is_dir():  # as museum_lab.figures: a typo would otherwise read as an empty outputs root
+        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
     if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
         ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
                  "(anything else there would be scanned as a foreign directory)")

@@ -93,3 +93,60 @@ def test_tune_report_compares_trials_of_one_setting(tiny_outputs):
     assert r["paper_good_range"] == pytest.approx(0.45) and r["nearest_paper"]["good_range"] == 0.45
     assert "90 %" in tune.format_report(r)
     assert tune.report(tiny_outputs / tune.NAME, "steps=300")["n_trials"] == 1
+
+
+def test_the_figures_render_the_animation_in_a_second_process_and_fail_with_it(tiny_outputs, tmp_path, monkeypatch):
+    import os
+
+    from museum_lab.report import figures
+
+    out = tmp_path / "outputs"
+    shutil.copytree(tiny_outputs, out)
+    rendered_by = tmp_path / "pids"
+    save = animate.save
+
+    def recording(tr, gif, *args, **kwargs):
+        with open(rendered_by, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        return save(tr, gif, *args, **kwargs)
+
+    monkeypatch.setattr(animate, "save", recording)
+    res = figures.build(out, 2, 500)
+    gif = out / "figures" / "search_memory_episode.gif"
+    assert gif in res["written"] and gif.is_file() and out / "figures" / "tracking_algorithms_paths.png" in res["written"]
+    assert [int(p) != os.getpid() for p in rendered_by.read_text().split()] == [True]
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("the animation failed")
+
+    before = {p.name: p.read_bytes() for p in (out / "figures").iterdir()}
+    summary = next((out / "search_memory").glob("*preference=0.5*")) / records.SUMMARY_FILE
+    os.utime(summary, (gif.stat().st_mtime + 10,) * 2)  # newer results: the animation is drawn again
+    monkeypatch.setattr(animate, "save", failing)
+    with pytest.raises(RuntimeError, match="the animation failed"):
+        figures.build(out, 2, 500)
+    assert {p.name: p.read_bytes() for p in (out / "figures").iterdir()} == before  # no copy left behind either
+
+
+def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(compose_cfg, tmp_path, monkeypatch):
+    import os
+
+    tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
+    scene = animate.Scene(tr, trail_s=10.0)
+    palette = Image.fromarray(scene.rgb().copy()).quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    one = [animate._frame(scene, palette, k)[1] for k in range(20)]
+    drawn_by = tmp_path / "pids"
+    frame = animate._frame
+
+    def recording(scene, palette, k):
+        with open(drawn_by, "a") as f:
+            f.write(f"{k} {os.getpid()}\n")
+        return frame(scene, palette, k)
+
+    monkeypatch.setattr(animate, "_frame", recording)
+    two = animate._in_two(scene, palette, 20)
+    assert [np.asarray(f).tobytes() for f in two] == [np.asarray(f).tobytes() for f in one]
+    assert all(f.getpalette() == one[0].getpalette() for f in two)
+    pids = dict(line.split() for line in drawn_by.read_text().splitlines())
+    assert {pids[str(k)] for k in range(10)} == {str(os.getpid())}  # the first half here, the second elsewhere
+    assert str(os.getpid()) not in {pids[str(k)] for k in range(10, 20)}
