@@ -125,4 +125,4 @@ def select_goals(t, fp, ip, rng, rob, mem):
 @leaf
 def team_memory(F1, F2, out):
     for c in range(out.shape[0]):
-        out[c] = eq1(F1, F2, c)
+        out[c] = eq1(F1, F2, np.uint64(c))  # the grid index type refresh_shared has: one compiled eq1

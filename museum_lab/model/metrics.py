@@ -80,7 +80,8 @@ def finish(ip, acc, min_d2, mode, search_start, first_find, visits, m) -> None:
     m[M.SS_MEAN] = _ratio(acc[A.SEARCH_STEPS], acc[A.SEARCHES])
     m[M.N_SEARCHES] = acc[A.SEARCHES]
     # Searches still open at the end are censored: counted apart, never mixed into ss.
-    n_open, open_sum, n_found, found_sum = 0, 0, 0, 0
+    # 0 * steps: int64s in the engine; literal 0s would compile _ratio once more for them.
+    n_open = open_sum = n_found = found_sum = 0 * steps
     for i in range(R):
         if mode[i] == Mode.SEARCH:
             n_open += 1

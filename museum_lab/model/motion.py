@@ -135,7 +135,10 @@ def move_targets(now, fp, ip, doors, obstacles, rng, tgt) -> None:
             elif tgt.paused[j] == 0 and fp[F.PAUSE_PROB] > 0.0 and u01(rng) < fp[F.PAUSE_PROB]:
                 tgt.paused[j] = 1
                 tvx[j], tvy[j] = 0.0, 0.0
-                tgt.leg_end[j] = now + duration(rng, fp[F.PAUSE_MEAN], TimeDistribution.exponential, 0.0)
+                # 0 * ip[...] +: an int64 like the other calls' distribution, not an enum member
+                # that would compile duration a second time.
+                exponential = 0 * ip[I.TIMEDIST] + TimeDistribution.exponential
+                tgt.leg_end[j] = now + duration(rng, fp[F.PAUSE_MEAN], exponential, 0.0)
             else:
                 tgt.paused[j] = 0
                 new_leg(j, now, fp, ip, rng, obstacles, tx, ty, tvx, tvy, tgt.leg_end)
