@@ -20,7 +20,7 @@ from ..config.schema import Memory
 from ..model.params import F, I, KernelParams
 from . import memory, robots, space
 from .cache import recover
-from .jit import compiled_functions, entry, stage
+from .jit import compiled_functions, entry, leaf
 from .memory import select_goals, team_memory, update_memory
 from .robots import drive_force, robot_pairs, sense
 from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, step_robot,
@@ -29,7 +29,7 @@ from .space import NEIGHBOURS_AUTO, bin_robots
 from .state import new_state
 
 
-@stage
+@leaf
 def record(f, ip, rob, tgt, mem, out):
     """Frame f of the trajectory: robots (x, y, mode), targets (x, y, state), team memory G."""
     for i in range(rob.x.shape[0]):

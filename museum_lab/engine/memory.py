@@ -15,7 +15,7 @@ from .rules import argmax_cell, eq1, local_score, memory_update, u01, walk
 from .space import cell_box
 
 
-@stage
+@leaf
 def observe(i, x, y, fp, ip, mem):
     """Robot i's observable grids from (x, y) (centre within sensor range, box order as in the
     reference), and how far it may move before that set can change: less than every box grid's
@@ -63,7 +63,7 @@ def update_memory(t, fp, ip, rob, mem):
                 mem.n_stale[0] += 1
 
 
-@stage
+@leaf
 def refresh_shared(mem):
     """Eq. 1 for the grids whose F changed since G was last read."""
     for k in range(mem.n_stale[0]):

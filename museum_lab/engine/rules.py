@@ -13,9 +13,9 @@ attraction, repulsion, weight = _rules.attraction, _rules.repulsion, _rules.weig
 local_score, memory_update, eq1, argmax_cell = _rules.local_score, _rules.memory_update, _rules.eq1, _rules.argmax_cell
 goal_pull = _rules.goal_pull
 
-_motion = compile_rules(motion, stages=("place_targets", "move_targets"))
+_motion = compile_rules(motion, stages=("move_targets",))
 place_robots, place_targets, move_targets = _motion.place_robots, _motion.place_targets, _motion.move_targets
 boundary_force, step_robot, walk = _motion.boundary_force, _motion.step_robot, _motion.walk
 
-_metrics = compile_rules(metrics, stages=("switch_modes", "finish"))
+_metrics = compile_rules(metrics, stages=("switch_modes",))
 note_sensed, switch_modes, finish = _metrics.note_sensed, _metrics.switch_modes, _metrics.finish
