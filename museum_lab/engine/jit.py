@@ -53,9 +53,10 @@ def _compiler(**options):
     return compile_
 
 
-entry = _compiler()  # the episode's one compiled call
-leaf = _compiler()  # scalar helpers: small enough for LLVM to inline
-stage = _compiler(inline="always")  # take the state tuples: inlined as numba IR
+# Only the entry is called from Python: the others get no CPython wrapper, and nothing is a C callback.
+entry = _compiler(no_cfunc_wrapper=True)  # the episode's one compiled call
+leaf = _compiler(no_cpython_wrapper=True, no_cfunc_wrapper=True)  # scalar helpers: small enough for LLVM to inline
+stage = _compiler(inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)  # take the state tuples: inlined as numba IR
 
 
 def compiled_functions() -> List[numba.core.dispatcher.Dispatcher]:
