@@ -10,7 +10,7 @@ import numpy as np
 
 from ..config.schema import Memory
 from ..model.params import A, F, I, Where
-from .jit import stage
+from .jit import leaf, stage
 from .rules import attraction, goal_pull, note_sensed, repulsion, weight
 from .space import axis_cell, grid_cell
 
@@ -140,12 +140,18 @@ def robot_pair(i, k, with_stats, fp, rob, acc, min_d2):
 def robot_pairs(fp, nb, rob, acc, min_d2):
     """Add robot-robot repulsion to every robot's force partner by partner (index order, as the
     reference sums it), and take `account`'s pair statistics from the same distances."""
-    R = rob.x.shape[0]
     if nb.n == 1:
+        R = rob.x.shape[0]
         for k in range(R):
             for i in range(R):
                 robot_pair(i, k, True, fp, rob, acc, min_d2)
-        return
+    else:
+        robot_pairs_grid(fp, nb, rob, acc, min_d2)
+
+
+@leaf  # large swarms only, where one call per step is noise: compiled once, not into the step
+def robot_pairs_grid(fp, nb, rob, acc, min_d2):
+    R = rob.x.shape[0]
     # Grid: pairs in non-adjacent cells are beyond every interaction, and beyond the closest
     # pair so far once that is within the reach; until then the statistics see all pairs.
     stats_here = min_d2[0] <= nb.reach2

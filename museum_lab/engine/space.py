@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from ..model.params import F, I
-from .jit import leaf, stage
+from .jit import leaf
 
 
 # -- memory grid indices --------------------------------------------------------------------------
@@ -91,7 +91,7 @@ def grid_cell(x, n, inv):
     return min(n - 1, max(0, int(x * inv)))
 
 
-@stage
+@leaf  # grid only (large swarms): one call per step is noise there
 def bin_robots(rob, nb):
     """Counting sort of the robots by grid cell (grid only: a single cell keeps order 0..R-1)."""
     start = nb.start
