@@ -10,29 +10,14 @@ motion, metrics); each compiled function is cached on disk like any other.
 
 from __future__ import annotations
 
-import hashlib
-import os
 import types
-from pathlib import Path
 from typing import Dict, List
 
 import numba
 
-_PACKAGE = Path(__file__).resolve().parent.parent
-# The engine compiles the model and reads the config enums' codes: all of them key the cache.
-_SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "model").glob("*.py")) \
-    + [_PACKAGE / "config" / "schema.py"]
+from .cachedir import cache_dir
 
-
-def cache_dir() -> str:
-    """numba keys its cache on each file's timestamp only, so an edit to a model rule would load a
-    stale engine. A directory named by the hash of every source the engine compiles cannot."""
-    digest = hashlib.sha256(b"".join(f.read_bytes() for f in _SOURCES)).hexdigest()[:16]
-    root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(_PACKAGE / ".numba_cache")
-    return os.path.join(root, digest)
-
-
-numba.config.CACHE_DIR = cache_dir()
+numba.config.CACHE_DIR = cache_dir()  # content-hashed: engine/cachedir.py
 
 # Nothing compiled here allocates, so none of it needs reference counting (`_nrt=False`).
 OPTS = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
@@ -53,10 +38,14 @@ def _compiler(**options):
     return compile_
 
 
-# Only the entry is called from Python: the others get no CPython wrapper, and nothing is a C callback.
+# Only the entry is called from Python: the others get no CPython wrapper (numba builds one per
+# function otherwise, unboxing every state tuple), and nothing is a C callback.
 entry = _compiler(no_cfunc_wrapper=True)  # the episode's one compiled call
-leaf = _compiler(no_cpython_wrapper=True, no_cfunc_wrapper=True)  # scalar helpers: small enough for LLVM to inline
-stage = _compiler(inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)  # take the state tuples: inlined as numba IR
+# Ordinary functions, compiled once each: scalar helpers (small enough for LLVM to inline) and the
+# rarely run or once-per-episode parts, where a call costs nothing measurable.
+leaf = _compiler(no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# The per-step stages taking the state tuples: inlined as numba IR (as calls, 2x the run time).
+stage = _compiler(inline="always")
 
 
 def compiled_functions() -> List[numba.core.dispatcher.Dispatcher]:

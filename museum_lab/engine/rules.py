@@ -6,7 +6,7 @@ from ..model import metrics, motion, rules, stream
 from .jit import compile_rules
 
 _stream = compile_rules(stream)
-u01, free_point = _stream.u01, _stream.free_point
+u01, free_point, duration = _stream.u01, _stream.free_point, _stream.duration
 
 _rules = compile_rules(rules)
 attraction, repulsion, weight = _rules.attraction, _rules.repulsion, _rules.weight
