@@ -157,6 +157,17 @@ def _ctrl_c_for_this_process_only() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
+def _compile_first() -> None:
+    """With no compiled kernel in the cache, compile it here before any worker starts (two
+    processes, each compiling its half once: engine/warm.py) instead of in every worker at once."""
+    from ..engine.cachedir import cache_dir, compiled
+
+    if not compiled(cache_dir()):
+        from ..engine.warm import warm
+
+        warm()
+
+
 class Pool:
     def __init__(self) -> None:
         self._executor = None
@@ -185,6 +196,7 @@ class Pool:
             running = _Running(job, sweep, lock, len(counts))
             if self._executor is None:  # the first job to run: its tables need pandas once it is back
                 threading.Thread(target=run.load_table_libraries, daemon=True).start()
+                _compile_first()
             with _ctrl_c_for_this_process_only():
                 self._executor = self._pool(workers)
                 first = c.episode_offset
