@@ -173,9 +173,33 @@ import json, sys, time
 t0 = time.perf_counter()
 {imports}
 t1 = time.perf_counter()
+from numba.core import event
 from museum_lab.engine.warm import warm
-w = warm()
-print(json.dumps({{"import_s": t1 - t0, "first_call_s": w}}))
+
+class Phases(event.Listener):  # compile time by function (nested compiles apart) and in LLVM
+    def __init__(self):
+        self.open, self.self_s, self.llvm_s = [], {{}}, 0.0
+    def on_start(self, e):
+        self.open.append([e.kind, e.data.get("dispatcher") if e.kind == "numba:compile" else None,
+                          time.perf_counter(), 0.0])
+    def on_end(self, e):
+        kind, fn, start, nested = self.open.pop()
+        took = time.perf_counter() - start
+        if kind == "numba:llvm_lock":
+            self.llvm_s += took
+            return
+        name = fn.py_func.__qualname__
+        self.self_s[name] = self.self_s.get(name, 0.0) + took - nested
+        outer = [f for f in self.open if f[0] == "numba:compile"]
+        if outer:
+            outer[-1][3] += took
+
+phases = Phases()
+with event.install_listener("numba:compile", phases), event.install_listener("numba:llvm_lock", phases):
+    w = warm()
+entry = phases.self_s.pop("simulate_episode", 0.0)
+print(json.dumps({{"import_s": t1 - t0, "first_call_s": w, "entry_s": entry, "callees": len(phases.self_s),
+                   "callees_s": sum(phases.self_s.values()), "llvm_s": phases.llvm_s}}))
 """
 
 
@@ -197,6 +221,7 @@ def bench_compile() -> Dict[str, Any]:
         warm_worker = _probe(cache, "import museum_lab.jobs.run")
     return {
         "cold_compile_s": cold["first_call_s"],
+        "cold_phases": {k: cold[k] for k in ("entry_s", "callees", "callees_s", "llvm_s")},
         "kernel_only": {**warm_kernel, "total_s": warm_kernel["import_s"] + warm_kernel["first_call_s"]},
         "worker": {**warm_worker, "total_s": warm_worker["import_s"] + warm_worker["first_call_s"]},
     }
@@ -366,6 +391,12 @@ def table(res: Dict[str, Any]) -> str:
         c = res["compile"]
         lines += ["", "Compile and load (fresh interpreters)",
                   f"  cold compile (fresh cache):        {c['cold_compile_s']:.2f} s"]
+        if "cold_phases" in c:
+            ph = c["cold_phases"]
+            lines.append(f"    in this process: entry {ph['entry_s']:.2f} s, {ph['callees']} callees "
+                         f"{ph['callees_s']:.2f} s (the rest from the second process's cache), LLVM "
+                         f"{ph['llvm_s']:.2f} s of these; numba start-up and waiting "
+                         f"{c['cold_compile_s'] - ph['entry_s'] - ph['callees_s']:.2f} s")
         for key, label in (("kernel_only", "import kernel + cache load:"),
                            ("worker", "import jobs.run + cache load:")):
             lines.append(f"  {label:34s} {c[key]['total_s']:.2f} s (import {c[key]['import_s']:.2f} + "

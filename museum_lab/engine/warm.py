@@ -94,6 +94,9 @@ def warm() -> float:
 
 if __name__ == "__main__":
     if sys.argv[1:] == ["--tail"]:
-        _compile_tail()
+        try:
+            _compile_tail()
+        except KeyboardInterrupt:  # Ctrl-C reaches this process too; the one that started it says so
+            sys.exit(130)
     else:
         print(f"numba kernel ready in {warm():.2f} s")

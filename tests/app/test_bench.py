@@ -59,6 +59,7 @@ def test_table_renders_every_section():
            "scaling": [{"robots": 3, "targets": 9, "layout": "fixed", "size_m": 5.0, "grid_cells": 1,
                         "auto": {"ns_per_step": 150.0, "robot_steps_per_s": 2e7}}],
            "compile": {"cold_compile_s": 9.0,
+                       "cold_phases": {"entry_s": 4.0, "callees": 20, "callees_s": 2.0, "llvm_s": 3.0},
                        "kernel_only": {"import_s": 0.3, "first_call_s": 0.3, "total_s": 0.6},
                        "worker": {"import_s": 1.0, "first_call_s": 0.2, "total_s": 1.2}},
            "full": {"experiments": ["search_memory"], "workers": 2, "planning_s": 1.5,
@@ -74,4 +75,5 @@ def test_table_renders_every_section():
     for heading in ("Kernel vs reference", "Scaling", "Compile and load", "make figures at paper scale", "Targets"):
         assert heading in text
     assert "met     tracking kernel" in text and "NOT met cold compile" in text
+    assert "in this process: entry 4.00 s, 20 callees 2.00 s" in text
     assert "met     make figures with nothing to do" in text
