@@ -30,9 +30,9 @@ def params():
 
 
 def tail(p, state):
-    """(compiled function, arguments) of the callees `simulate_episode` reaches last, last first,
-    with the argument types its calls have (tests/engine/test_compile.py holds them to that): about
-    what the second process compiles, after its start-up, before the entry's reaches them."""
+    """(compiled function, arguments) of the callees `simulate_episode`'s type inference reaches
+    last, last first, with the argument types of its calls (tests/engine/test_compile.py holds them
+    to that): about what a second process, after its start-up, compiles before the entry needs it."""
     from ..model.params import F
     from . import memory, robots, rules
 
@@ -69,12 +69,13 @@ def _compile_tail() -> None:
 def _cold() -> bool:
     """No compiled entry in a cache this process can write: worth a second process."""
     from .cache import _unwritable
-    from .jit import numba
+    from .jit import numba  # its CACHE_DIR set
 
     return not compiled(numba.config.CACHE_DIR) and _unwritable(numba.config.CACHE_DIR) is None
 
 
 def warm() -> float:
+    """Compile or load the kernel; the seconds it took."""
     t0 = time.perf_counter()
     helper = None
     if _cold():
