@@ -6,7 +6,8 @@ forces, move the robots, move the targets. It makes the same floating-point oper
 order as the reference (model/reference.py), so both give identical bits on the same streams.
 That call allocates nothing, so it is compiled without numba's reference counting (atomic
 increments and decrements on every array handed between stages were most of the run time), and
-its stages are inlined, so a step makes no calls. docs/performance.md has the measurements.
+its stages are inlined, so a step makes no calls but on rare paths (a new observable set, goal
+choice, a trajectory frame) and with the neighbour grid. docs/performance.md has the measurements.
 No fastmath (it would break bit-identity), no prange (streams must reproduce).
 """
 
@@ -20,7 +21,7 @@ from ..config.schema import Memory
 from ..model.params import F, I, KernelParams
 from . import memory, robots, space
 from .cache import recover
-from .jit import compiled_functions, entry, stage
+from .jit import compiled_functions, entry, leaf
 from .memory import select_goals, team_memory, update_memory
 from .robots import drive_force, robot_pairs, sense
 from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, step_robot,
@@ -29,7 +30,7 @@ from .space import NEIGHBOURS_AUTO, bin_robots
 from .state import new_state
 
 
-@stage
+@leaf
 def record(f, ip, rob, tgt, mem, out):
     """Frame f of the trajectory: robots (x, y, mode), targets (x, y, state), team memory G."""
     for i in range(rob.x.shape[0]):
