@@ -78,7 +78,8 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
 def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(finish_cli, start_cli, tmp_path, launcher):
     warm()  # compiled and cached first: a Ctrl-C inside numba's compiler prints llvmlite's own complaint
     out = tmp_path / "outputs"
-    proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=2000000", "seed=1,2,3"],
+    # Some 3 s an episode, 9 of them: still running when the Ctrl-C comes, even on a fast quiet machine.
+    proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=20000000", "seed=1,2,3"],
                      out, start_new_session=True)
     deadline = time.monotonic() + 120
     while proc.poll() is None and time.monotonic() < deadline and not list(out.glob("ctrl_c/*/.hydra/config.yaml")):
