@@ -121,13 +121,19 @@ def animated_job(outputs_dir: Path, select: str = "") -> Optional[Path]:
     return next(j.dir for j in shared if j.config.targets.preference == top)
 
 
+# The figures' animation shows the stored episode at half its frames and half the frame rate: the
+# same pace, half the drawing (the frames are most of the figures stage's CPU time).
+# `python -m museum_lab.animate --job-dir` draws every stored frame.
+ANIMATION_FRAMES, ANIMATION_FPS = 150, 10
+
+
 def make_animation(job_dir: Optional[Path], figures_dir: Path) -> List[Path]:
     """The episode animation of `animated_job` (see make_pictures), rendered only when its results
     changed (it dominates a warm `make figures`). Returns the files written."""
     gif = Path(figures_dir) / "search_memory_episode.gif"
     if job_dir is None or not _stale(gif, [job_dir]):
         return []
-    return animate.save(trajectory.from_job(job_dir), gif)
+    return animate.save(trajectory.thinned(trajectory.from_job(job_dir), ANIMATION_FRAMES), gif, ANIMATION_FPS)
 
 
 def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> List[Path]:

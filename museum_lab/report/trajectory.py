@@ -52,6 +52,13 @@ def from_overrides(overrides: Sequence[str], every: Optional[int] = None) -> Tra
     return simulate(compose.load(overrides), every)
 
 
+def thinned(tr: Trajectory, max_frames: int) -> Trajectory:
+    """Every s-th frame of `tr`, s the smallest that leaves at most `max_frames`: frame k is
+    still the state at step k * every, so nothing is interpolated."""
+    s = max(1, math.ceil(tr.robots.shape[0] / max_frames))
+    return replace(tr, every=tr.every * s, robots=tr.robots[::s], targets=tr.targets[::s], memory=tr.memory[::s])
+
+
 def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:
     """The job's stored trajectory of its first episode, or that episode re-run when it has none
     (or a different sampling `every` is asked for)."""

@@ -54,6 +54,18 @@ def test_stored_trajectory_equals_rerun_of_the_first_episode(make_job, tmp_path)
         np.testing.assert_array_equal(getattr(rerun, name), getattr(stored, name))
 
 
+def test_a_thinned_trajectory_is_the_episode_sampled_less_often(make_job, tmp_path):
+    """The figures' animation draws a thinned stored trajectory: the same states as a re-run at the
+    coarser sampling, not an interpolation."""
+    stored = trajectory.from_job(make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20"))
+    thin = trajectory.thinned(stored, 13)  # 25 frames: every 2nd is 13
+    rerun = trajectory.from_job(make_job(tmp_path, "r", *SEARCH), every=40)
+    assert thin.every == 40 and thin.robots.shape == rerun.robots.shape == (13, 4, 3)
+    for name in ("robots", "targets", "memory"):
+        np.testing.assert_array_equal(getattr(thin, name), getattr(rerun, name))
+    assert trajectory.thinned(stored, 25) is not stored and trajectory.thinned(stored, 25).every == 20
+
+
 @pytest.fixture(scope="module")
 def tiny_outputs(make_job, tmp_path_factory):
     outputs = tmp_path_factory.mktemp("pictures_outputs")
@@ -71,6 +83,7 @@ def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monk
     animated = []
     from_job = trajectory.from_job
     monkeypatch.setattr(trajectory, "from_job", lambda d, every=None: animated.append(Path(d).name) or from_job(d, every))
+    monkeypatch.setattr(pictures, "ANIMATION_FRAMES", 10)
     written = pictures.make_pictures(tiny_outputs, tmp_path)
     names = sorted(p.name for p in written if p.suffix != ".mp4")
     assert names == ["search_memory_episode.gif", "search_memory_memory_vs_visits.png",
@@ -78,7 +91,8 @@ def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monk
     assert "targets.preference=0.5" in animated[0]  # shared memory at the highest preference
     assert any(p.suffix == ".mp4" for p in written) == bool(shutil.which("ffmpeg"))
     with Image.open(tmp_path / "search_memory_episode.gif") as gif:
-        assert gif.n_frames == 20  # the stored trajectory: 500 steps every 25
+        assert gif.n_frames == 10  # the stored trajectory (500 steps every 25: 20 frames), thinned
+        assert gif.info["duration"] == 1000 // pictures.ANIMATION_FPS
     for p in written:
         assert p.stat().st_size > 1000
 
