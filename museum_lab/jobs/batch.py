@@ -194,8 +194,7 @@ class Pool:
             workers = effective_n_jobs(n_jobs)
             counts = pieces(c.episodes, workers)
             running = _Running(job, sweep, lock, len(counts))
-            if self._executor is None:  # the first job to run: its tables need pandas once it is back
-                threading.Thread(target=run.load_table_libraries, daemon=True).start()
+            if self._executor is None:
                 _compile_first()
             with _ctrl_c_for_this_process_only():
                 self._executor = self._pool(workers)
@@ -206,6 +205,8 @@ class Pool:
 
     def wait(self) -> bool:
         """Record every job as its last piece comes in; True when none failed."""
+        if self._futures:  # while the workers start: the tables need these once the first job is back
+            run.load_table_libraries()
         while self._futures:
             finished, _ = concurrent.futures.wait(self._futures, return_when=concurrent.futures.FIRST_COMPLETED)
             for future in finished:

@@ -180,7 +180,8 @@ def piece(c: MuseumConfig, first: int, count: int, job_dir: Path) -> Episodes:
 
 
 def load_table_libraries() -> None:
-    """Import what `assemble` and `summarize` use (pandas, scipy: ~1 s), e.g. while workers start."""
+    """Import what `assemble` and `summarize` use (pandas, scipy: ~1 s), e.g. while workers start. In
+    the main thread: importing scipy from two threads at once can deadlock on its module locks."""
     import pandas  # noqa: F401
     from scipy import stats  # noqa: F401
 
