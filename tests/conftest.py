@@ -91,6 +91,50 @@ def finish_cli(proc: subprocess.Popen) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
+class InlineExecutor:
+    """An executor running each piece when submitted, in this process, recording what it was
+    given: the pool's path (`batch.Pool`) without worker processes."""
+
+    def __init__(self):
+        self.pieces = []
+
+    def shutdown(self, **how):
+        pass
+
+    def submit(self, fn, *args):
+        import concurrent.futures
+
+        self.pieces.append(args)
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as e:
+            future.set_exception(e)
+        return future
+
+
+def sweep_in_process(args: Sequence[str], outputs: Path) -> str:
+    """`python -m museum_lab.sweep <args>` (each `+experiment=` as `python -m museum_lab
+    +experiment=E <other args> -m` runs it on the pool) in this process, its pieces run inline,
+    writing into `outputs`: the same job folders and files, without an interpreter start, worker
+    pool or numba cache load per sweep (test_sweeps.py checks the pool against Hydra's launchers).
+    Returns what it printed; a non-zero exit code fails."""
+    import contextlib
+    import io
+
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    outputs.mkdir(parents=True, exist_ok=True)
+    said = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(said):
+        mp.setattr(app, "OUTPUTS_DIR", str(outputs))
+        mp.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+        code = app.sweeps_main(list(args))
+    assert code == 0, said.getvalue()
+    return said.getvalue()
+
+
 # The helpers above, as fixtures: tests ask for them by name instead of importing conftest.
 def _as_fixture(helper):
     @pytest.fixture(scope="session", name=helper.__name__)
@@ -100,5 +144,6 @@ def _as_fixture(helper):
     return fixture
 
 
-for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli):
+for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli,
+                sweep_in_process):
     globals()[f"_{_helper.__name__}_fixture"] = _as_fixture(_helper)

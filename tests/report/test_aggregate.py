@@ -1,5 +1,5 @@
 """Aggregation and figures on real (tiny) sweeps: one run of each paper experiment, shared by the
-module, written to a tmp outputs root through the real CLI."""
+module, written to a tmp outputs root by the sweep command's own code (in this process)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,6 @@ from scipy import stats
 
 from museum_lab.report import aggregate, figures
 from museum_lab.report.stats import lincomb
-from museum_lab.engine.warm import warm
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange", "museum"]
@@ -43,15 +42,13 @@ def n_jobs(experiment: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def tiny(finish_cli, start_cli, tmp_path_factory) -> Path:
+def tiny(sweep_in_process, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("outputs")
-    warm()  # compile once here, so the three CLIs below load the cache instead of each compiling
-    # One process per experiment at once; the basic launcher avoids starting worker pools for 0.01 s jobs.
-    procs = [start_cli([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", "hydra/launcher=basic",
-                        "-m"], out) for e in EXPERIMENTS]
-    for p in procs:
-        done = finish_cli(p)
-        assert done.returncode == 0, done.stdout + done.stderr
+    # What `make figures EPISODES=2 STEPS=300` runs (`python -m museum_lab.sweep`), in this process:
+    # the same job folders, without four interpreters each loading numba and starting a pool.
+    said = sweep_in_process([*(f"+experiment={e}" for e in EXPERIMENTS), f"episodes={EPISODES}", f"steps={STEPS}"], out)
+    for e in EXPERIMENTS:
+        assert f"[{e}] sweep done: {n_jobs(e)} jobs, {n_jobs(e)} computed, 0 skipped" in said, said
     return out
 
 

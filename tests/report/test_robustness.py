@@ -1,20 +1,22 @@
-"""The robustness map: its experiments compose to the intended jobs, and a tiny run of them
-(through the real CLI; two of the four clustering levels and four of the seven trackers, to keep it
-under a minute) aggregates into a map with a row per interpretation and a column per claim, which
-claims.md then quotes."""
+"""The robustness map: its experiments compose to the intended jobs; the map's logic (a row per
+interpretation, a column per claim, the verdicts, the page, claims.md quoting it) on hand-built
+episode tables whose verdicts are known; and (slow, `make test-full`) a tiny real run of both
+sweeps (two of the four clustering levels and four of the seven trackers) through the same map."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from museum_lab.config import compose
-from museum_lab.engine.warm import warm
+from museum_lab.config.validate import to_schema
 from museum_lab.jobs import records
 from museum_lab.report import aggregate, figures, robustness
 from museum_lab.report import verdicts as V
+from museum_lab.report.select import Selection
 
 EPISODES, STEPS = 2, 300
 TINY = {"robustness_search": ["targets.preference=0.0,0.7"],
@@ -31,7 +33,13 @@ def test_robustness_experiments_compose_to_the_intended_jobs():
     assert len(search) == 2 * 4 * 4 and len(tracking) == 4 * 2 * 2 * 7
     s = compose.load(search[0])
     assert (s.world.robots, s.world.sensor_range, s.targets.count, s.episodes, s.steps) == (4, 0.8, 8, 50, 30000)
-    configs = [compose.load(job) for job in tracking]
+    # Each job as the pool (and `select`, which matches the map's jobs) composes it: Hydra once per
+    # tracker, not once per job; the first and last job checked against a full compose.
+    with compose.session():
+        sweep = compose.Sweep(compose.multirun_config(["+experiment=robustness_tracking"]))
+        assert sweep.jobs == tracking
+        configs = [to_schema(sweep.config(job)) for job in tracking]
+    assert configs[0] == compose.load(tracking[0]) and configs[-1] == compose.load(tracking[-1])
     assert len({records.config_hash(c) for c in configs}) == len(configs)  # no job runs twice
     t = configs[0]
     assert (t.world.robots, t.world.sensor_range, t.targets.count, t.episodes, t.steps) == (3, 0.5, 9, 40, 45000)
@@ -45,18 +53,16 @@ def test_robustness_experiments_compose_to_the_intended_jobs():
 
 
 @pytest.fixture(scope="module")
-def tiny_map(finish_cli, start_cli, tmp_path_factory) -> Path:
+def tiny_map(sweep_in_process, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("outputs")
-    warm()
-    procs = [start_cli([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", *extra, "-m"], out)
-             for e, extra in TINY.items()]
-    for p in procs:
-        done = finish_cli(p)
-        assert done.returncode == 0, done.stdout + done.stderr
+    for e, extra in TINY.items():  # `python -m museum_lab.sweep +experiment=E ...`, in this process
+        sweep_in_process([f"+experiment={e}", f"episodes={EPISODES}", f"steps={STEPS}", *extra], out)
     return out
 
 
+@pytest.mark.slow  # ~15 s (both sweeps, then select composes all 144 jobs): the map logic is covered by test_map_of_hand_built_tables_has_the_known_verdicts
 def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
+    """The map from real sweep jobs: `select` composes both sweeps in full (144 jobs) to match them."""
     res = robustness.build(tiny_map, EPISODES, STEPS)
     fig = tiny_map / aggregate.FIGURES_DIR
     for ext in (".csv", ".md", ".png", ".pdf"):
@@ -93,4 +99,122 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     assert "run `make robustness`" not in claims_md
     (fig / "robustness.csv").unlink()
     figures.refresh_claims(tiny_map, EPISODES, STEPS)
+    assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
+
+
+# -- the map's logic on hand-built episode tables ---------------------------------------------------
+SEEDS = [11, 12, 13, 14]  # every arm of an interpretation on the same seeds: paired differences
+TRACKERS = {"pure": ("none", None), "weighted": ("farther", None), "conditional_040": ("farther", 0.40),
+            "conditional": ("farther", 0.45)}
+POLICIES = {"none": "none", "walk": "none", "local": "local", "shared": "shared"}
+
+
+def _selection(experiment: str, jobs: list, missing: list) -> Selection:
+    """A quick-run selection of hand-built jobs: (swept overrides label, episode columns, values
+    per seed); `missing`: labels of sweep jobs without results."""
+    expected = {f"h{i}": label for i, (label, _, _) in enumerate(jobs)}
+    expected.update({f"m{i}": label for i, label in enumerate(missing)})
+    rows = [{"experiment": experiment, "config_hash": f"h{i}", "episode": e, "episode_seed": str(seed), **columns,
+             **{k: v[e] for k, v in values.items()}}
+            for i, (_, columns, values) in enumerate(jobs) for e, seed in enumerate(SEEDS)]
+    table = pd.DataFrame(rows)
+    return Selection(experiment, EPISODES, STEPS, False, expected,
+                     pd.DataFrame({"config_hash": [f"h{i}" for i in range(len(jobs))]}), table)
+
+
+def hand_built_selections() -> dict:
+    noise = np.array([0.0, 0.6, -0.4, 0.2])  # shared by the arms of a seed (the same targets)
+    wobble = np.random.default_rng(7).normal(0.0, 0.05, (200, len(SEEDS)))  # each job's own
+    search = []
+    for edge in ("0", "1"):
+        for policy, memory in POLICIES.items():
+            for pref in ("0.0", "0.7"):
+                # Memory gains at 0.7 only (claim 1 holds); edge_pull=0: shared best (claim 2 holds),
+                # edge_pull=1: shared memory worse than local at 0.7 (claim 2 fails).
+                ss = 100.0 if pref == "0.0" or memory == "none" else \
+                    {"0": {"local": 80.0, "shared": 60.0}, "1": {"local": 80.0, "shared": 90.0}}[edge][policy]
+                label = f"tracker.edge_pull={edge},search_policy={policy},targets.preference={pref}"
+                search.append((label, {"search_policy.name": policy, "search_policy.memory": memory,
+                                       "targets.preference": float(pref)},
+                               # no job's own noise without preference: gains there exactly 0
+                               {"ss_mean": ss + 10 * noise + (pref != "0.0") * wobble[len(search)]}))
+    tracking = []
+    for pref in ("0.0", "0.3"):
+        for motion in ("random", "stopgo"):
+            for kin in ("holonomic", "differential"):
+                reversed_ = (pref, motion, kin) == ("0.3", "stopgo", "differential")
+                for tracker, (weighting, good) in TRACKERS.items():
+                    # conditional > weighted > pure, reversed in one interpretation (claim 3 fails
+                    # there); the conditional family's best P ≈ 4.36 at 0.45 m = 90 % of 0.5 m.
+                    p = {"pure": 3.0, "weighted": 3.5, "conditional_040": 4.0, "conditional": 4.36}[tracker]
+                    if reversed_ and tracker in ("pure", "weighted", "conditional"):
+                        p = {"pure": 4.36, "weighted": 3.5, "conditional": 3.0}[tracker]
+                    label = f"targets.preference={pref},targets={motion},world.kinematics={kin},tracker={tracker}"
+                    tracking.append((label, {"tracker.name": tracker, "tracker.weighting": weighting,
+                                             "tracker.good_range": good, "world.sensor_range": 0.5,
+                                             "targets.preference": float(pref),
+                                             "targets.pause_prob": 1.0 if motion == "stopgo" else 0.0,
+                                             "world.kinematics": kin},
+                                     {"P": p + 0.1 * noise + wobble[100 + len(tracking)]}))
+    return {"robustness_search": _selection("robustness_search", search, []),
+            "robustness_tracking": _selection("robustness_tracking", tracking,
+                                              ["targets.preference=0.1,targets=random,world.kinematics=holonomic,"
+                                               "tracker=pure"])}
+
+
+def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
+    """robustness.build on hand-built selections (`select` itself: test_aggregate.py's figures and,
+    on real robustness jobs, the slow test above)."""
+    sels = hand_built_selections()
+    monkeypatch.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
+    res = robustness.build(tmp_path, EPISODES, STEPS)
+    fig = tmp_path / aggregate.FIGURES_DIR
+    for ext in (".csv", ".md", ".png", ".pdf"):
+        assert (fig / f"robustness{ext}").stat().st_size > 0, ext
+    rmap = pd.read_csv(fig / "robustness.csv")
+    assert list(rmap["interpretation"]) == SEARCH_ROWS + TRACKING_ROWS
+    assert list(rmap["family"]) == ["search"] * 4 + ["tracking"] * 8
+    assert set(rmap[rmap["family"] == "tracking"]["motion"]) == {"random", "stopgo"}
+    for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
+        rows = rmap[rmap["family"] == family]
+        for c in claims:
+            for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_parts"):
+                assert f"claim_{c}{suffix}" in rmap.columns
+            assert (rows[f"claim_{c}_n"] == len(SEEDS)).all(), (family, c)
+        others = [c for c in robustness.CLAIMS if c not in claims]
+        assert rows[[f"claim_{c}" for c in others]].isna().all().all()
+    verdict = rmap.set_index("interpretation")
+    assert list(verdict.loc[SEARCH_ROWS, "claim_1"]) == [V.HOLDS] * 4
+    assert list(verdict.loc[SEARCH_ROWS, "claim_2"]) == [V.HOLDS, V.HOLDS, V.FAILS, V.FAILS]
+    assert verdict.at[SEARCH_ROWS[2], "claim_2_part"] == "ss(local) − ss(shared) at preference 0.7"
+    reversed_row = "clustering=0.3, motion=stopgo, kinematics=differential"
+    assert verdict.at[reversed_row, "claim_3"] == verdict.at[reversed_row, "claim_4b"] == V.FAILS
+    assert "best good range 0.40 m = 80% of the 0.5 m sensor range" in verdict.at[reversed_row, "claim_4b_parts"]
+    assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_4b"]) == {V.HOLDS}
+    assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_3"]) == {V.HOLDS}
+    assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_4a"]) == {V.HOLDS}
+    # Tracking differences are paired (same seeds in every arm); claim 4a compares with a constant.
+    tracking = rmap[rmap["family"] == "tracking"]
+    assert (tracking["claim_3_pairing"] == "paired").all()
+    assert tracking["claim_4a_pairing"].str.startswith("one sample").all()
+    # The csv's effect is the deciding part's, recomputed here from the episodes for one row: the
+    # first part (weighted − pure, 0.5 targets) when every part holds.
+    row = tracking.iloc[0]
+    ep = res["selections"]["tracking"].table
+    here = ep[(ep["targets.preference"] == 0.0) & (ep["targets.pause_prob"] == 0) & (ep["world.kinematics"] == "holonomic")]
+    v3 = V.tracker_claim(here)
+    assert row["claim_3"] == v3.verdict and row["claim_3_effect"] == pytest.approx(v3.decisive.diff.est)
+    assert row["claim_3_effect"] == pytest.approx(0.5, abs=0.1)
+    assert verdict.at[reversed_row, "claim_3_effect"] == pytest.approx(-0.86, abs=0.1)  # weighted − pure
+    page = (fig / "robustness.md").read_text()
+    assert "quick run, NOT the paper's scale" in page and page.count("| clustering=") == 8
+    assert "Missing: targets.preference=0.1,targets=random" in page
+
+    claims_md = (fig / "claims.md").read_text()
+    assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
+    assert "holds under 7 of 8 (" in claims_md
+    assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
+    assert "run `make robustness`" not in claims_md
+    (fig / "robustness.csv").unlink()
+    figures.refresh_claims(tmp_path, EPISODES, STEPS)
     assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
