@@ -1,7 +1,7 @@
 """docs/architecture.md says which files a new target motion or a new metric touches. Check it on
 a copy of the package: add a throwaway variant of each by editing only those files, then the
-engine (compiled afresh) and the reference must still agree bit for bit, and the variant must
-change the numbers it should."""
+engine (compiled afresh; by default run as plain Python, compiled in the slow test) and the
+reference must still agree bit for bit, and the variant must change the numbers it should."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -58,7 +60,8 @@ CHECK = textwrap.dedent("""
 """)
 
 
-def test_a_new_target_motion_and_a_new_metric_touch_only_the_documented_files(tmp_path):
+def run_recipe(tmp_path: Path, **env: str) -> subprocess.CompletedProcess:
+    """Apply the recipe's edits to a copy of the package and run CHECK on it."""
     copy = tmp_path / "repo"
     shutil.copytree(REPO / "museum_lab", copy / "museum_lab", ignore=shutil.ignore_patterns(".numba_cache", "__pycache__"))
     shutil.copytree(REPO / "conf", copy / "conf")
@@ -71,6 +74,19 @@ def test_a_new_target_motion_and_a_new_metric_touch_only_the_documented_files(tm
         path.write_text(text)
     documented = (REPO / "docs" / "architecture.md").read_text()
     assert all(f"`{rel.removeprefix('museum_lab/')}" in documented for rel in EDITS), "a touched file is not in the recipe"
-    env = dict(os.environ, PYTHONPATH=str(copy), MUSEUM_LAB_CACHE_DIR=str(tmp_path / "cache"))
-    res = subprocess.run([sys.executable, "-c", CHECK], cwd=copy, env=env, capture_output=True, text=True, timeout=600)
+    env = dict(os.environ, PYTHONPATH=str(copy), MUSEUM_LAB_CACHE_DIR=str(tmp_path / "cache"), **env)
+    return subprocess.run([sys.executable, "-c", CHECK], cwd=copy, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_a_new_target_motion_and_a_new_metric_touch_only_the_documented_files(tmp_path):
+    """The engine's code run as plain Python (numba's NUMBA_DISABLE_JIT): the edited model rules
+    reach the engine through its imports, in a second instead of a cold compile of the copy. That
+    the edits also compile in nopython mode: the slow test below."""
+    res = run_recipe(tmp_path, NUMBA_DISABLE_JIT="1")
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr[-3000:]
+
+
+@pytest.mark.slow  # ~15-25 s cold compile of the copy; the recipe itself: the test above, by default
+def test_the_recipe_compiles_and_the_compiled_engine_matches_the_reference(tmp_path):
+    res = run_recipe(tmp_path)
     assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr[-3000:]
