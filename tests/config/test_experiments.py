@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from museum_lab.config import compose, schema
+from museum_lab.config.validate import to_schema
 
 EXPERIMENTS = {
     "search_memory": (18, {"search_policy": {"none", "local", "shared"},
@@ -30,8 +31,13 @@ def test_experiment_sweep_expands_to_the_paper_jobs(name):
     for key, expected in values.items():
         seen = {o.split("=", 1)[1] for job in jobs for o in job if o.startswith(key + "=")}
         assert seen == expected, key
-    for job in jobs:
-        assert compose.load(job).name == name
+    # Each job as the pool composes it (Hydra once per combination of group choices), one in full.
+    with compose.session():
+        sweep = compose.Sweep(compose.multirun_config([f"+experiment={name}"]))
+        assert sweep.jobs == jobs
+        configs = [to_schema(sweep.config(job)) for job in jobs]
+    assert all(c.name == name for c in configs)
+    assert compose.load(jobs[-1]) == configs[-1]
 
 
 def test_paper_scale_settings_in_experiment_files():
