@@ -39,8 +39,10 @@ SWEEPS = {
     "one group swept": ["+experiment=tracking_algorithms"],
     "values only, hydra overrides": ["name=s", "tracker.good_range=0.3,0.4", "steps=300", "hydra.launcher.n_jobs=3",
                                      "hydra.sweep.dir=elsewhere"],
+    # two of the paper's six preferences: 16 jobs to compose twice each, not 48
     "lists, additions, several groups": ["world.obstacles=[[1.0,1.0,0.2]],[]", "+metrics.extra=1,2",
-                                         "+experiment=search_memory", "search_policy=local,shared"],
+                                         "+experiment=search_memory", "search_policy=local,shared",
+                                         "targets.preference=0.0,0.7"],
 }
 
 
