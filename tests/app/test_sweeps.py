@@ -128,6 +128,21 @@ def test_the_pool_writes_the_job_directories_hydra_launchers_write(launched, lau
             assert pool[name] == hydra[name], name
 
 
+def test_every_launcher_writes_the_rows_of_an_in_process_run(launched):
+    """Determinism across launchers: the pool's, joblib's and the basic launcher's episode tables of
+    a job are the rows `run.run` gives for its config in this process."""
+    import io
+
+    import pandas as pd
+
+    c = compose.load([*SWEEP[:-2], "tracker.good_range=0.3", "progress=false"])
+    in_process = run.run(c).episodes
+    for name in LAUNCHERS:
+        (table,) = [data for f, data in launched[name][0].items() if f.endswith("tracker.good_range=0.3/episodes.csv")]
+        on_disk = pd.read_csv(io.BytesIO(table), dtype={"seed": str})
+        pd.testing.assert_frame_equal(in_process, on_disk, check_exact=True, check_dtype=False)
+
+
 def test_the_pool_says_what_hydra_jobs_say(launched):
     def said(out: str) -> list:  # but the times
         return sorted(line for line in out.splitlines() if line.startswith("[tracking_goodrange]")

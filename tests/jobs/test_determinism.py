@@ -61,21 +61,24 @@ def test_episode_seeds_are_distinct_and_not_shifts_of_each_other():
 
 
 SWEEP = ["-m", "tracker=pure,conditional", "episodes=3", "steps=400"]
-LAUNCHERS = {"basic": ["hydra/launcher=basic"], "joblib": []}  # joblib (2 workers) is the default
+LAUNCHERS = {"basic": ["hydra/launcher=basic"], "pool": []}  # the default launcher: the pool
 
 
-def test_basic_and_joblib_launchers_write_identical_results(results, finish_cli, start_cli, tmp_path):
+# By default: tests/app/test_sweeps.py's launched sweep (the pool's, joblib's and the basic launcher's
+# job folders byte for byte, and their rows those of an in-process run), one sweep instead of two more.
+@pytest.mark.slow
+def test_basic_launcher_and_pool_write_identical_results(results, finish_cli, start_cli, tmp_path):
     started = {name: start_cli([*SWEEP, *extra], tmp_path / name) for name, extra in LAUNCHERS.items()}
     for name, proc in started.items():
         done = finish_cli(proc)
         assert done.returncode == 0, f"{name}: {done.stderr}"
     jobs = {name: sorted(p.parent for p in (tmp_path / name / "single").glob("*/metrics.json"))
             for name in LAUNCHERS}
-    assert [j.name for j in jobs["basic"]] == [j.name for j in jobs["joblib"]] and len(jobs["basic"]) == 2
-    for basic, joblib in zip(jobs["basic"], jobs["joblib"]):
-        assert (basic / "episodes.csv").read_bytes() == (joblib / "episodes.csv").read_bytes(), basic.name
+    assert [j.name for j in jobs["basic"]] == [j.name for j in jobs["pool"]] and len(jobs["basic"]) == 2
+    for basic, pool in zip(jobs["basic"], jobs["pool"]):
+        assert (basic / "episodes.csv").read_bytes() == (pool / "episodes.csv").read_bytes(), basic.name
         with np.load(basic / "arrays.npz", allow_pickle=False) as a, \
-                np.load(joblib / "arrays.npz", allow_pickle=False) as b:
+                np.load(pool / "arrays.npz", allow_pickle=False) as b:
             assert sorted(a.files) == sorted(b.files)
             for k in a.files:
                 assert a[k].tobytes() == b[k].tobytes(), (basic.name, k)
