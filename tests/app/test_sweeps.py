@@ -103,13 +103,38 @@ def _launcher_free(text: bytes) -> dict:
 
 
 @pytest.fixture(scope="module")
-def launched(tmp_path_factory):
+def launched(tmp_path_factory, sweep_in_process):
+    """The sweep under each launcher on the CLI, and (while they run) as `python -m museum_lab.sweep`
+    runs it, in this process, from the same working directory."""
     root = tmp_path_factory.mktemp("launched")
     procs = {name: _cli([*SWEEP[:-1], *extra, "-m"], root / name, root) for name, extra in LAUNCHERS.items()}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(root)
+        said = sweep_in_process(SWEEP[:-1], root / "sweep_command")
     done = {name: p.communicate(timeout=300) + (p.returncode,) for name, p in procs.items()}
     for name, (out, err, code) in done.items():
         assert code == 0, f"{name}: {err}"
-    return {name: (_tree(root / name), done[name][0]) for name in LAUNCHERS}
+    return {**{name: (_tree(root / name), done[name][0]) for name in LAUNCHERS},
+            "sweep_command": (_tree(root / "sweep_command"), said)}
+
+
+def _without_times(summary: bytes) -> dict:
+    record = json.loads(summary)
+    del record["provenance"]["wall_s"], record["provenance"]["finished"]
+    return record
+
+
+def test_the_sweep_command_writes_what_the_cli_writes(launched):
+    """`python -m museum_lab.sweep +experiment=E ...` (several sweeps on one pool, below) and the
+    CLI's `-m` on the pool write the same job folders."""
+    cli, command = launched["pool"][0], launched["sweep_command"][0]
+    assert sorted(cli) == sorted(command) and len([f for f in cli if f.endswith("episodes.csv")]) == 2
+    for name in cli:
+        if name.endswith(records.SUMMARY_FILE):
+            assert _without_times(cli[name]) == _without_times(command[name]), name
+        else:
+            assert cli[name] == command[name], name
+    assert launched["sweep_command"][1].count("[tracking_goodrange] ") == launched["pool"][1].count("[tracking_goodrange] ")
 
 
 @pytest.mark.parametrize("launcher", ["joblib", "basic"])
@@ -161,15 +186,20 @@ def test_the_pool_says_what_hydra_jobs_say(launched):
     assert "sweep done: 2 jobs, 2 computed, 0 skipped" in pool
 
 
-def test_several_sweeps_on_one_pool_write_what_each_sweep_writes_alone(tmp_path):
+def test_several_sweeps_on_one_pool_write_what_each_sweep_writes_alone(tmp_path, monkeypatch, sweep_in_process):
+    """Together: `python -m museum_lab.sweep` with both experiments, one process and pool. Alone: each
+    as its own sweep, run in this process on the pool's path (the CLI's `-m` on the pool against
+    Hydra's launchers: the launched tests above)."""
     small = ["episodes=2", "steps=300"]
     experiments = ["tracking_algorithms", "tracking_goodrange"]
-    together = subprocess.run([sys.executable, "-m", "museum_lab.sweep", *(f"+experiment={e}" for e in experiments),
-                               *small], cwd=tmp_path, env=dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "one")),
-                              capture_output=True, text=True, timeout=300)
-    alone = [_cli([f"+experiment={e}", *small, "-m"], tmp_path / "each", tmp_path) for e in experiments]
-    for p in alone:
-        assert p.communicate(timeout=300) and p.returncode == 0
+    together = subprocess.Popen([sys.executable, "-m", "museum_lab.sweep", *(f"+experiment={e}" for e in experiments),
+                                 *small], cwd=tmp_path, env=dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "one")),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monkeypatch.chdir(tmp_path)  # the working directory, as the CLI's
+    for e in experiments:
+        sweep_in_process([f"+experiment={e}", *small], tmp_path / "each")
+    out, err = together.communicate(timeout=300)
+    together = subprocess.CompletedProcess(together.args, together.returncode, out, err)
     assert together.returncode == 0, together.stderr
     assert _tree(tmp_path / "one").keys() == _tree(tmp_path / "each").keys()
     for name, data in _tree(tmp_path / "one").items():
