@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 import subprocess
 import sys
@@ -12,7 +13,6 @@ import pytest
 
 from museum_lab.config import schema
 from museum_lab.jobs import records
-from museum_lab.engine import kernel
 from museum_lab.model import params, reference
 from museum_lab.config.validate import ConfigError, validate
 
@@ -36,24 +36,6 @@ def config(**changes) -> schema.MuseumConfig:
     return c
 
 
-# The tracker hook's compiled variant is checked against the reference on the CLI's job below: a
-# plug-in variant is never cached, so each process running one compiles it (~10 s), and that test's
-# CLI process has to anyway.
-@pytest.mark.parametrize("hook", ["search_policy__impl"])
-def test_plugin_changes_the_result_and_kernel_matches_reference(hook):
-    spec = {"tracker__impl": "custom_rules:proportional_weight",
-            "search_policy__impl": "custom_rules:recency_score"}[hook]
-    c = config(**{hook: spec}, metrics__trajectory_every=1)
-    p = params.pack(c)
-    seed = params.episode_seed(0, 0)
-    k, r = kernel.run_episode(p, seed), reference.run_episode(p, seed)
-    for a, b in zip(k, r):
-        assert np.array_equal(a, b, equal_nan=True)
-    builtin = kernel.run_episode(params.pack(config(metrics__trajectory_every=1)), seed)
-    assert not np.array_equal(builtin[3], k[3]), "the plug-in rule made no difference to the robots"
-    assert np.array_equal(builtin[4], k[4]), "targets must not depend on the robots' rule"
-
-
 @pytest.mark.parametrize("spec, message", [
     ("custom_rules:no_such_rule", "cannot load plug-in"),
     ("no_such_module:rule", "cannot load plug-in"),
@@ -69,33 +51,45 @@ def test_score_plugin_needs_local_memory():
         validate(config(search_policy__impl="custom_rules:recency_score", search_policy__memory=schema.Memory.shared))
 
 
-def test_plugin_selected_from_a_yaml_file_on_the_cli(tmp_path):
-    """The YAML option names the tracker plug-in; the CLI's job runs it compiled, recording it, and
-    its stored episode is the reference's with the plug-in bit for bit: robots changed by it,
-    targets not."""
+def test_plugins_from_yaml_and_the_cli_run_compiled_as_the_reference_each_changing_the_robots(tmp_path):
+    """A tracker plug-in named by a YAML option on the search path and a search plug-in given as an
+    override: the CLI's job runs both compiled and records them, its stored episode is the
+    reference's with both bit for bit, and each plug-in changes the robots (the reference without
+    it differs), the targets not. One process compiles the variant: a plug-in variant is never
+    cached, so each process running one compiles it (~10 s)."""
     conf = tmp_path / "conf" / "tracker"
     conf.mkdir(parents=True)
     (conf / "proportional.yaml").write_text(
         "defaults:\n  - conditional\nname: proportional\nimpl: custom_rules:proportional_weight\n")
     env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "out"), PYTHONPATH=str(EXAMPLES))
-    out = subprocess.run([sys.executable, "-m", "museum_lab", "tracker=proportional", "episodes=1", "steps=3000",
-                          "world.robots=4", "world.sensor_range=0.8", "metrics.trajectory_every=1", f"hydra.searchpath=[file://{tmp_path / 'conf'}]"],
+    # config()'s world: doors, memory search and tracking both at work
+    out = subprocess.run([sys.executable, "-m", "museum_lab", "name=plugins", "world=search", "targets=doors",
+                          "targets.preference=0.4", "targets.absence_mean=100", "search_policy=local",
+                          "search_policy.impl=custom_rules:recency_score", "tracker=proportional", "episodes=1",
+                          "steps=3000", "metrics.trajectory_every=1", f"hydra.searchpath=[file://{tmp_path / 'conf'}]"],
                          env=env, capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stderr
-    job = tmp_path / "out" / "single" / ("episodes=1,metrics.trajectory_every=1,steps=3000,tracker=proportional,"
-                                         "world.robots=4,world.sensor_range=0.8")
+    (job,) = (tmp_path / "out" / "plugins").iterdir()
     assert (job / "metrics.json").exists()
-    assert "impl: custom_rules:proportional_weight" in (job / ".hydra" / "config.yaml").read_text()
+    stored_config = (job / ".hydra" / "config.yaml").read_text()
+    assert "impl: custom_rules:proportional_weight" in stored_config and "impl: custom_rules:recency_score" in stored_config
 
     c = records.check(job).job.config
-    assert c.tracker.impl == "custom_rules:proportional_weight"
+    assert (c.tracker.impl, c.search_policy.impl) == ("custom_rules:proportional_weight", "custom_rules:recency_score")
     seed = params.episode_seed(c.seed, 0)
-    ref = reference.run_episode(params.pack(c), seed)
+
+    def reference_without(*hooks):
+        d = copy.deepcopy(c)
+        for group in hooks:
+            getattr(d, group).impl = None
+        return reference.run_episode(params.pack(d), seed)
+
+    both = reference_without()
     with np.load(job / "arrays.npz", allow_pickle=False) as stored:
-        assert np.array_equal(stored["visits"][0], ref[1])
-        for i, name in ((3, "traj_robots"), (4, "traj_targets")):
-            assert stored[name].shape == ref[i].shape and np.array_equal(stored[name], ref[i], equal_nan=True), name
-        c.tracker.impl = None
-        builtin = kernel.run_episode(params.pack(c), seed)
-        assert not np.array_equal(builtin[3], stored["traj_robots"]), "the plug-in rule made no difference to the robots"
-        assert np.array_equal(builtin[4], stored["traj_targets"]), "targets must not depend on the robots' rule"
+        for i, name in ((1, "visits"), (2, "memory"), (3, "traj_robots"), (4, "traj_targets")):
+            a = stored[name][0] if i < 3 else stored[name]
+            assert a.shape == both[i].shape and np.array_equal(a, both[i], equal_nan=True), name
+    for hook in ("tracker", "search_policy"):
+        without = reference_without(hook)
+        assert not np.array_equal(without[3], both[3]), f"the {hook} plug-in made no difference to the robots"
+        assert np.array_equal(without[4], both[4]), "targets must not depend on the robots' rules"
