@@ -135,6 +135,26 @@ def sweep_in_process(args: Sequence[str], outputs: Path) -> str:
     return said.getvalue()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _one_kernel_compile_for_all_workers(tmp_path_factory):
+    """Under pytest-xdist (`make test`): the first worker here compiles the kernel into the numba
+    cache (cold in a fresh clone) while the others wait, then load it, so neither the workers nor
+    the CLIs they start compile it again alongside. Serially, the first test that needs it does."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    import fcntl
+
+    from museum_lab.engine.warm import warm
+
+    lock = tmp_path_factory.getbasetemp().parent / "kernel-compile.lock"  # shared by the workers
+    with open(lock, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            warm()
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 # The helpers above, as fixtures: tests ask for them by name instead of importing conftest.
 def _as_fixture(helper):
     @pytest.fixture(scope="session", name=helper.__name__)

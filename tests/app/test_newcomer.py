@@ -20,6 +20,7 @@ def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
 
 
+@pytest.mark.xdist_group("conf_tracker")  # lists conf/tracker/, where test_experiments.py adds a file for a while
 def test_help_says_what_the_app_does_its_groups_and_where_results_go(finish_cli, start_cli, tmp_path):
     done = finish_cli(start_cli(["--help"], tmp_path))
     assert done.returncode == 0, done.stderr

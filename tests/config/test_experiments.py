@@ -49,6 +49,7 @@ def test_paper_scale_settings_in_experiment_files():
     assert (t.tracker.ro1, t.tracker.ro2, t.tracker.ro3, t.tracker.rr1, t.tracker.rr2) == (0.1, 0.3, 0.4, 0.2, 0.5)
 
 
+@pytest.mark.xdist_group("conf_tracker")  # on one worker with the tests that list conf/tracker/ (pytest -n)
 def test_new_tracker_yaml_is_picked_up_by_a_sweep_without_code_change(tmp_path):
     name = f"test_variant_{uuid.uuid4().hex[:8]}"
     path = Path(compose.CONF_DIR) / "tracker" / f"{name}.yaml"
