@@ -206,10 +206,15 @@ SWEEP = ["-m", "hydra/launcher=basic", "name=resume", "tracker.good_range=0.3,0.
          "episodes=2", "steps=300"]
 
 
-def test_rerun_computes_only_missing_jobs_and_force_recomputes_all(finish_cli, start_cli, tmp_path):
+def first_run(sweep_in_process, sweep, out: Path) -> None:
+    """The sweep's first run, on the pool's path in this process (its job folders are the basic
+    launcher's byte for byte: tests/app/test_sweeps.py); the reruns under test go through the CLI."""
+    sweep_in_process([a for a in sweep if a not in ("-m", "hydra/launcher=basic")], out)
+
+
+def test_rerun_computes_only_missing_jobs_and_force_recomputes_all(finish_cli, start_cli, sweep_in_process, tmp_path):
     out = tmp_path / "outputs"
-    first = finish_cli(start_cli(SWEEP, out))
-    assert first.returncode == 0, first.stderr
+    first_run(sweep_in_process, SWEEP, out)
     jobs = job_dirs(out / "resume")
     assert len(jobs) == 3 and all(complete(j) for j in jobs)
     mtime = {j: (j / SUMMARY_FILE).stat().st_mtime_ns for j in jobs}
@@ -244,10 +249,10 @@ VERDICT = ["-m", "hydra/launcher=basic", "name=verdict", "episodes=2", "steps=30
            "seed=" + ",".join(str(s) for s in range(len(SPOILED) + 1))]
 
 
-def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_complete(finish_cli, start_cli, tmp_path):
+def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_complete(finish_cli, start_cli,
+                                                                                      sweep_in_process, tmp_path):
     out = tmp_path / "outputs"
-    first = finish_cli(start_cli(VERDICT, out))
-    assert first.returncode == 0, first.stderr
+    first_run(sweep_in_process, VERDICT, out)
     jobs = job_dirs(out / "verdict")
     *damaged, intact = jobs
     tables = {j: (j / EPISODES_FILE).read_bytes() for j in jobs}
