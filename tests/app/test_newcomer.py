@@ -44,7 +44,12 @@ def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_wr
     (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
     before = tree(out)
 
-    dry = finish_cli(start_cli([*sweep, "seed=0,1,2", "dry_run=true"], out))
+    # The dry runs read the same folders and write nothing: all at once (each is an interpreter start-up).
+    started = [start_cli([*sweep, "seed=0,1,2", "dry_run=true"], out),
+               start_cli([*sweep, "seed=0", "dry_run=true"], out),  # every job complete
+               start_cli(["name=new", "episodes=1", "steps=300", "seed=5", "dry_run=true"], out),
+               start_cli([*sweep, "seed=0,-1", "dry_run=true"], out)]
+    dry, again, single, bad = (finish_cli(p) for p in started)
     assert dry.returncode == 0, dry.stderr
     assert dry.stdout.splitlines() == [
         "[new] 3 jobs validated",
@@ -53,19 +58,13 @@ def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_wr
         "would be recomputed",
         "[new] episodes=1,seed=2,steps=300: would be computed",
         "[new] dry run: 3 jobs, 2 to compute, 1 to skip. Nothing was run."]
-    assert tree(out) == before  # no folder, no multirun.yaml, no log, no remembered plan
-    again = finish_cli(start_cli([*sweep, "seed=0", "dry_run=true"], out))  # every job complete
     assert again.returncode == 0 and again.stdout.splitlines()[-1] == (
         "[new] dry run: 1 jobs, 0 to compute, 1 to skip. Nothing was run."), again.stdout + again.stderr
-    assert tree(out) == before
-
-    single = finish_cli(start_cli(["name=new", "episodes=1", "steps=300", "seed=5", "dry_run=true"], out))
     assert single.returncode == 0 and single.stdout.splitlines() == [
         "[new] episodes=1,seed=5,steps=300: would be computed",
         "[new] dry run: 1 jobs, 1 to compute, 0 to skip. Nothing was run."], single.stdout + single.stderr
-    bad = finish_cli(start_cli([*sweep, "seed=0,-1", "dry_run=true"], out))
     assert bad.returncode == 2 and "seed: must be >= 0" in bad.stderr
-    assert tree(out) == before
+    assert tree(out) == before  # no folder, no multirun.yaml, no log, no remembered plan
 
 
 def test_animate_refuses_hydra_settings_instead_of_ignoring_them(tmp_path):
