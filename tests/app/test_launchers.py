@@ -1,6 +1,6 @@
 """Launchers are config only: the same tiny sweep under submitit_local gives byte-identical episode
-tables to joblib's and resumes the same way; the SLURM launcher config composes against the
-plugin's schema. (Ray and Optuna need their own venv: tests/report/test_cluster.py, `make test-cluster`.)"""
+tables to the default launcher's (the pool's, which writes joblib's) and resumes the same way; the
+SLURM launcher config composes against the plugin's schema. (Ray and Optuna need their own venv: tests/report/test_cluster.py, `make test-cluster`.)"""
 
 from __future__ import annotations
 
@@ -23,18 +23,21 @@ def episode_tables(outputs: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def sweeps(finish_cli, start_cli, tmp_path_factory):
+def sweeps(finish_cli, start_cli, sweep_in_process, tmp_path_factory):
+    """The sweep under submitit_local on the CLI and, while it runs, on the default launcher's path
+    (the pool) in this process: test_sweeps.py checks the pool against joblib's and the basic
+    launcher's folders byte for byte."""
     root = tmp_path_factory.mktemp("launchers")
-    procs = {name: start_cli(sweep("0.2,0.45", *extra), root / name)
-             for name, extra in [("joblib", []), ("submitit", ["hydra/launcher=submitit_local"])]}
-    return root, {name: finish_cli(p) for name, p in procs.items()}
+    submitit = start_cli(sweep("0.2,0.45", "hydra/launcher=submitit_local"), root / "submitit")
+    sweep_in_process(sweep("0.2,0.45")[:-1], root / "pool")
+    return root, {"submitit": finish_cli(submitit)}
 
 
 def test_submitit_local_matches_joblib(sweeps):
     root, done = sweeps
     for d in done.values():
         assert d.returncode == 0, d.stderr
-    joblib, submitit = episode_tables(root / "joblib"), episode_tables(root / "submitit")
+    joblib, submitit = episode_tables(root / "pool"), episode_tables(root / "submitit")
     assert len(joblib) == 2
     assert submitit == joblib
     assert "sweep done: 2 jobs, 2 computed, 0 skipped" in done["submitit"].stdout
