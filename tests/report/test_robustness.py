@@ -60,7 +60,9 @@ def tiny_map(sweep_in_process, tmp_path_factory) -> Path:
     return out
 
 
-@pytest.mark.slow  # ~15 s (both sweeps, then select composes all 144 jobs): the map logic is covered by test_map_of_hand_built_tables_has_the_known_verdicts
+# ~15 s (both sweeps, then `select` composes all 144 jobs): by default, the map's logic is
+# test_map_of_hand_built_tables_has_the_known_verdicts below, `select` test_aggregate.py's figures.
+@pytest.mark.slow
 def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     """The map from real sweep jobs: `select` composes both sweeps in full (144 jobs) to match them."""
     res = robustness.build(tiny_map, EPISODES, STEPS)
