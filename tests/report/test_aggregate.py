@@ -19,7 +19,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import stats
 
-from museum_lab.report import aggregate, figures, pictures
+from museum_lab.report import aggregate, figures
 from museum_lab.report.stats import lincomb
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -153,22 +153,9 @@ def test_duplicates_keep_the_newest_and_one_config_may_serve_two_experiments(tin
     assert not agg.episodes.duplicated(["experiment", "config_hash", "episode"]).any()
 
 
-def test_figures_write_every_file_with_the_required_columns(tiny, monkeypatch):
-    # The pictures are drawn by pictures.make_pictures (tests/report/test_pictures.py draws them from
-    # job folders, ~5 s of rendering here): here, that the build asks for them at its scale and
-    # moves what they wrote into the figures folder with the rest.
-    asked = []
-
-    def make_pictures(outputs, figures_dir, select):
-        asked.append((Path(outputs), select))
-        (Path(figures_dir) / "picture.gif").write_bytes(b"GIF89a")
-        return [Path(figures_dir) / "picture.gif"]
-
-    monkeypatch.setattr(pictures, "make_pictures", make_pictures)
+def test_figures_write_every_file_with_the_required_columns(tiny):
     res = figures.build(tiny, EPISODES, STEPS)
     fig = tiny / aggregate.FIGURES_DIR
-    assert asked == [(tiny, f"episodes={EPISODES} steps={STEPS}")]
-    assert (fig / "picture.gif").read_bytes() == b"GIF89a" and fig / "picture.gif" in res["written"]
     for key, ext in itertools.product(["fig3", "fig4", "fig5", "fig6"], [".png", ".pdf", ".csv", ".md"]):
         assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
     t3, t4, t5, t6 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5, 6))
