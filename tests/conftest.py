@@ -91,6 +91,70 @@ def finish_cli(proc: subprocess.Popen) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
+class InlineExecutor:
+    """An executor running each piece when submitted, in this process, recording what it was
+    given: the pool's path (`batch.Pool`) without worker processes."""
+
+    def __init__(self):
+        self.pieces = []
+
+    def shutdown(self, **how):
+        pass
+
+    def submit(self, fn, *args):
+        import concurrent.futures
+
+        self.pieces.append(args)
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as e:
+            future.set_exception(e)
+        return future
+
+
+def sweep_in_process(args: Sequence[str], outputs: Path) -> str:
+    """`python -m museum_lab.sweep <args>` (each `+experiment=` as `python -m museum_lab
+    +experiment=E <other args> -m` runs it on the pool) in this process, its pieces run inline,
+    writing into `outputs`: the same job folders and files, without an interpreter start, worker
+    pool or numba cache load per sweep (test_sweeps.py checks the pool against Hydra's launchers).
+    Returns what it printed; a non-zero exit code fails."""
+    import contextlib
+    import io
+
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    outputs.mkdir(parents=True, exist_ok=True)
+    said = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(said):
+        mp.setattr(app, "OUTPUTS_DIR", str(outputs))
+        mp.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+        code = app.sweeps_main(list(args))
+    assert code == 0, said.getvalue()
+    return said.getvalue()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_kernel_compile_for_all_workers(tmp_path_factory):
+    """Under pytest-xdist (`make test`): the first worker here compiles the kernel into the numba
+    cache (cold in a fresh clone) while the others wait, then load it, so neither the workers nor
+    the CLIs they start compile it again alongside. Serially, the first test that needs it does."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    import fcntl
+
+    from museum_lab.engine.warm import warm
+
+    lock = tmp_path_factory.getbasetemp().parent / "kernel-compile.lock"  # shared by the workers
+    with open(lock, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            warm()
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 # The helpers above, as fixtures: tests ask for them by name instead of importing conftest.
 def _as_fixture(helper):
     @pytest.fixture(scope="session", name=helper.__name__)
@@ -100,5 +164,6 @@ def _as_fixture(helper):
     return fixture
 
 
-for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli):
+for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli,
+                sweep_in_process):
     globals()[f"_{_helper.__name__}_fixture"] = _as_fixture(_helper)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from museum_lab.config import compose, schema
+from museum_lab.config.validate import to_schema
 
 EXPERIMENTS = {
     "search_memory": (18, {"search_policy": {"none", "local", "shared"},
@@ -30,8 +31,13 @@ def test_experiment_sweep_expands_to_the_paper_jobs(name):
     for key, expected in values.items():
         seen = {o.split("=", 1)[1] for job in jobs for o in job if o.startswith(key + "=")}
         assert seen == expected, key
-    for job in jobs:
-        assert compose.load(job).name == name
+    # Each job as the pool composes it (Hydra once per combination of group choices), one in full.
+    with compose.session():
+        sweep = compose.Sweep(compose.multirun_config([f"+experiment={name}"]))
+        assert sweep.jobs == jobs
+        configs = [to_schema(sweep.config(job)) for job in jobs]
+    assert all(c.name == name for c in configs)
+    assert compose.load(jobs[-1]) == configs[-1]
 
 
 def test_paper_scale_settings_in_experiment_files():
@@ -43,6 +49,7 @@ def test_paper_scale_settings_in_experiment_files():
     assert (t.tracker.ro1, t.tracker.ro2, t.tracker.ro3, t.tracker.rr1, t.tracker.rr2) == (0.1, 0.3, 0.4, 0.2, 0.5)
 
 
+@pytest.mark.xdist_group("conf_tracker")  # on one worker with the tests that list conf/tracker/ (pytest -n)
 def test_new_tracker_yaml_is_picked_up_by_a_sweep_without_code_change(tmp_path):
     name = f"test_variant_{uuid.uuid4().hex[:8]}"
     path = Path(compose.CONF_DIR) / "tracker" / f"{name}.yaml"
