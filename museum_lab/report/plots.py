@@ -59,8 +59,10 @@ def _episodes(ax, x: np.ndarray, y: np.ndarray, jitter: float) -> None:
 
 def _save(fig, stem: Path) -> List[Path]:
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], dpi=150, bbox_inches="tight")
-    fig.savefig(paths[1], bbox_inches="tight", metadata={"CreationDate": None})
+    # The tight box laid out once for both files: bbox_inches="tight" draws each file twice.
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(plt.rcParams["savefig.pad_inches"])
+    fig.savefig(paths[0], dpi=150, bbox_inches=box)
+    fig.savefig(paths[1], bbox_inches=box, metadata={"CreationDate": None})
     plt.close(fig)
     return paths
 
