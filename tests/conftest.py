@@ -165,5 +165,5 @@ def _as_fixture(helper):
 
 
 for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli,
-                sweep_in_process):
+                sweep_in_process, InlineExecutor):
     globals()[f"_{_helper.__name__}_fixture"] = _as_fixture(_helper)

@@ -219,34 +219,14 @@ def test_a_sweep_the_pool_cannot_run_is_refused_naming_the_command_that_can(tmp_
     assert list(tmp_path.iterdir()) == []
 
 
-class Inline:
-    """An executor running each piece when submitted, recording what it was given."""
-
-    def __init__(self):
-        self.pieces = []
-
-    def shutdown(self, **how):
-        pass
-
-    def submit(self, fn, *args):
-        import concurrent.futures
-
-        self.pieces.append(args)
-        future = concurrent.futures.Future()
-        try:
-            future.set_result(fn(*args))
-        except Exception as e:
-            future.set_exception(e)
-        return future
-
-
-def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is_sent(tmp_path, monkeypatch, capsys):
+def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is_sent(tmp_path, monkeypatch, capsys,
+                                                                                      InlineExecutor):
     from museum_lab import app
     from museum_lab.jobs import batch
 
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
     sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
-    executor = Inline()
+    executor = InlineExecutor()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
     assert app.sweeps_main(sweep) == 0
     assert sorted(first for _, first, _, _ in executor.pieces) == [0, 0, 0, 1, 1, 1, 2, 2, 2]  # 3 jobs x 3 pieces
@@ -262,7 +242,7 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
     assert capsys.readouterr().out.count("complete, skipped") == 3
 
     (jobs[1] / records.SUMMARY_FILE).unlink()
-    executor = Inline()
+    executor = InlineExecutor()
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: executor))
     assert app.sweeps_main(sweep) == 0
     assert {c.tracker.good_range for c, *_ in executor.pieces} == {0.35}
@@ -270,7 +250,7 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
 
 
 def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_code_says_so(tmp_path, monkeypatch,
-                                                                                          capsys):
+                                                                                          capsys, InlineExecutor):
     from museum_lab import app
     from museum_lab.jobs import batch
 
@@ -282,7 +262,7 @@ def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_co
     real = run.episodes
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setattr(run, "episodes", episodes)
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     sweep = ["+experiment=tracking_goodrange", "episodes=3", "steps=300", "tracker.good_range=0.3,0.35,0.4"]
     assert app.sweeps_main(sweep) == 1
     out, err = capsys.readouterr()
@@ -294,7 +274,7 @@ def test_a_failing_job_leaves_nothing_complete_the_others_finish_and_the_exit_co
 
 
 def test_a_long_job_on_the_pool_keeps_its_finished_episodes_and_a_rerun_takes_them_up(tmp_path, monkeypatch,
-                                                                                        capsys):
+                                                                                        capsys, InlineExecutor):
     """As a job run whole does (tests/jobs/test_resume.py), in pieces on the pool."""
     from museum_lab import app
     from museum_lab.engine import kernel
@@ -302,7 +282,7 @@ def test_a_long_job_on_the_pool_keeps_its_finished_episodes_and_a_rerun_takes_th
     from museum_lab.model import params
 
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     monkeypatch.setattr(run, "LONG_JOB_S", 0.0)  # so that this one counts as long
     sweep = ["+experiment=tracking_goodrange", "name=long", "episodes=4", "steps=300", "tracker.good_range=0.45",
              "hydra.launcher.n_jobs=2"]  # 4 pieces of one episode
@@ -341,12 +321,13 @@ def test_a_config_is_rebuilt_from_its_record_as_it_was(experiment):
 
 
 # -- remembered plans -------------------------------------------------------------------------------
-def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_path, monkeypatch, capsys):
+def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_path, monkeypatch, capsys,
+                                                                         InlineExecutor):
     from museum_lab import app
     from museum_lab.jobs import batch
 
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.3,0.4"]
     assert app.sweeps_main(sweep) == 0
 
@@ -387,7 +368,7 @@ def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchan
     assert plans.inputs([*sweep, "name=${oc.env:USER}"], out) is None  # what another resolver returns is not known
 
 
-def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(tmp_path, monkeypatch):
+def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(tmp_path, monkeypatch, InlineExecutor):
     import shutil
 
     from museum_lab import app
@@ -395,7 +376,7 @@ def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(
     from museum_lab.report import aggregate, select
 
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     experiment, quick = "tracking_goodrange", ["episodes=2", "steps=300"]
     assert app.sweeps_main([f"+experiment={experiment}", *quick]) == 0
     composed = select.expected_jobs(experiment, 2, 300)  # no outputs root: no plan to read
@@ -433,7 +414,7 @@ def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(
 @pytest.mark.parametrize("maker, options, own", [("figures", ["--no-pictures"], "fig5.png"),
                                                   ("robustness", [], "robustness.csv")])
 def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made_from_changed(
-        tmp_path, monkeypatch, capsys, maker, options, own):
+        tmp_path, monkeypatch, capsys, maker, options, own, InlineExecutor):
     import importlib
 
     from museum_lab import app
@@ -441,7 +422,7 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
 
     report = importlib.import_module(f"museum_lab.report.{maker}")
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: Inline()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     assert app.sweeps_main(["+experiment=tracking_goodrange", "episodes=2", "steps=300"]) == 0
     built = []
     real = report.build

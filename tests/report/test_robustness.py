@@ -27,6 +27,32 @@ TRACKING_ROWS = [f"clustering={c}, motion={m}, kinematics={k}" for c in ("0.0", 
                  for m in ("random", "stopgo") for k in ("holonomic", "differential")]
 
 
+def _map_written(fig: Path) -> pd.DataFrame:
+    """The map's files in `fig`, its csv read: a row per interpretation, search's then tracking's."""
+    for ext in (".csv", ".md", ".png", ".pdf"):
+        assert (fig / f"robustness{ext}").stat().st_size > 0, ext
+    rmap = pd.read_csv(fig / "robustness.csv")
+    assert list(rmap["interpretation"]) == SEARCH_ROWS + TRACKING_ROWS
+    assert list(rmap["family"]) == ["search"] * 4 + ["tracking"] * 8
+    assert set(rmap[rmap["family"] == "tracking"]["motion"]) == {"random", "stopgo"}
+    return rmap
+
+
+def _first_tracking_row_checked(rmap, res):
+    """Tracking differences are paired (same seeds in every arm) and claim 4a compares with a
+    constant; the csv's effect is the deciding part's, recomputed here from the episodes for the
+    first tracking row, which is returned."""
+    tracking = rmap[rmap["family"] == "tracking"]
+    assert (tracking["claim_3_pairing"] == "paired").all()
+    assert tracking["claim_4a_pairing"].str.startswith("one sample").all()
+    row = tracking.iloc[0]
+    ep = res["selections"]["tracking"].table
+    here = ep[(ep["targets.preference"] == 0.0) & (ep["targets.pause_prob"] == 0) & (ep["world.kinematics"] == "holonomic")]
+    v3 = V.tracker_claim(here)
+    assert row["claim_3"] == v3.verdict and row["claim_3_effect"] == pytest.approx(v3.decisive.diff.est)
+    return row
+
+
 def test_robustness_experiments_compose_to_the_intended_jobs():
     search = compose.sweep_jobs(["+experiment=robustness_search"])
     tracking = compose.sweep_jobs(["+experiment=robustness_tracking"])
@@ -67,12 +93,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     """The map from real sweep jobs: `select` composes both sweeps in full (144 jobs) to match them."""
     res = robustness.build(tiny_map, EPISODES, STEPS)
     fig = tiny_map / aggregate.FIGURES_DIR
-    for ext in (".csv", ".md", ".png", ".pdf"):
-        assert (fig / f"robustness{ext}").stat().st_size > 0, ext
-    rmap = pd.read_csv(fig / "robustness.csv")
-    assert list(rmap["interpretation"]) == SEARCH_ROWS + TRACKING_ROWS
-    assert list(rmap["family"]) == ["search"] * 4 + ["tracking"] * 8
-    assert set(rmap[rmap["family"] == "tracking"]["motion"]) == {"random", "stopgo"}
+    rmap = _map_written(fig)
     verdicts = {V.HOLDS, V.FAILS, V.UNCLEAR}
     for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
@@ -82,16 +103,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
             assert set(rows[f"claim_{c}"]) <= verdicts, (family, c)
         others = [c for c in robustness.CLAIMS if c not in claims]
         assert rows[[f"claim_{c}" for c in others]].isna().all().all()
-    # Tracking differences are paired (same seeds in every arm); claim 4a compares with a constant.
-    tracking = rmap[rmap["family"] == "tracking"]
-    assert (tracking["claim_3_pairing"] == "paired").all()
-    assert tracking["claim_4a_pairing"].str.startswith("one sample").all()
-    # The csv's effect is the deciding part's, recomputed here from the episodes for one row.
-    row = tracking.iloc[0]
-    ep = res["selections"]["tracking"].table
-    here = ep[(ep["targets.preference"] == 0.0) & (ep["targets.pause_prob"] == 0) & (ep["world.kinematics"] == "holonomic")]
-    v3 = V.tracker_claim(here)
-    assert row["claim_3"] == v3.verdict and row["claim_3_effect"] == pytest.approx(v3.decisive.diff.est)
+    row = _first_tracking_row_checked(rmap, res)
     page = (fig / "robustness.md").read_text()
     assert "quick run, NOT the paper's scale" in page and page.count("| clustering=") == 8
     assert "Missing: " in page and "targets.preference=0.1" in page  # the sweep's jobs not run here
@@ -171,12 +183,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     monkeypatch.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
     res = robustness.build(tmp_path, EPISODES, STEPS)
     fig = tmp_path / aggregate.FIGURES_DIR
-    for ext in (".csv", ".md", ".png", ".pdf"):
-        assert (fig / f"robustness{ext}").stat().st_size > 0, ext
-    rmap = pd.read_csv(fig / "robustness.csv")
-    assert list(rmap["interpretation"]) == SEARCH_ROWS + TRACKING_ROWS
-    assert list(rmap["family"]) == ["search"] * 4 + ["tracking"] * 8
-    assert set(rmap[rmap["family"] == "tracking"]["motion"]) == {"random", "stopgo"}
+    rmap = _map_written(fig)
     for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
         for c in claims:
@@ -195,17 +202,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_4b"]) == {V.HOLDS}
     assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_3"]) == {V.HOLDS}
     assert set(verdict.loc[[r for r in TRACKING_ROWS if r != reversed_row], "claim_4a"]) == {V.HOLDS}
-    # Tracking differences are paired (same seeds in every arm); claim 4a compares with a constant.
-    tracking = rmap[rmap["family"] == "tracking"]
-    assert (tracking["claim_3_pairing"] == "paired").all()
-    assert tracking["claim_4a_pairing"].str.startswith("one sample").all()
-    # The csv's effect is the deciding part's, recomputed here from the episodes for one row: the
-    # first part (weighted − pure, 0.5 targets) when every part holds.
-    row = tracking.iloc[0]
-    ep = res["selections"]["tracking"].table
-    here = ep[(ep["targets.preference"] == 0.0) & (ep["targets.pause_prob"] == 0) & (ep["world.kinematics"] == "holonomic")]
-    v3 = V.tracker_claim(here)
-    assert row["claim_3"] == v3.verdict and row["claim_3_effect"] == pytest.approx(v3.decisive.diff.est)
+    row = _first_tracking_row_checked(rmap, res)  # when every part holds: weighted − pure, 0.5 targets
     assert row["claim_3_effect"] == pytest.approx(0.5, abs=0.1)
     assert verdict.at[reversed_row, "claim_3_effect"] == pytest.approx(-0.86, abs=0.1)  # weighted − pure
     page = (fig / "robustness.md").read_text()
