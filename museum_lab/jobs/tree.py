@@ -154,9 +154,13 @@ class Made:
         return unchanged and stamped.get("inputs") == self._inputs(written)
 
     def stamp(self, written: Iterable[Path]) -> None:
-        """Record that the folder now holds `written`, made from the inputs."""
-        marks = {os.path.abspath(p): [(st := os.stat(p)).st_size, st.st_mtime_ns] for p in written}
-        (self.folder / self._stamp).write_text(json.dumps({"inputs": self._inputs(marks), "written": marks}))
+        """Record that the folder now holds `written`, made from the inputs. Best effort: what was
+        made is written already, and without a stamp the next run only makes it again."""
+        try:
+            marks = {os.path.abspath(p): [(st := os.stat(p)).st_size, st.st_mtime_ns] for p in written}
+            (self.folder / self._stamp).write_text(json.dumps({"inputs": self._inputs(marks), "written": marks}))
+        except OSError:
+            pass
 
     def _inputs(self, own: Iterable[str]) -> str:
         own = set(own)

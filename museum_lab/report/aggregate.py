@@ -123,6 +123,15 @@ def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 
 
+def outputs_arg(ap: argparse.ArgumentParser, value: Optional[str]) -> Path:
+    """A report command's --outputs (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs), refused with
+    exit 2 when it is no folder: a typo would otherwise read as an empty outputs root."""
+    outputs = Path(value) if value else records.outputs_root()
+    if not outputs.is_dir():
+        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
+    return outputs
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m museum_lab.aggregate", description=__doc__.split("\n\n")[0])
     ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
@@ -130,9 +139,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--out", type=Path, help="write the jobs table here (CSV) and the episodes table "
                     "next to it as <name>_episodes.csv")
     args = ap.parse_args(argv)
-    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
-    if not outputs.is_dir():  # as museum_lab.figures: a typo would otherwise read as an empty outputs root
-        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
+    outputs = outputs_arg(ap, args.outputs)
     if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
         ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
                  "(anything else there would be scanned as a foreign directory)")

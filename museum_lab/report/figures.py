@@ -22,7 +22,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Set, Tu
 
 import pandas as pd
 
-from ..jobs import records, tree
+from ..jobs import tree
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
@@ -189,9 +189,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
-    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
-    if not outputs.is_dir():  # a typo would otherwise become an empty outputs root
-        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
+    outputs = aggregate.outputs_arg(ap, args.outputs)
     for key in ("episodes", "steps"):
         if getattr(args, key) is not None and getattr(args, key) < 1:
             ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
@@ -212,8 +210,5 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
     print("\n" + "\n".join(res["verdicts"]))
     print(f"\nwrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
-    try:
-        made.stamp(res["written"])
-    except OSError:  # the figures are written; without a stamp the next run only builds them again
-        pass
+    made.stamp(res["written"])
     return 0

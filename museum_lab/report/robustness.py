@@ -205,8 +205,5 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(page(res["map"], res["selections"]).split("\n## Every part")[0])
     print("claims.md at the defaults: " + "; ".join(res["verdicts"]))
     print(f"wrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
-    try:
-        made.stamp(res["written"])
-    except OSError:  # the map is written; without a stamp the next run only builds it again
-        pass
+    made.stamp(res["written"])
     return 0
