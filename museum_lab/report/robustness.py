@@ -21,7 +21,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import pandas as pd
 
-from ..jobs import records, tree
+from ..jobs import tree
 from . import aggregate, figures
 from . import verdicts as V
 from .paper import ordered
@@ -196,7 +196,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
     ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
     args = ap.parse_args(argv)
-    outputs = Path(args.outputs) if args.outputs else records.outputs_root()
+    outputs = aggregate.outputs_arg(ap, args.outputs)
     made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, stamp=STAMP_FILE)
     if made.up_to_date():
         print(f"{made.folder / STEM}.*: up to date (no result, source or option changed since it was built)")

@@ -254,7 +254,7 @@ def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny
     assert (fig / "fig5.csv").read_bytes() != before["fig5.csv"]
 
 
-@pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate"])
+@pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate", "museum_lab.robustness"])
 def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, command):
     typo = tmp_path / "outptus"
     out = ["--out", str(typo / "jobs.csv")] if command == "museum_lab.aggregate" else []  # nor would this make it
