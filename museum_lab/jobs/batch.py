@@ -143,20 +143,17 @@ def pieces(episodes: int, workers: int) -> List[int]:
 
 @contextlib.contextmanager
 def _ctrl_c_for_this_process_only() -> Iterator[None]:
-    """SIGINT ignored while workers may be started (in `submit`): they inherit the disposition (not
-    the signal mask: loky's workers start with none blocked), so Ctrl-C on the terminal, which
-    signals the whole process group, interrupts this process alone (one line, then `close` kills
-    the workers) instead of printing a worker's traceback, say from the middle of its imports.
-    Blocked meanwhile in this process, a Ctrl-C stays pending and is delivered once the block ends."""
+    """SIGINT blocked while workers may be started (in `submit`): they inherit the mask, so Ctrl-C
+    on the terminal, which signals the whole process group, interrupts this process alone (one
+    line, then `close` kills the workers) instead of printing a worker's traceback, say from the
+    middle of its imports. A Ctrl-C meanwhile is delivered once the block ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, handler)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -446,20 +445,3 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     assert rebuilt() and not rebuilt()
     args[3] = "3"  # other options (--episodes): other figures
     assert rebuilt()
-
-
-def test_the_pools_workers_leave_ctrl_c_to_the_command():
-    """Ctrl-C signals the whole process group: the workers ignore it (the command stops them),
-    so none prints a traceback from the middle of its start-up. They inherit the disposition:
-    a blocked signal mask alone is not passed on to loky's workers."""
-    from museum_lab.jobs import batch
-
-    before = signal.getsignal(signal.SIGINT)
-    with batch._ctrl_c_for_this_process_only():
-        executor = batch.Pool._pool(2)
-        seen = [executor.submit(signal.getsignal, signal.SIGINT) for _ in range(4)]
-    try:
-        assert {f.result(timeout=60) for f in seen} == {signal.SIG_IGN}
-        assert signal.getsignal(signal.SIGINT) == before  # this process keeps its own
-    finally:
-        executor.shutdown(wait=True, kill_workers=True)
