@@ -150,6 +150,14 @@ def _ctrl_c_for_this_process_only() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    # Started before the block: the first worker start launches both resource trackers, and
+    # multiprocessing's (Python 3.11) unblocks SIGINT after launching its own, which left this
+    # process and every later worker open to it.
+    from joblib.externals.loky.backend import resource_tracker as loky_tracker
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    loky_tracker.ensure_running()
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -445,3 +446,24 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     assert rebuilt() and not rebuilt()
     args[3] = "3"  # other options (--episodes): other figures
     assert rebuilt()
+
+
+def _sigint_blocked() -> bool:
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+def test_the_pools_workers_leave_ctrl_c_to_the_command():
+    """Ctrl-C signals the whole process group: the workers start with SIGINT blocked (the command
+    stops them), so none prints a traceback from the middle of its start-up, and the command
+    itself holds it back until they are started, then takes it."""
+    from museum_lab.jobs import batch
+
+    with batch._ctrl_c_for_this_process_only():
+        executor = batch.Pool._pool(2)
+        seen = [executor.submit(_sigint_blocked) for _ in range(4)]
+        blocked_meanwhile = _sigint_blocked()  # no worker start may lift it (multiprocessing's tracker did)
+    try:
+        assert blocked_meanwhile and not _sigint_blocked()
+        assert [f.result(timeout=60) for f in seen] == [True] * 4
+    finally:
+        executor.shutdown(wait=True, kill_workers=True)
