@@ -13,7 +13,9 @@ import copy
 import functools
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -388,6 +390,10 @@ def _guarded(command: Callable[[], Optional[int]]) -> int:
     try:
         return command() or 0
     except (Exception, KeyboardInterrupt) as e:
+        if isinstance(e, KeyboardInterrupt) and threading.current_thread() is threading.main_thread():
+            # The command is ending: another SIGINT meanwhile (Ctrl-C pressed again) would
+            # interrupt the exit itself, and the process die by SIGINT right after its one line.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         if not full_error:
             _exit_if_user_error(e)
         raise

@@ -5,6 +5,7 @@ value given to animate."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -74,8 +75,11 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
     assert list(out.iterdir()) == []
 
 
-@pytest.mark.parametrize("launcher", ["parallel", "basic"])
-def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(finish_cli, start_cli, tmp_path, launcher):
+# Pressed twice: the second comes while the command is ending (the one line, then death by
+# SIGINT, until the exit ignored it); a single press can be delivered so too under load.
+@pytest.mark.parametrize("launcher,presses", [("parallel", 1), ("basic", 1), ("parallel", 2)])
+def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_complete(finish_cli, start_cli, tmp_path,
+                                                                                    launcher, presses):
     warm()  # compiled and cached first: a Ctrl-C inside numba's compiler prints llvmlite's own complaint
     out = tmp_path / "outputs"
     # Some 3 s an episode, 9 of them: still running when the Ctrl-C comes, even on a fast quiet machine.
@@ -87,6 +91,10 @@ def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_comp
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     time.sleep(1)  # into the first episodes
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C on a terminal does: the whole foreground group
+    if presses == 2:
+        time.sleep(0.15)  # about when the command prints its line and ends (measured: always -2 before the fix)
+        with contextlib.suppress(ProcessLookupError):  # done already
+            os.killpg(proc.pid, signal.SIGINT)
     done = finish_cli(proc)
     assert done.returncode == 130
     assert one_line(done) == "museum_lab: interrupted; complete jobs are kept, the same command resumes the rest"
