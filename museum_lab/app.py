@@ -326,15 +326,16 @@ def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[Sweep
 
 
 def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
-    """The remembered plan of this command line if its inputs are unchanged and every job is
-    complete for its config (then nothing will run and nothing needs composing); else None."""
+    """The remembered plan of this command line if its inputs are unchanged and every job says it
+    is complete for its config (then nothing will run and nothing needs composing); else None."""
     plan = plans.recall(overrides, OUTPUTS_DIR)
     try:
         name, n_jobs = plan["name"], plan["n_jobs"]
         jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
     except (ValueError, KeyError, TypeError):  # None, or a plan edited by hand
         return None
-    if not all(not c.force and not c.dry_run and records.check(d, c).complete for d, c, _ in jobs):
+    # Each job's resume checks it in full; one found incomplete then is composed as it starts.
+    if not all(not c.force and not c.dry_run and records.says_complete(d, c) for d, c, _ in jobs):
         return None  # (a dry run is never remembered: it composes, to list its jobs as planned)
     print(f"[{name}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
     return _Plan(name, n_jobs, [batch.Job(d, c, j["label"], functools.partial(

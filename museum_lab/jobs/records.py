@@ -222,6 +222,16 @@ def check(job_dir: Path, c: Optional[MuseumConfig] = None) -> Status:
         return Status(False, str(e))
 
 
+def says_complete(job_dir: Path, c: MuseumConfig) -> bool:
+    """Whether the job's metrics.json says complete for `c`: a tenth of `check`'s cost (no table
+    read), for a guess that `check` confirms later, as resume does under the job's lock."""
+    try:
+        _read_record(Path(job_dir), c)
+        return True
+    except NotComplete:
+        return False
+
+
 def read_job(job_dir: Path, c: Optional[MuseumConfig] = None) -> Job:
     """The job's config, summary and episode table, each checked against the others; raises
     NotComplete saying why not. Complete = metrics.json (written last) says complete for the hash
@@ -306,13 +316,16 @@ def _read_episodes(job_dir: Path, c: MuseumConfig, record: Dict[str, Any]) -> "p
         raise NotComplete(f"{EPISODES_FILE} episode column is not {c.episode_offset}..{c.episode_offset + n - 1}")
     # An edited value, or a row cut so that fields went missing (NaN), still parses: check the
     # values against the summary that was computed from them before they were written.
-    for m, s in summary.items():
-        v = pd.to_numeric(df[m], errors="coerce").to_numpy(dtype=float)
+    dtypes = df.dtypes
+    for m in summary:
+        if not pd.api.types.is_numeric_dtype(dtypes[m]):  # a text cell in a column of numbers: NaN (checked below)
+            df[m] = pd.to_numeric(df[m], errors="coerce")
+    values = df[list(summary)].to_numpy(dtype=float)
+    for v, (m, s) in zip(values.T, summary.items()):
         v = v[np.isfinite(v)]
         mean = float(v.mean()) if v.size else math.nan
         if v.size != s.get("n") or not _same(mean, s.get("mean")):
             raise NotComplete(f"{EPISODES_FILE} disagrees with {SUMMARY_FILE} on {m!r} (truncated or edited)")
-        df[m] = pd.to_numeric(df[m], errors="coerce")
     return df
 
 
