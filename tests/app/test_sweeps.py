@@ -343,9 +343,25 @@ def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_pa
     assert "sweep done: 2 jobs, 0 computed, 2 skipped" in out
 
     job = next(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
-    (job / records.EPISODES_FILE).unlink()  # one job incomplete: the sweep is composed and checked again
-    with pytest.raises(AssertionError, match="asked for Hydra"):
-        app.sweeps_main(sweep)
+    written = {p.name: p.read_bytes() for p in (job / ".hydra").iterdir()}
+    # One job incomplete, though its metrics.json says complete: the plan is still taken, and
+    # that job alone is composed when its resume finds it incomplete, then rerun as planned.
+    (job / records.EPISODES_FILE).unlink()
+    monkeypatch.undo()
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    composed = []
+    real = compose.multirun_config
+    monkeypatch.setattr(compose, "multirun_config", lambda overrides: composed.append(overrides) or real(overrides))
+    capsys.readouterr()
+    assert app.sweeps_main(sweep) == 0
+    out = capsys.readouterr().out
+    assert "(unchanged since they ran)" in out and "sweep done: 2 jobs, 1 computed, 1 skipped" in out
+    assert len(composed) == 1 and records.check(job).complete
+    assert {p.name: p.read_bytes() for p in (job / ".hydra").iterdir()} == written
+    (job / records.SUMMARY_FILE).unlink()  # no longer says complete: the sweep is composed and checked again
+    assert app.sweeps_main(sweep) == 0
+    assert "2 jobs validated\n" in capsys.readouterr().out and len(composed) == 2
 
 
 def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchanged(tmp_path, monkeypatch):
@@ -420,6 +436,8 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     from museum_lab import app
     from museum_lab.jobs import batch
 
+    from museum_lab.report import commands
+
     report = importlib.import_module(f"museum_lab.report.{maker}")
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
@@ -431,7 +449,7 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
 
     def rebuilt() -> bool:
         before = len(built)
-        assert report.main(args) == 0
+        assert getattr(commands, maker)(args) == 0
         return len(built) > before
 
     assert rebuilt()
