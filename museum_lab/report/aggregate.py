@@ -8,23 +8,22 @@ directories, unfinished or killed jobs, results whose hash no longer matches the
 that are truncated or disagree with the summary written after them. Only safe loaders are used
 (YAML `safe_load`, JSON, CSV); nothing is written inside the outputs folder.
 
-`python -m museum_lab.aggregate --outputs outputs [--out jobs.csv]`
+`python -m museum_lab.aggregate --outputs outputs [--out jobs.csv]` (its command line: commands.py)
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Optional, Tuple
 
 import pandas as pd
 
 from ..jobs import records, tree
-from ..jobs.tree import FIGURES_DIR
+from ..jobs.tree import FIGURES_DIR  # noqa: F401  (the figures folder, named by the tables' readers as aggregate.FIGURES_DIR)
 
 JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit"]
 
@@ -116,44 +115,3 @@ def collect(outputs_dir, experiments: Optional[Iterable[str]] = None) -> Aggrega
     jobs = pd.DataFrame(rows) if rows else pd.DataFrame(columns=JOB_COLUMNS)
     episodes = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=JOB_COLUMNS[:3])
     return Aggregate(jobs.sort_values("job_dir", ignore_index=True), episodes, skipped, outputs)
-
-
-def _inside(path: Path, folder: Path) -> bool:
-    path, folder = path.resolve(), folder.resolve()
-    return path == folder or folder in path.parents
-
-
-def outputs_arg(ap: argparse.ArgumentParser, value: Optional[str]) -> Path:
-    """A report command's --outputs (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs), refused with
-    exit 2 when it is no folder: a typo would otherwise read as an empty outputs root."""
-    outputs = Path(value) if value else records.outputs_root()
-    if not outputs.is_dir():
-        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
-    return outputs
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m museum_lab.aggregate", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
-    ap.add_argument("--experiments", nargs="+", help="only these experiment folders")
-    ap.add_argument("--out", type=Path, help="write the jobs table here (CSV) and the episodes table "
-                    "next to it as <name>_episodes.csv")
-    args = ap.parse_args(argv)
-    outputs = outputs_arg(ap, args.outputs)
-    if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
-        ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
-                 "(anything else there would be scanned as a foreign directory)")
-    agg = collect(outputs, args.experiments)
-    print(f"{len(agg.jobs)} jobs, {len(agg.episodes)} episodes, {len(agg.skipped)} skipped under {outputs}")
-    if len(agg.jobs):
-        cols = [c for c in ["job_dir", "n_episodes", "P_mean", "P_ci", "ss_mean_mean", "ss_mean_ci", "pf_mean"]
-                if c in agg.jobs.columns]
-        with pd.option_context("display.width", 200, "display.max_colwidth", 80, "display.max_rows", 500):
-            print(agg.jobs[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        agg.jobs.to_csv(args.out, index=False)
-        episodes_out = args.out.with_name(f"{args.out.stem}_episodes.csv")
-        agg.episodes.to_csv(episodes_out, index=False)
-        print(f"wrote {args.out} and {episodes_out}")
-    return 0

@@ -6,23 +6,21 @@ missing ones named), its table, the paired differences of the settings it compar
 (claims.py). Intervals are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper,
 which tests search and tracking apart: both together in the door world.
 
-`python -m museum_lab.figures --outputs outputs [--episodes N --steps N]`
+`python -m museum_lab.figures --outputs outputs [--episodes N --steps N]` (its command line: commands.py)
 """
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import os
 import shutil
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Set, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Set, Tuple
 
 import pandas as pd
 
-from ..jobs import tree
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
@@ -182,33 +180,17 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             "skipped": agg.skipped}
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m museum_lab.figures", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
-    ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
-    ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
-    ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
-    args = ap.parse_args(argv)
-    outputs = aggregate.outputs_arg(ap, args.outputs)
-    for key in ("episodes", "steps"):
-        if getattr(args, key) is not None and getattr(args, key) < 1:
-            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
-    made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
-    if made.up_to_date():
-        print(f"{made.folder}: up to date (no result, source or option changed since it was built)")
-        return 0
-    try:
-        res = build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
-    except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
-        ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
+def summary(res: Dict[str, object], folder: Path) -> str:
+    """What a build printed: each figure's table (or why it is missing), the claims' verdicts and
+    the files written."""
+    parts = []
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]
-        print(f"\n## {f.title}\n{sel.source()}")
+        parts.append(f"\n## {f.title}\n{sel.source()}")
         if sel.missing:
-            print(f"missing: {', '.join(sel.missing)}")
-        print(markdown(t.drop(columns="jobs")) if t is not None else
-              f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
-    print("\n" + "\n".join(res["verdicts"]))
-    print(f"\nwrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
-    made.stamp(res["written"])
-    return 0
+            parts.append(f"missing: {', '.join(sel.missing)}")
+        parts.append(markdown(t.drop(columns="jobs")) if t is not None else
+                     f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
+    parts.append("\n" + "\n".join(res["verdicts"]))
+    parts.append(f"\nwrote {len(res['written'])} files to {folder}")
+    return "\n".join(parts)

@@ -8,20 +8,19 @@ distinguishable), and the effect of the part that decides it (the first part wit
 verdict) with its paired 95 % interval. Writes outputs/figures/robustness.{csv,md,png}, then
 rewrites claims.md, which quotes the map.
 
-`python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]`
+`python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import pandas as pd
 
-from ..jobs import tree
+from ..jobs.tree import ROBUSTNESS_STEM
 from . import aggregate, figures
 from . import verdicts as V
 from .paper import ordered
@@ -29,8 +28,6 @@ from .plots import use_theme, verdict_heatmap
 from .select import Selection, select
 from .tables import markdown
 
-STEM = "robustness"
-STAMP_FILE = ".robustness-inputs.json"  # beside the figures' own stamp (jobs/tree.Made) in their folder
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
              "world.kinematics": "kinematics"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
@@ -176,7 +173,7 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     rmap = pd.DataFrame(rows, columns=list(dict.fromkeys(["family", "interpretation", *(k for r in rows for k in r)])))
     out = outputs / aggregate.FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / STEM
+    stem = out / ROBUSTNESS_STEM
     written = [stem.with_suffix(".csv"), stem.with_suffix(".md")]
     rmap.to_csv(written[0], index=False)
     written[1].write_text(page(rmap, sels))
@@ -190,20 +187,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     return {"map": rmap, "selections": sels, "written": [*written, claims_md], "verdicts": verdicts}
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m museum_lab.robustness", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
-    ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
-    ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
-    args = ap.parse_args(argv)
-    outputs = aggregate.outputs_arg(ap, args.outputs)
-    made = tree.Made(outputs, outputs / aggregate.FIGURES_DIR, args.episodes, args.steps, stamp=STAMP_FILE)
-    if made.up_to_date():
-        print(f"{made.folder / STEM}.*: up to date (no result, source or option changed since it was built)")
-        return 0
-    res = build(outputs, args.episodes, args.steps)
-    print(page(res["map"], res["selections"]).split("\n## Every part")[0])
-    print("claims.md at the defaults: " + "; ".join(res["verdicts"]))
-    print(f"wrote {len(res['written'])} files to {outputs / aggregate.FIGURES_DIR}")
-    made.stamp(res["written"])
-    return 0
+def summary(res: Dict[str, object], folder: Path) -> str:
+    """What a build printed: the map's page up to its parts, the claims' verdicts, the files written."""
+    return "\n".join([page(res["map"], res["selections"]).split("\n## Every part")[0],
+                      "claims.md at the defaults: " + "; ".join(res["verdicts"]),
+                      f"wrote {len(res['written'])} files to {folder}"])

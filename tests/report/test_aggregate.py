@@ -19,7 +19,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import stats
 
-from museum_lab.report import aggregate, figures
+from museum_lab.report import aggregate, commands, figures
 from museum_lab.report.stats import lincomb
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -275,9 +275,9 @@ def test_welch_interval():
 
 
 def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):
-    assert aggregate.main(["--outputs", str(tiny), "--out", str(tmp_path / "jobs.csv")]) == 0
+    assert commands.aggregate(["--outputs", str(tiny), "--out", str(tmp_path / "jobs.csv")]) == 0
     assert len(pd.read_csv(tmp_path / "jobs.csv")) == sum(n_jobs(e) for e in EXPERIMENTS)
     assert len(pd.read_csv(tmp_path / "jobs_episodes.csv")) == EPISODES * sum(n_jobs(e) for e in EXPERIMENTS)
     with pytest.raises(SystemExit):
-        aggregate.main(["--outputs", str(tiny), "--out", str(tiny / "jobs.csv")])
+        commands.aggregate(["--outputs", str(tiny), "--out", str(tiny / "jobs.csv")])
     assert not (tiny / "jobs.csv").exists()

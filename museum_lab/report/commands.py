@@ -1,0 +1,115 @@
+"""The report stage's command lines, `python -m museum_lab.figures`, `.robustness` and
+`.aggregate`: their options, and for the two that make things from the outputs tree the check that
+what they made is up to date (`jobs.tree.Made`). The check reads file names, sizes and times only,
+so a rerun with nothing changed answers before pandas, matplotlib and scipy are imported (1.5-3 s,
+most of such a run): each builder is imported only when there is something to build."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Optional, Sequence, Tuple
+
+from ..jobs import records, tree
+from ..jobs.tree import FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
+
+
+def outputs_arg(ap: argparse.ArgumentParser, value: Optional[str]) -> Path:
+    """A report command's --outputs (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs), refused with
+    exit 2 when it is no folder: a typo would otherwise read as an empty outputs root."""
+    outputs = Path(value) if value else records.outputs_root()
+    if not outputs.is_dir():
+        ap.exit(2, f"{ap.prog}: --outputs {outputs}: no such folder (the sweeps write their jobs there)\n")
+    return outputs
+
+
+def _parser(prog: str, description: str) -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=prog, description=description)
+    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
+    ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
+    ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
+    return ap
+
+
+def _parse(ap: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> Tuple[argparse.Namespace, Path]:
+    args = ap.parse_args(argv)
+    outputs = outputs_arg(ap, args.outputs)
+    for key in ("episodes", "steps"):
+        if getattr(args, key) is not None and getattr(args, key) < 1:
+            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
+    return args, outputs
+
+
+def figures(argv: Optional[Sequence[str]] = None) -> int:
+    ap = _parser("python -m museum_lab.figures",
+                 "Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.")
+    ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
+    args, outputs = _parse(ap, argv)
+    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
+    if made.up_to_date():
+        print(f"{made.folder}: up to date (no result, source or option changed since it was built)")
+        return 0
+    from . import figures as built
+
+    try:
+        res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
+    except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
+        ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
+    print(built.summary(res, made.folder))
+    made.stamp(res["written"])
+    return 0
+
+
+def robustness(argv: Optional[Sequence[str]] = None) -> int:
+    ap = _parser("python -m museum_lab.robustness",
+                 "The robustness map (beyond the paper): the paper's claims under every interpretation of the "
+                 "choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.")
+    args, outputs = _parse(ap, argv)
+    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
+    if made.up_to_date():
+        print(f"{made.folder / ROBUSTNESS_STEM}.*: up to date (no result, source or option changed since it was built)")
+        return 0
+    from . import robustness as built
+
+    res = built.build(outputs, args.episodes, args.steps)
+    print(built.summary(res, made.folder))
+    made.stamp(res["written"])
+    return 0
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = path.resolve(), folder.resolve()
+    return path == folder or folder in path.parents
+
+
+def aggregate(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.aggregate",
+                                 description="Aggregate job directories into two tidy tables: one row per job and "
+                                 "one row per episode.")
+    ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
+    ap.add_argument("--experiments", nargs="+", help="only these experiment folders")
+    ap.add_argument("--out", type=Path, help="write the jobs table here (CSV) and the episodes table "
+                    "next to it as <name>_episodes.csv")
+    args = ap.parse_args(argv)
+    outputs = outputs_arg(ap, args.outputs)
+    if args.out and _inside(args.out, outputs) and not _inside(args.out, outputs / FIGURES_DIR):
+        ap.error(f"--out {args.out}: inside {outputs} only {outputs / FIGURES_DIR}/ may be written "
+                 "(anything else there would be scanned as a foreign directory)")
+    import pandas as pd
+
+    from .aggregate import collect
+
+    agg = collect(outputs, args.experiments)
+    print(f"{len(agg.jobs)} jobs, {len(agg.episodes)} episodes, {len(agg.skipped)} skipped under {outputs}")
+    if len(agg.jobs):
+        cols = [c for c in ["job_dir", "n_episodes", "P_mean", "P_ci", "ss_mean_mean", "ss_mean_ci", "pf_mean"]
+                if c in agg.jobs.columns]
+        with pd.option_context("display.width", 200, "display.max_colwidth", 80, "display.max_rows", 500):
+            print(agg.jobs[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        agg.jobs.to_csv(args.out, index=False)
+        episodes_out = args.out.with_name(f"{args.out.stem}_episodes.csv")
+        agg.episodes.to_csv(episodes_out, index=False)
+        print(f"wrote {args.out} and {episodes_out}")
+    return 0
