@@ -435,7 +435,6 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
 
     from museum_lab import app
     from museum_lab.jobs import batch
-
     from museum_lab.report import commands
 
     report = importlib.import_module(f"museum_lab.report.{maker}")
@@ -454,6 +453,11 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
 
     assert rebuilt()
     assert not rebuilt() and "up to date" in capsys.readouterr().out
+    # ... said by the command line before it imports what builds (1.5-3 s of a 2-3 s run)
+    said = subprocess.run([sys.executable, "-c", f"import sys; from museum_lab.report import commands; "
+                           f"commands.{maker}({args!r}); print(sorted({{'pandas', 'matplotlib', 'scipy'}} & set(sys.modules)))"],
+                          capture_output=True, text=True, timeout=120, check=True).stdout
+    assert "up to date" in said and said.splitlines()[-1] == "[]"
     job = next(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
     summary = job / records.SUMMARY_FILE
     os.utime(summary, ns=(summary.stat().st_atime_ns, summary.stat().st_mtime_ns + 1))  # a result replaced
