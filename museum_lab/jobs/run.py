@@ -67,16 +67,21 @@ class Episodes:
     wall_s: float
 
 
+def t_quantile(p: float, df: float) -> float:
+    """Student's t quantile: scipy.stats.t.ppf's own function, without importing scipy.stats (~0.6 s)."""
+    from scipy.special import stdtrit
+
+    return float(stdtrit(df, p))
+
+
 def summarize(values: np.ndarray, level: float) -> Dict[str, float]:
     """Mean, sample std and the t-interval half-width (`ci`, at `level`) over the finite values."""
-    from scipy import stats
-
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     n = int(v.size)
     mean = float(v.mean()) if n else math.nan
     std = float(v.std(ddof=1)) if n > 1 else math.nan
-    ci = float(stats.t.ppf(0.5 + level / 2, n - 1) * std / math.sqrt(n)) if n > 1 else math.nan
+    ci = float(t_quantile(0.5 + level / 2, n - 1) * std / math.sqrt(n)) if n > 1 else math.nan
     return {"mean": mean, "std": std, "ci": ci, "level": level, "n": n}
 
 
@@ -183,7 +188,7 @@ def load_table_libraries() -> None:
     """Import what `assemble` and `summarize` use (pandas, scipy: ~1 s), e.g. while workers start. In
     the main thread: importing scipy from two threads at once can deadlock on its module locks."""
     import pandas  # noqa: F401
-    from scipy import stats  # noqa: F401
+    import scipy.special  # noqa: F401
 
 
 def assemble(c: MuseumConfig, parts: Sequence[Episodes]) -> Results:

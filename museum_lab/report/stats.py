@@ -9,9 +9,8 @@ from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from ..jobs.run import summarize
+from ..jobs.run import summarize, t_quantile
 
 LEVEL = 0.95
 SEED = "episode_seed"  # the episode table's seed column (aggregate renames episodes.csv's `seed`)
@@ -35,7 +34,7 @@ def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[floa
     if var == 0:
         return est, 0.0
     df = var * var / sum(p * p / (s.size - 1) for p, s in zip(parts, samples))
-    return est, float(stats.t.ppf(0.5 + LEVEL / 2, df) * math.sqrt(var))
+    return est, float(t_quantile(0.5 + LEVEL / 2, df) * math.sqrt(var))
 
 
 class Diff(NamedTuple):

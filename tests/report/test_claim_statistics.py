@@ -111,3 +111,11 @@ def test_claim_rules_hold_fail_or_cannot_tell():
     # Exactly flat (with noise the best of five is chosen from the noise and may beat 0.45 by chance).
     flat = V.goodrange_claims(V.conditional_family(tracking_table(lambda n, g: 3.6, rng, noise=0.0)))[1]
     assert flat.verdict == V.UNCLEAR and flat.decisive.what.startswith("P(best 0.30 m) − P(worst")
+
+
+def test_the_t_quantile_is_scipy_stats_own():
+    # jobs.run.t_quantile stands in for scipy.stats.t.ppf (a sweep's process never imports scipy.stats).
+    from museum_lab.jobs.run import t_quantile
+
+    for df in (1, 2.5, 9, 47.3, 300):
+        assert t_quantile(0.975, df) == stats.t.ppf(0.975, df)
