@@ -119,6 +119,8 @@ class Scene:
             cb = memory_colorbar(self.fig, self.heat, cax=self.fig.add_axes((0.2, 0.125, 0.6, 0.02)),
                                  orientation="horizontal")
             cb.set_label("team memory G (Eq. 1)", fontsize=8, labelpad=1)
+            # Every frame's colours at once: the same pixels, a third less drawing per frame.
+            self.memory_rgba = self.heat.to_rgba(tr.memory, bytes=True).reshape(len(tr.memory), g, g, 4)
         draw_arena(ax, c)
         R = tr.robots.shape[1]
         # Filled discs over the heatmap would mix into colours the GIF palette cannot hold.
@@ -158,8 +160,7 @@ class Scene:
         self.text.set_text(f"step {step:,} ({step * c.world.dt:,.0f} s)   "
                            f"{seen} of {int(present.sum())} targets in view")
         if self.heat is not None:
-            g = c.world.grid
-            self.heat.set_data(tr.memory[k].reshape(g, g))
+            self.heat.set_data(self.memory_rgba[k])
 
     def rgb(self) -> np.ndarray:
         self.canvas.restore_region(self.background)

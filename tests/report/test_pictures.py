@@ -164,3 +164,16 @@ def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(co
     pids = dict(line.split() for line in drawn_by.read_text().splitlines())
     assert {pids[str(k)] for k in range(10)} == {str(os.getpid())}  # the first half here, the second elsewhere
     assert str(os.getpid()) not in {pids[str(k)] for k in range(10, 20)}
+
+
+def test_the_memory_heatmap_coloured_ahead_is_what_matplotlib_colours_per_frame(compose_cfg):
+    tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
+    scene = animate.Scene(tr, trail_s=10.0)
+    g = tr.config.world.grid
+    for k in (0, 7, 19):
+        scene.update(k)
+        ahead = scene.rgb().copy()
+        scene.heat.set_data(tr.memory[k].reshape(g, g))  # the values, through the image's norm and colour map
+        assert np.array_equal(scene.rgb(), ahead)
+        assert k == 0 or not np.array_equal(ahead, first)
+        first = ahead if k == 0 else first
