@@ -140,14 +140,15 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     from . import pictures as pics
 
     scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
-    # The animation takes as long as everything else together: a second process (forked, so it
-    # starts with this one's imports and theme) renders it meanwhile. Leaving the block waits
-    # for it, so nothing writes into the folder after build() has moved or removed it.
+    # The animation and the other pictures need none of the tables: two more processes (forked,
+    # so they start with this one's imports and theme) draw them meanwhile. Leaving the block
+    # waits for them, so nothing writes into the folder after build() has moved or removed it.
     animated = pics.animated_job(outputs, scale)
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
-        animation = pool.submit(pics.make_animation, animated, out)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+        pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated),
+                          pool.submit(pics.make_animation, animated, out)]
         res = _tables_and_plots(outputs, out, episodes, steps)
-        res["written"] += pics.make_stills(outputs, out, scale, animated) + animation.result()
+        res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res
 
 
