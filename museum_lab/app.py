@@ -9,7 +9,6 @@ it (`_start`); every other command line is Hydra's app as before."""
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 import os
@@ -27,7 +26,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import ConfigCompositionException, HydraException
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf, open_dict, read_write
+from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 
 from .config import compose, schema
@@ -282,9 +281,8 @@ def _start(job: SweepJob, num: int) -> None:
     configure_log(cfg.hydra.job_logging, cfg.hydra.verbose)
     if cfg.hydra.output_subdir is not None:
         out = job.dir / str(cfg.hydra.output_subdir)
-        task = copy.deepcopy(cfg)
-        with read_write(task), open_dict(task):
-            del task["hydra"]
+        # The config without its `hydra` node, as Hydra's copy-and-delete makes it, without copying that node.
+        task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
         _save_config(task, "config.yaml", out)
         _save_config(HydraConfig.instance().cfg, "hydra.yaml", out)
         _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
