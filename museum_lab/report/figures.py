@@ -11,13 +11,15 @@ which tests search and tracking apart: both together in the door world.
 
 from __future__ import annotations
 
+import contextlib
+import filecmp
 import multiprocessing
 import os
 import shutil
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Set, Tuple
+from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tuple
 
 import pandas as pd
 
@@ -77,14 +79,12 @@ def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Option
     return out / "claims.md", verdicts
 
 
-def refresh_claims(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None
+def refresh_claims(outputs: Path, out: Path, episodes: Optional[int] = None, steps: Optional[int] = None
                    ) -> Tuple[Path, List[str]]:
-    """Rewrite only claims.md (e.g. after the robustness map changed), figures untouched."""
+    """Rewrite only claims.md in `out` (e.g. after the robustness map changed), figures untouched."""
     figs = [f for f in FIGURES if f.key in CLAIM_FIGURES]
     agg = aggregate.collect(outputs, [f.experiment for f in figs])
     picked = {f.key: _selected(agg, f, episodes, steps) for f in figs}
-    out = outputs / aggregate.FIGURES_DIR
-    out.mkdir(parents=True, exist_ok=True)
     return write_claims(out, {k: v[0] for k, v in picked.items()}, {k: v[1] for k, v in picked.items()})
 
 
@@ -96,14 +96,22 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     and moved in only once all of it was written, so a full disk or a kill half-way leaves the
     previous figures as they were, never some new and some old or missing."""
     figures = Path(outputs) / aggregate.FIGURES_DIR
-    stage, copied = _stage(figures)
-    try:
+    with staged(figures) as stage:
         res = _render(Path(outputs), stage, episodes, steps, pictures)
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
+    return res
+
+
+@contextlib.contextmanager
+def staged(figures: Path) -> Iterator[Path]:
+    """A copy of the figures folder to build into, moved in once the block ends without an error
+    (`_commit`); the copy is removed either way."""
+    stage, copied = _stage(figures)
+    try:
+        yield stage
         _commit(stage, figures, copied)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return res
 
 
 def _stage(figures: Path) -> Tuple[Path, Set[Path]]:
@@ -122,10 +130,14 @@ def _files(folder: Path) -> Set[Path]:
 
 
 def _commit(stage: Path, figures: Path, copied: Set[Path]) -> None:
-    """Move every file of the finished copy into place (renames, which need no space) and remove
-    what the build removed from it."""
+    """Move every file of the finished copy whose bytes changed into place (renames, which need
+    no space) and remove what the build removed from it. A file made again the same keeps its
+    time: what else is made from the folder (the figures and the robustness map each count the
+    other's files as inputs, and both write claims.md) stays up to date."""
     made = _files(stage)
     for rel in sorted(made):
+        if (figures / rel).is_file() and filecmp.cmp(stage / rel, figures / rel, shallow=False):
+            continue
         (figures / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(stage / rel, figures / rel)
     for rel in copied - made:

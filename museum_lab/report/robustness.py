@@ -171,20 +171,21 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     sels = {name: select(agg, f.experiment, episodes, steps) for name, f in FAMILIES.items()}
     rows = [r for name, sel in sels.items() for r in family_rows(name, sel)]
     rmap = pd.DataFrame(rows, columns=list(dict.fromkeys(["family", "interpretation", *(k for r in rows for k in r)])))
-    out = outputs / aggregate.FIGURES_DIR
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / ROBUSTNESS_STEM
-    written = [stem.with_suffix(".csv"), stem.with_suffix(".md")]
-    rmap.to_csv(written[0], index=False)
-    written[1].write_text(page(rmap, sels))
-    if len(rmap):
-        use_theme()
-        written += heatmap(rmap, stem)
-    else:
-        for ext in (".png", ".pdf"):  # never leave an older map looking current
-            stem.with_suffix(ext).unlink(missing_ok=True)
-    claims_md, verdicts = figures.refresh_claims(outputs, episodes, steps)
-    return {"map": rmap, "selections": sels, "written": [*written, claims_md], "verdicts": verdicts}
+    folder = outputs / aggregate.FIGURES_DIR
+    with figures.staged(folder) as out:  # all or nothing, as the figures are built
+        stem = out / ROBUSTNESS_STEM
+        written = [stem.with_suffix(".csv"), stem.with_suffix(".md")]
+        rmap.to_csv(written[0], index=False)
+        written[1].write_text(page(rmap, sels))
+        if len(rmap):
+            use_theme()
+            written += heatmap(rmap, stem)
+        else:
+            for ext in (".png", ".pdf"):  # never leave an older map looking current
+                stem.with_suffix(ext).unlink(missing_ok=True)
+        claims_md, verdicts = figures.refresh_claims(outputs, out, episodes, steps)
+        written = [folder / p.relative_to(out) for p in [*written, claims_md]]
+    return {"map": rmap, "selections": sels, "written": written, "verdicts": verdicts}
 
 
 def summary(res: Dict[str, object], folder: Path) -> str:

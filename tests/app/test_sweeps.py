@@ -470,6 +470,30 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     assert rebuilt()
 
 
+def test_the_figures_and_the_robustness_map_made_in_turn_settle(tmp_path, monkeypatch, capsys, InlineExecutor):
+    """Each counts the other's files as inputs and both write claims.md: a file made again the
+    same is not replaced, so after one round neither needs making again."""
+    from museum_lab import app
+    from museum_lab.jobs import batch
+    from museum_lab.report import commands
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    assert app.sweeps_main(["+experiment=tracking_goodrange", "episodes=2", "steps=300"]) == 0
+    args = {"figures": ["--no-pictures"], "robustness": []}
+
+    def make(maker: str) -> str:
+        capsys.readouterr()
+        assert getattr(commands, maker)(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300",
+                                         *args[maker]]) == 0
+        return capsys.readouterr().out
+
+    for maker in ("figures", "robustness", "figures"):
+        make(maker)
+    for maker in ("robustness", "figures", "robustness", "figures"):
+        assert "up to date" in make(maker), maker
+
+
 def _sigint_blocked() -> bool:
     return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
 

@@ -112,7 +112,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
     assert "run `make robustness`" not in claims_md
     (fig / "robustness.csv").unlink()
-    figures.refresh_claims(tiny_map, EPISODES, STEPS)
+    figures.refresh_claims(tiny_map, fig, EPISODES, STEPS)
     assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
 
 
@@ -215,5 +215,5 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
     assert "run `make robustness`" not in claims_md
     (fig / "robustness.csv").unlink()
-    figures.refresh_claims(tmp_path, EPISODES, STEPS)
+    figures.refresh_claims(tmp_path, fig, EPISODES, STEPS)
     assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
