@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Optional, Sequence, Tuple
+from typing import Callable, Optional, Sequence, Tuple
 
 from ..jobs import records, tree
 from ..jobs.tree import FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
@@ -40,24 +40,35 @@ def _parse(ap: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> Tuple[
     return args, outputs
 
 
+def _make(made: tree.Made, what: str, build: Callable[[], Tuple[dict, str]]) -> int:
+    """Build what `made` stands for unless it is up to date (`build`: its result and what to
+    print), then stamp what was written."""
+    if made.up_to_date():
+        print(f"{what}: up to date (no result, source or option changed since it was built)")
+        return 0
+    res, said = build()
+    print(said)
+    made.stamp(res["written"])
+    return 0
+
+
 def figures(argv: Optional[Sequence[str]] = None) -> int:
     ap = _parser("python -m museum_lab.figures",
                  "Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args, outputs = _parse(ap, argv)
     made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
-    if made.up_to_date():
-        print(f"{made.folder}: up to date (no result, source or option changed since it was built)")
-        return 0
-    from . import figures as built
 
-    try:
-        res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
-    except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
-        ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
-    print(built.summary(res, made.folder))
-    made.stamp(res["written"])
-    return 0
+    def build() -> Tuple[dict, str]:
+        from . import figures as built
+
+        try:
+            res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
+        except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
+            ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
+        return res, built.summary(res, made.folder)
+
+    return _make(made, str(made.folder), build)
 
 
 def robustness(argv: Optional[Sequence[str]] = None) -> int:
@@ -66,15 +77,14 @@ def robustness(argv: Optional[Sequence[str]] = None) -> int:
                  "choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.")
     args, outputs = _parse(ap, argv)
     made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
-    if made.up_to_date():
-        print(f"{made.folder / ROBUSTNESS_STEM}.*: up to date (no result, source or option changed since it was built)")
-        return 0
-    from . import robustness as built
 
-    res = built.build(outputs, args.episodes, args.steps)
-    print(built.summary(res, made.folder))
-    made.stamp(res["written"])
-    return 0
+    def build() -> Tuple[dict, str]:
+        from . import robustness as built
+
+        res = built.build(outputs, args.episodes, args.steps)
+        return res, built.summary(res, made.folder)
+
+    return _make(made, f"{made.folder / ROBUSTNESS_STEM}.*", build)
 
 
 def _inside(path: Path, folder: Path) -> bool:
