@@ -10,7 +10,6 @@ EXTRAS ?= dev
 EPISODES ?=
 STEPS    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
-EXPERIMENTS := search_memory tracking_algorithms tracking_goodrange museum
 ROBUSTNESS  := robustness_search robustness_tracking
 
 .PHONY: help venv test test-full test-cluster figures robustness bench clean-cache clean-outputs clean
@@ -38,11 +37,11 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 	$(MAKE) venv VENV=$(CLUSTER_VENV) EXTRAS=dev,ray,tune
 	$(CLUSTER_VENV)/bin/python -m pytest -q -m cluster
 
-# The sweeps run from one process on one pool of workers, each as `python -m museum_lab +experiment=E
-# $(SMALL) -m` would run it (same job folders and files): one start-up and one pool instead of one per sweep.
+# museum_lab.reproduce: the sweeps of the figures' experiments on one pool of workers, each as `python -m
+# museum_lab +experiment=E $(SMALL) -m` would run it (same job folders and files), then `python -m
+# museum_lab.figures`, in one process: one start-up and one pool instead of one per sweep and figures.
 figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming), then Fig. 3-6 and claims.md in outputs/figures
-	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(EXPERIMENTS)) $(SMALL)
-	$(BIN)/python -m museum_lab.figures $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
+	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 robustness: $(STAMP)  ## the claims under each interpretation (resuming): outputs/figures/robustness.{csv,md,png}
 	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL)

@@ -10,6 +10,7 @@ it (`_start`); every other command line is Hydra's app as before."""
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import os
 import signal
@@ -348,16 +349,30 @@ def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     _start(SweepJob(job, cfg, to_schema(cfg), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir)), num)
 
 
-def run_sweeps(plans: Iterable[_Plan]) -> int:
+def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] = None) -> int:
     """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
-    submitted, and the next is planned while they run. Exit code: 1 if a job failed."""
+    submitted, and the next is planned while they run (`meanwhile`: see `batch.Pool.wait`).
+    Exit code: 1 if a job failed."""
     pool = batch.Pool()
+    handlers = logging.getLogger().handlers[:]
     try:
         for plan in plans:
             pool.add(plan.name, plan.jobs, plan.n_jobs)
-        return 0 if pool.wait() else 1
+        return 0 if pool.wait(meanwhile) else 1
     finally:
         pool.close()
+        if logging.getLogger().handlers != handlers:
+            _end_job_logging()
+
+
+def _end_job_logging() -> None:
+    """Close the logging a job's start set up (`_start`, as Hydra's: the console and the job's
+    log file), so that what this process does after its sweeps is not logged into the last job's."""
+    root = logging.getLogger()
+    for handler in root.handlers[:]:
+        root.removeHandler(handler)
+        handler.close()
+    root.setLevel(logging.WARNING)
 
 
 def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:
@@ -419,9 +434,10 @@ def cli() -> None:
     sys.exit(_guarded(command))
 
 
-def sweeps_main(argv: Sequence[str]) -> int:
+def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None) -> int:
     """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
-    sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool."""
+    sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool
+    (`meanwhile`: see `batch.Pool.wait`)."""
     if any(a.startswith("-") for a in argv):
         _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
@@ -440,4 +456,4 @@ def sweeps_main(argv: Sequence[str]) -> int:
                       f"`python -m museum_lab {' '.join(overrides)} -m`")
             yield _planned(overrides, master)
 
-    return _guarded(lambda: run_sweeps(plans()))
+    return _guarded(lambda: run_sweeps(plans(), meanwhile))

@@ -240,17 +240,17 @@ def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
 
 
 def bench_full() -> Dict[str, Any]:
-    """`make figures` at paper scale with a warm numba cache, three times into one temp outputs
-    root: empty (its sweeps on one pool, then the figures), with nothing to do, and with nothing to
-    do but its remembered plans deleted (every job composed, validated and checked: the planning
-    a first run pays too). Then `python -m museum_lab +experiment=tracking_goodrange -m` alone
+    """`make figures` (`python -m museum_lab.reproduce`) at paper scale with a warm numba cache,
+    twice into one temp outputs root: empty (its sweeps on one pool, then the figures) and with
+    nothing to do; then its sweeps alone with nothing to do but their remembered plans deleted
+    (every job composed, validated and checked: the planning a first run pays too). Then `python -m museum_lab +experiment=tracking_goodrange -m` alone
     into an empty root. Job compute is the jobs' own wall_s (the kernel's time, workers' first
     cache load included); the rest of a command's wall time is overhead: start-up until the first
     job is handed to the workers, the workers' idle or non-episode time between the first job
-    start and the last end (per job), and the figures."""
-    from .report.figures import FIGURES
+    start and the last end (per job), and the figures after the last job's end."""
+    from .report.commands import FIGURE_EXPERIMENTS
 
-    experiments = list(dict.fromkeys(f.experiment for f in FIGURES))  # as the Makefile's EXPERIMENTS
+    experiments = list(FIGURE_EXPERIMENTS)
     workers = int(config_compose.compose([], hydra_config=True).hydra.launcher.n_jobs)
     out: Dict[str, Any] = {"experiments": experiments, "workers": workers}
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
@@ -265,17 +265,18 @@ def bench_full() -> Dict[str, Any]:
         sweeps = ["museum_lab.sweep", *(f"+experiment={e}" for e in experiments)]
         figures = ["museum_lab.figures", "--outputs", tmp]
         run("museum_lab.engine.warm")
-        wall, launched = run(*sweeps)
+        wall, launched = run("museum_lab.reproduce")
         jobs = {e: _jobs(Path(tmp) / e) for e in experiments}
         every = [j for js in jobs.values() for j in js]
         compute = sum(j["wall_s"] for j in every)
         first, last = min(j["start"] for j in every), max(j["end"] for j in every)
         out["warm"] = {
-            "sweeps_s": wall, "figures_s": run(*figures)[0], "jobs": len(every), "compute_s": compute,
+            "total_s": wall, "sweeps_s": last - launched, "figures_s": launched + wall - last,
+            "jobs": len(every), "compute_s": compute,
             "startup_s": first - launched, "span_s": last - first, "span_efficiency": compute / (workers * (last - first)),
             "job_overhead_s": (workers * (last - first) - compute) / len(every),
             "per_experiment": {e: {"jobs": len(js), "compute_s": sum(j["wall_s"] for j in js)} for e, js in jobs.items()}}
-        out["unchanged"] = {"sweeps_s": run(*sweeps)[0], "figures_s": run(*figures)[0]}
+        out["unchanged"] = {"total_s": run("museum_lab.reproduce")[0]}
         shutil.rmtree(Path(tmp) / plans.PLANS_DIR)
         out["planning_s"] = run(*sweeps)[0]
         (Path(tmp) / tree.FIGURES_DIR / tree.STAMP_FILE).unlink()
@@ -286,11 +287,9 @@ def bench_full() -> Dict[str, Any]:
         out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall,
                             "compute_s": sum(j["wall_s"] for j in _jobs(Path(tmp) / "tracking_goodrange"))}
     w = out["warm"]
-    w["total_s"] = w["sweeps_s"] + w["figures_s"]
     w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
     # issue 12's goals, as wall / allowed (met when <= 1)
     out["goal_warm"] = w["total_s"] / (1.3 * w["compute_s"] / workers + 3)
-    out["unchanged"]["total_s"] = out["unchanged"]["sweeps_s"] + out["unchanged"]["figures_s"]
     o = out["one_sweep"]
     out["goal_one_sweep"] = o["wall_s"] / (1.3 * o["compute_s"] / workers + 2)
     return out
@@ -406,14 +405,15 @@ def table(res: Dict[str, Any]) -> str:
         lines += ["", f"make figures at paper scale, warm numba cache, {f['workers']} workers "
                       f"({', '.join(f['experiments'])})",
                   f"  empty outputs:    {w['total_s']:5.1f} s = sweeps {w['sweeps_s']:.1f} + figures "
-                  f"{w['figures_s']:.1f} ({w['figures_no_pictures_s']:.1f} with --no-pictures); {w['jobs']} jobs, "
+                  f"{w['figures_s']:.1f} after the last job ({w['figures_no_pictures_s']:.1f} alone with "
+                  f"--no-pictures); {w['jobs']} jobs, "
                   f"compute {w['compute_s']:.1f} s (ideal {w['compute_s'] / f['workers']:.1f} s), "
                   f"efficiency {w['efficiency']:.2f}",
                   f"    sweeps: start-up {w['startup_s']:.1f} s to the first job handed out, span "
                   f"{w['span_s']:.1f} s (workers {100 * w['span_efficiency']:.0f} % in episodes), per-job "
-                  f"overhead {w['job_overhead_s']:.2f} s, after the last job {w['sweeps_s'] - w['startup_s'] - w['span_s']:.1f} s",
+                  f"overhead {w['job_overhead_s']:.2f} s",
                   f"    planning alone (compose, validate, check every job; nothing to run): {f['planning_s']:.1f} s",
-                  f"  nothing to do:    {u['total_s']:5.1f} s = sweeps {u['sweeps_s']:.1f} + figures {u['figures_s']:.1f}",
+                  f"  nothing to do:    {u['total_s']:5.1f} s",
                   f"  one sweep ({o['experiment']}, python -m museum_lab ... -m): {o['wall_s']:.1f} s, "
                   f"compute {o['compute_s']:.1f} s"]
         for e, x in w["per_experiment"].items():

@@ -211,10 +211,13 @@ class Pool:
                     self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
                     first += count
 
-    def wait(self) -> bool:
-        """Record every job as its last piece comes in; True when none failed."""
+    def wait(self, meanwhile: Optional[Callable[[], None]] = None) -> bool:
+        """Record every job as its last piece comes in; True when none failed. `meanwhile` runs
+        once the workers have work, before the first job is back (e.g. imports of a next stage)."""
         if self._futures:  # while the workers start: the tables need these once the first job is back
             run.load_table_libraries()
+            if meanwhile is not None:
+                meanwhile()
         while self._futures:
             finished, _ = concurrent.futures.wait(self._futures, return_when=concurrent.futures.FIRST_COMPLETED)
             for future in finished:

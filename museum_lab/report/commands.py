@@ -14,6 +14,17 @@ from ..jobs import records, tree
 from ..jobs.tree import FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
 
 
+# The experiments the figures are made from (report/figures.py's FIGURES, tested), in the order
+# `make figures` runs their sweeps: named here, so a command line need not import the figures for them.
+FIGURE_EXPERIMENTS = ("search_memory", "tracking_algorithms", "tracking_goodrange", "museum")
+
+
+def load_figure_libraries() -> None:
+    """Import what building the figures uses (matplotlib, seaborn, scipy.stats: 1.5-2 s), e.g. while
+    the sweeps' workers run; in the main thread, as `jobs.run.load_table_libraries`."""
+    from . import figures, pictures  # noqa: F401
+
+
 def outputs_arg(ap: argparse.ArgumentParser, value: Optional[str]) -> Path:
     """A report command's --outputs (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs), refused with
     exit 2 when it is no folder: a typo would otherwise read as an empty outputs root."""

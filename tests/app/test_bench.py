@@ -67,7 +67,7 @@ def test_table_renders_every_section():
                              "jobs": 18, "compute_s": 20.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
                              "span_efficiency": 0.99, "job_overhead_s": 0.01,
                              "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
-                    "unchanged": {"total_s": 2.0, "sweeps_s": 0.6, "figures_s": 1.4},
+                    "unchanged": {"total_s": 2.0},
                     "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0},
                     "goal_warm": 0.8, "goal_one_sweep": 0.9}}
     res["targets"] = bench.check_targets(res)

@@ -1,0 +1,40 @@
+"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--no-pictures]`: what `make figures`
+runs. The sweeps of every experiment a figure is made from, on one pool (resuming), then the
+figures, in one process. That is `python -m museum_lab.sweep +experiment=... [episodes=N steps=N]`
+followed by `python -m museum_lab.figures [--episodes N --steps N]`, the same files, but one
+interpreter start instead of two, and the figures' libraries are imported while the workers run
+instead of after them. The outputs root is $MUSEUM_LAB_OUTPUTS or <repo>/outputs, as for both."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import List, Optional, Sequence
+
+from museum_lab.app import sweeps_main
+from museum_lab.report import commands
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, help="run and draw this many episodes per job (quick run)")
+    ap.add_argument("--steps", type=int, help="run and draw this many steps per episode (quick run)")
+    ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
+    args = ap.parse_args(argv)
+    scale: List[str] = []
+    for key in ("episodes", "steps"):
+        value = getattr(args, key)
+        if value is not None and value < 1:
+            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {value}\n")
+        if value is not None:
+            scale += [f"--{key}", str(value)]
+    overrides = [f"{o[2:]}={v}" for o, v in zip(scale[::2], scale[1::2])]
+    code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
+                       meanwhile=commands.load_figure_libraries)
+    if code:
+        return code
+    return commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""`python -m museum_lab.reproduce`, what `make figures` runs: the figures' sweeps, then the figures,
+in one process."""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from museum_lab import reproduce
+from museum_lab.report import commands, figures
+
+QUICK = ["--episodes", "2", "--steps", "300"]
+
+
+def test_the_experiments_it_sweeps_are_those_the_figures_are_made_from_in_their_order():
+    assert commands.FIGURE_EXPERIMENTS == tuple(dict.fromkeys(f.experiment for f in figures.FIGURES))
+
+
+def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_only_when_jobs_run(
+        tmp_path, monkeypatch, capsys, InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))  # the figures' default outputs root
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))  # 5 small jobs, Fig. 5
+    loaded = []
+    real = commands.load_figure_libraries
+    monkeypatch.setattr(commands, "load_figure_libraries", lambda: loaded.append(1) or real())
+
+    assert reproduce.main([*QUICK, "--no-pictures"]) == 0
+    said = capsys.readouterr().out
+    assert "[tracking_goodrange] sweep done: 5 jobs, 5 computed, 0 skipped" in said, said
+    assert said.index("sweep done") < said.index("wrote "), "the figures come after the sweeps"
+    assert (tmp_path / "figures" / "fig5.csv").is_file() and not list((tmp_path / "figures").glob("*.gif"))
+    assert loaded == [1], "the figures' libraries are imported once, while jobs run"
+    # The jobs' logging (each job's log file) ended with the sweeps: nothing later lands in a job's log.
+    assert logging.getLogger().handlers == []
+    logs = sorted(tmp_path.glob("tracking_goodrange/*/*.log"))
+    assert logs
+    before = [p.read_bytes() for p in logs]
+    logging.getLogger("museum_lab.after").warning("after the sweeps")
+    assert [p.read_bytes() for p in logs] == before
+
+    assert reproduce.main([*QUICK, "--no-pictures"]) == 0
+    said = capsys.readouterr().out
+    assert "5 jobs, 0 computed, 5 skipped" in said and "up to date" in said, said
+    assert loaded == [1], "nothing ran: the figures' libraries were not imported"
+
+    # In a fresh interpreter, nothing to do answers without matplotlib, seaborn or scipy.stats.
+    said = subprocess.run(
+        [sys.executable, "-c", "import sys; from museum_lab import reproduce, report; "
+         "report.commands.FIGURE_EXPERIMENTS = ('tracking_goodrange',); "
+         f"code = reproduce.main({[*QUICK, '--no-pictures']!r}); "
+         "print(code, sorted({'matplotlib', 'seaborn', 'scipy.stats'} & set(sys.modules)))"],
+        capture_output=True, text=True, timeout=120, check=True,
+        env={**os.environ, "MUSEUM_LAB_OUTPUTS": str(tmp_path)}).stdout
+    assert "up to date" in said and said.splitlines()[-1] == "0 []", said
+
+
+@pytest.mark.parametrize("option", ["--episodes", "--steps"])
+def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch, capsys, option):
+    from museum_lab import app
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path / "outputs"))
+    with pytest.raises(SystemExit) as stop:
+        reproduce.main([option, "0"])
+    assert stop.value.code == 2
+    assert f"{option} must be >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_make_figures_runs_it():
+    makefile = (Path(__file__).resolve().parents[2] / "Makefile").read_text()
+    recipe = makefile.split("\nfigures:", 1)[1].split("\n\n", 1)[0]
+    assert "-m museum_lab.reproduce" in recipe and "museum_lab.sweep" not in recipe, recipe
