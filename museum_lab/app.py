@@ -344,7 +344,7 @@ def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
 def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     """A recalled job found incomplete when it came to run (changed within the last moments):
     compose it after all, and start it as a planned one."""
-    with compose.session():
+    with compose.reading_once():
         cfg = compose.Sweep(compose.multirun_config(overrides)).config(job)
     _start(SweepJob(job, cfg, to_schema(cfg), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir)), num)
 
@@ -386,11 +386,12 @@ def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:
 def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
     """The plan of the sweep these overrides ask for, None if it does not compose (Hydra's app
     then raises and reports it alike, whatever it is) or is not `on_pool`."""
-    try:
-        master = compose.multirun_config(overrides)
-    except Exception:
-        return None
-    return _planned(overrides, master) if on_pool(master) else None
+    with compose.reading_once():
+        try:
+            master = compose.multirun_config(overrides)
+        except Exception:
+            return None
+        return _planned(overrides, master) if on_pool(master) else None
 
 
 def _guarded(command: Callable[[], Optional[int]]) -> int:
@@ -450,10 +451,12 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
             if recalled is not None:
                 yield recalled
                 continue
-            master = compose.multirun_config(overrides)  # an error: one line, by _guarded
-            if not on_pool(master):
-                _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
-                      f"`python -m museum_lab {' '.join(overrides)} -m`")
-            yield _planned(overrides, master)
+            with compose.reading_once():
+                master = compose.multirun_config(overrides)  # an error: one line, by _guarded
+                if not on_pool(master):
+                    _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
+                          f"`python -m museum_lab {' '.join(overrides)} -m`")
+                plan = _planned(overrides, master)
+            yield plan
 
     return _guarded(lambda: run_sweeps(plans(), meanwhile))

@@ -1,6 +1,6 @@
 """The one place that turns conf/ into configs: compose a command line's config, expand a sweep
 into its jobs' override lists and compose each job as its launcher would, and type them. Hydra's
-private sweep expansion and override application are used here only."""
+private sweep expansion, override application and config repository are used here only."""
 
 from __future__ import annotations
 
@@ -31,6 +31,50 @@ def session() -> Iterator[None]:
     register()
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3", job_name="museum_lab"):
         yield
+
+
+@contextlib.contextmanager
+def reading_once() -> Iterator[None]:
+    """A session (`session`) in which each config file is read once, however many configs are
+    composed in it: a sweep's own config and each of its group combinations read the same files,
+    and reading them is ~15 % of composing. A file edited meanwhile is not read again, so hold it
+    for one sweep's planning, no longer. Inside a running app's session, or another one: as that."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        yield
+        return
+    with session():
+        loader = GlobalHydra.instance().config_loader()
+        loader.repository = _ReadOnce(loader.repository, {})
+        yield
+
+
+class _ReadOnce:
+    """Hydra's config repository, each config loaded once. Hydra copies the repository at the start
+    of every composition so that setting the search path changes only the copy: here a copy shares
+    what was loaded, and setting its search path gives it a repository of its own. Each load is
+    returned as a copy: Hydra merges what it loads into the config it composes and changes it there."""
+
+    def __init__(self, repository, loaded: Dict[Tuple, object]) -> None:
+        self._repository, self._loaded = repository, loaded
+
+    def __getattr__(self, name: str):
+        return getattr(self._repository, name)
+
+    def __deepcopy__(self, memo) -> "_ReadOnce":
+        return _ReadOnce(self._repository, self._loaded)
+
+    def initialize_sources(self, config_search_path) -> None:
+        from hydra._internal.config_repository import ConfigRepository
+
+        self._repository = ConfigRepository(config_search_path=config_search_path)
+
+    def load_config(self, config_path: str):
+        key = (tuple((s.provider, s.path) for s in self._repository.get_sources()), config_path)
+        if key not in self._loaded:
+            self._loaded[key] = self._repository.load_config(config_path)
+        return copy.deepcopy(self._loaded[key])
 
 
 def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictConfig:

@@ -48,21 +48,37 @@ SWEEPS = {
 
 
 def composed_alike(overrides) -> None:
+    """Each job as a sweep is planned (`compose.reading_once`, `compose.Sweep`) is what Hydra's
+    launcher composes for it in full, every file read afresh."""
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
     with compose.session():
         master = compose.multirun_config(overrides)
-        sweep = compose.Sweep(master)
         loader = GlobalHydra.instance().config_loader()
+        expected = [OmegaConf.to_yaml(loader.load_sweep_config(master, job)) for job in compose.sweep_job_overrides(master)]
+    with compose.reading_once():
+        sweep = compose.Sweep(compose.multirun_config(overrides))
         assert len(sweep.jobs) > 1
-        for job in sweep.jobs:
-            assert OmegaConf.to_yaml(sweep.config(job)) == OmegaConf.to_yaml(loader.load_sweep_config(master, job))
+        assert [OmegaConf.to_yaml(sweep.config(job)) for job in sweep.jobs] == expected
 
 
 @pytest.mark.parametrize("case", list(SWEEPS))
 def test_sweep_jobs_are_composed_as_the_launcher_composes_them(case):
     composed_alike(SWEEPS[case])
+
+
+def test_a_config_changed_after_composing_leaves_the_next_one_read_from_the_same_files_alone():
+    from omegaconf import OmegaConf, open_dict
+
+    with compose.session():
+        fresh = OmegaConf.to_yaml(compose.multirun_config(["+experiment=search_memory"]))
+    with compose.reading_once():
+        first = compose.multirun_config(["+experiment=search_memory"])
+        with open_dict(first):  # Hydra merges what it loads into the config without copying it
+            first.tracker.good_range, first.world.dt, first.hydra.launcher.n_jobs = 0.99, 1.0, 7
+            first.hydra.callbacks.preflight._target_ = "changed"
+        assert OmegaConf.to_yaml(compose.multirun_config(["+experiment=search_memory"])) == fresh
 
 
 def test_a_group_only_an_added_search_path_holds_is_composed_too(tmp_path):
