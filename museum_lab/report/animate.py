@@ -211,8 +211,11 @@ def _in_two(scene: Scene, palette: Image.Image, n: int) -> List[Image.Image]:
     return frames + rest
 
 
-def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: bool = True) -> List[Path]:
-    """Write the GIF (and the MP4 beside it when ffmpeg exists); returns the files written.
+def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: bool = True,
+         split: bool = True) -> List[Path]:
+    """Write the GIF (and the MP4 beside it when ffmpeg exists); returns the files written. With
+    `split`, a forked copy of this process draws half the GIF's frames (`_in_two`): for a caller
+    that leaves a core free, not one that has the cores busy with other work.
 
     GIF frames share one palette, taken from a few frames spread over the episode plus solid
     swatches of the key colours and the heatmap's colour ramp (small legend markers would
@@ -237,8 +240,10 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
             [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
              "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
              "-pix_fmt", "yuv420p", str(gif.with_suffix(".mp4"))], stdin=subprocess.PIPE)
-    if movie is None:
+    if movie is None and split:
         frames = _in_two(scene, palette, n)
+    elif movie is None:
+        frames = [_frame(scene, palette, k)[1] for k in range(n)]
     else:  # the movie takes the RGB frames in order, through one pipe
         frames = []
         for k in range(n):

@@ -153,12 +153,14 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
 
     scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
     # The animation and the other pictures need none of the tables: two more processes (forked,
-    # so they start with this one's imports and theme) draw them meanwhile. Leaving the block
-    # waits for them, so nothing writes into the folder after build() has moved or removed it.
+    # so they start with this one's imports and theme) draw them meanwhile. The animation's is not
+    # split in two: the tables take longest, and a fourth process would take CPU from them.
+    # Leaving the block waits for them, so nothing writes into the folder after build() has moved
+    # or removed it.
     animated = pics.animated_job(outputs, scale)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
         pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated),
-                          pool.submit(pics.make_animation, animated, out)]
+                          pool.submit(pics.make_animation, animated, out, False)]
         res = _tables_and_plots(outputs, out, episodes, steps)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res

@@ -127,13 +127,15 @@ def animated_job(outputs_dir: Path, select: str = "") -> Optional[Path]:
 ANIMATION_FRAMES, ANIMATION_FPS = 150, 10
 
 
-def make_animation(job_dir: Optional[Path], figures_dir: Path) -> List[Path]:
+def make_animation(job_dir: Optional[Path], figures_dir: Path, split: bool = True) -> List[Path]:
     """The episode animation of `animated_job` (see make_pictures), rendered only when its results
-    changed (it dominates a warm `make figures`). Returns the files written."""
+    changed (it dominates a warm `make figures`); `split` as for `animate.save`. Returns the files
+    written."""
     gif = Path(figures_dir) / "search_memory_episode.gif"
     if job_dir is None or not _stale(gif, [job_dir]):
         return []
-    return animate.save(trajectory.thinned(trajectory.from_job(job_dir), ANIMATION_FRAMES), gif, ANIMATION_FPS)
+    return animate.save(trajectory.thinned(trajectory.from_job(job_dir), ANIMATION_FRAMES), gif, ANIMATION_FPS,
+                        split=split)
 
 
 def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> List[Path]:
