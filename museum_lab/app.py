@@ -394,7 +394,7 @@ def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
         return _planned(overrides, master) if on_pool(master) else None
 
 
-def _guarded(command: Callable[[], Optional[int]]) -> int:
+def guarded(command: Callable[[], Optional[int]]) -> int:
     """Run a command line: every user error and Ctrl-C leaves as one line on stderr and an exit
     code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1. The command's
     worker processes (a launcher's, the pool's) learn its pid, to die with it."""
@@ -432,7 +432,7 @@ def cli() -> None:
             return None
         return run_sweeps([plan])
 
-    sys.exit(_guarded(command))
+    sys.exit(guarded(command))
 
 
 def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None) -> int:
@@ -452,11 +452,11 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 yield recalled
                 continue
             with compose.reading_once():
-                master = compose.multirun_config(overrides)  # an error: one line, by _guarded
+                master = compose.multirun_config(overrides)  # an error: one line, by guarded
                 if not on_pool(master):
                     _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
                           f"`python -m museum_lab {' '.join(overrides)} -m`")
                 plan = _planned(overrides, master)
             yield plan
 
-    return _guarded(lambda: run_sweeps(plans(), meanwhile))
+    return guarded(lambda: run_sweeps(plans(), meanwhile))

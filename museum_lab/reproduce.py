@@ -11,7 +11,7 @@ import argparse
 import sys
 from typing import List, Optional, Sequence
 
-from museum_lab.app import sweeps_main
+from museum_lab.app import guarded, sweeps_main
 from museum_lab.report import commands
 
 
@@ -33,7 +33,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                        meanwhile=commands.load_figure_libraries)
     if code:
         return code
-    return commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])])
+    # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
+    return guarded(lambda: commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])]))
 
 
 if __name__ == "__main__":

@@ -76,6 +76,20 @@ def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch
     assert not (tmp_path / "outputs").exists()
 
 
+def test_ctrl_c_while_the_figures_are_drawn_ends_it_with_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "sweeps_main", lambda argv, meanwhile: 0)  # the sweeps are done
+
+    def pressed(argv):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "figures", pressed)
+    with pytest.raises(SystemExit) as stop:
+        reproduce.main(QUICK)
+    assert stop.value.code == 130
+    said = capsys.readouterr().err
+    assert "interrupted" in said and "Traceback" not in said, said
+
+
 def test_make_figures_runs_it():
     makefile = (Path(__file__).resolve().parents[2] / "Makefile").read_text()
     recipe = makefile.split("\nfigures:", 1)[1].split("\n\n", 1)[0]
