@@ -394,30 +394,36 @@ def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
         return _planned(overrides, master) if on_pool(master) else None
 
 
-def guarded(command: Callable[[], Optional[int]]) -> int:
+def guarded(command: Callable[[], Optional[int]], exiting: bool = False) -> int:
     """Run a command line: every user error and Ctrl-C leaves as one line on stderr and an exit
     code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1. The command's
-    worker processes (a launcher's, the pool's) learn its pid, to die with it."""
+    worker processes (a launcher's, the pool's) learn its pid, to die with it. `exiting`: the
+    process ends with the command (a command line's own process), so once interrupted it ignores
+    SIGINT from then on; otherwise (tests, a notebook) Ctrl-C works again after it returns."""
     before = {k: os.environ.get(k) for k in ("HYDRA_FULL_ERROR", batch.COMMAND_PID)}
     full_error = before["HYDRA_FULL_ERROR"] == "1"
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra then raises instead of printing a stack trace itself
     os.environ[batch.COMMAND_PID] = str(os.getpid())
+    main_thread = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGINT) if main_thread else None
     try:
         return command() or 0
     except (Exception, KeyboardInterrupt) as e:
-        if isinstance(e, KeyboardInterrupt) and threading.current_thread() is threading.main_thread():
+        if isinstance(e, KeyboardInterrupt) and main_thread:
             # The command is ending: another SIGINT meanwhile (Ctrl-C pressed again) would
             # interrupt the exit itself, and the process die by SIGINT right after its one line.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         if not full_error:
             _exit_if_user_error(e)
         raise
-    finally:  # as it was, for a caller in the same process (tests)
+    finally:  # as it was, for a caller in the same process (and what it starts later: SIG_IGN is inherited)
         for k, v in before.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+        if not exiting and handler is not None:
+            signal.signal(signal.SIGINT, handler)
 
 
 def cli() -> None:
@@ -432,13 +438,13 @@ def cli() -> None:
             return None
         return run_sweeps([plan])
 
-    sys.exit(guarded(command))
+    sys.exit(guarded(command, exiting=True))
 
 
-def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None) -> int:
+def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False) -> int:
     """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
     sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool
-    (`meanwhile`: see `batch.Pool.wait`)."""
+    (`meanwhile`: see `batch.Pool.wait`; `exiting`: see `guarded`)."""
     if any(a.startswith("-") for a in argv):
         _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
@@ -459,4 +465,4 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 plan = _planned(overrides, master)
             yield plan
 
-    return guarded(lambda: run_sweeps(plans(), meanwhile))
+    return guarded(lambda: run_sweeps(plans(), meanwhile), exiting)

@@ -15,7 +15,8 @@ from museum_lab.app import guarded, sweeps_main
 from museum_lab.report import commands
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
+    """The command line (`exiting`: its own process, see `app.guarded`)."""
     ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, help="run and draw this many episodes per job (quick run)")
     ap.add_argument("--steps", type=int, help="run and draw this many steps per episode (quick run)")
@@ -30,12 +31,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             scale += [f"--{key}", str(value)]
     overrides = [f"{o[2:]}={v}" for o, v in zip(scale[::2], scale[1::2])]
     code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
-                       meanwhile=commands.load_figure_libraries)
+                       meanwhile=commands.load_figure_libraries, exiting=exiting)
     if code:
         return code
     # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
-    return guarded(lambda: commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])]))
+    return guarded(lambda: commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])]), exiting)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(exiting=True))

@@ -6,4 +6,4 @@ import sys
 from museum_lab.app import sweeps_main
 
 if __name__ == "__main__":
-    sys.exit(sweeps_main(sys.argv[1:]))
+    sys.exit(sweeps_main(sys.argv[1:], exiting=True))

@@ -102,6 +102,31 @@ def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_comp
         assert not (job / records.SUMMARY_FILE).exists() or records.check(job).complete, job
 
 
+def test_after_a_ctrl_c_in_its_process_the_caller_and_what_it_starts_take_ctrl_c_again():
+    """An ignored SIGINT is inherited: left so, every process a test (or a notebook) started later
+    would ignore Ctrl-C. Only a command line's own process (`exiting`) keeps ignoring it."""
+    from museum_lab import app
+
+    def pressed():
+        raise KeyboardInterrupt
+
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(SystemExit) as stop:
+        app.guarded(pressed)
+    assert stop.value.code == 130 and signal.getsignal(signal.SIGINT) is before
+    child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
+                             stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline() == "up\n"
+    child.send_signal(signal.SIGINT)
+    assert child.wait(timeout=30) != 0, "the child ignored Ctrl-C"
+    try:
+        with pytest.raises(SystemExit):
+            app.guarded(pressed, exiting=True)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 def test_animate_with_an_invalid_value_says_which_in_one_line(tmp_path):
     env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(tmp_path / "outputs"))
     done = subprocess.run([sys.executable, "-m", "museum_lab.animate", "episodes=-1"], env=env, cwd=tmp_path,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -77,15 +78,16 @@ def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch
 
 
 def test_ctrl_c_while_the_figures_are_drawn_ends_it_with_one_line(monkeypatch, capsys):
-    monkeypatch.setattr(reproduce, "sweeps_main", lambda argv, meanwhile: 0)  # the sweeps are done
+    monkeypatch.setattr(reproduce, "sweeps_main", lambda argv, **options: 0)  # the sweeps are done
 
     def pressed(argv):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(commands, "figures", pressed)
+    before = signal.getsignal(signal.SIGINT)
     with pytest.raises(SystemExit) as stop:
         reproduce.main(QUICK)
-    assert stop.value.code == 130
+    assert stop.value.code == 130 and signal.getsignal(signal.SIGINT) is before  # not a command line's process
     said = capsys.readouterr().err
     assert "interrupted" in said and "Traceback" not in said, said
 
