@@ -75,6 +75,12 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
     assert list(out.iterdir()) == []
 
 
+def as_in_a_terminal() -> None:
+    """A foreground command's SIGINT disposition, whatever this suite inherited: a suite started in
+    the background by a shell (`make test &`) has SIGINT ignored, and its processes with it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 # Pressed twice: the second comes while the command is ending (the one line, then death by
 # SIGINT, until the exit ignored it); a single press can be delivered so too under load.
 @pytest.mark.parametrize("launcher,presses", [("parallel", 1), ("basic", 1), ("parallel", 2)])
@@ -84,7 +90,7 @@ def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_comp
     out = tmp_path / "outputs"
     # Some 3 s an episode, 9 of them: still running when the Ctrl-C comes, even on a fast quiet machine.
     proc = start_cli(["-m", f"hydra/launcher={launcher}", "name=ctrl_c", "episodes=3", "steps=20000000", "seed=1,2,3"],
-                     out, start_new_session=True)
+                     out, start_new_session=True, preexec_fn=as_in_a_terminal)
     deadline = time.monotonic() + 120
     while proc.poll() is None and time.monotonic() < deadline and not list(out.glob("ctrl_c/*/.hydra/config.yaml")):
         time.sleep(0.1)
@@ -110,16 +116,16 @@ def test_after_a_ctrl_c_in_its_process_the_caller_and_what_it_starts_take_ctrl_c
     def pressed():
         raise KeyboardInterrupt
 
-    before = signal.getsignal(signal.SIGINT)
-    with pytest.raises(SystemExit) as stop:
-        app.guarded(pressed)
-    assert stop.value.code == 130 and signal.getsignal(signal.SIGINT) is before
-    child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
-                             stdout=subprocess.PIPE, text=True)
-    assert child.stdout.readline() == "up\n"
-    child.send_signal(signal.SIGINT)
-    assert child.wait(timeout=30) != 0, "the child ignored Ctrl-C"
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own, as in a terminal
     try:
+        with pytest.raises(SystemExit) as stop:
+            app.guarded(pressed)
+        assert stop.value.code == 130 and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        child = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
+                                 stdout=subprocess.PIPE, text=True)
+        assert child.stdout.readline() == "up\n"
+        child.send_signal(signal.SIGINT)
+        assert child.wait(timeout=30) != 0, "the child ignored Ctrl-C"
         with pytest.raises(SystemExit):
             app.guarded(pressed, exiting=True)
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
