@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import List, Optional, Sequence
+from typing import Optional, Sequence
 
 from museum_lab.app import guarded, sweeps_main
 from museum_lab.report import commands
@@ -18,24 +18,18 @@ from museum_lab.report import commands
 def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     """The command line (`exiting`: its own process, see `app.guarded`)."""
     ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, help="run and draw this many episodes per job (quick run)")
-    ap.add_argument("--steps", type=int, help="run and draw this many steps per episode (quick run)")
+    commands.scale_options(ap, "run and draw")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
-    scale: List[str] = []
-    for key in ("episodes", "steps"):
-        value = getattr(args, key)
-        if value is not None and value < 1:
-            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {value}\n")
-        if value is not None:
-            scale += [f"--{key}", str(value)]
-    overrides = [f"{o[2:]}={v}" for o, v in zip(scale[::2], scale[1::2])]
+    given = commands.scale(ap, args)
+    overrides = [f"{key}={value}" for key, value in given.items()]
+    figure_args = [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
     code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
                        meanwhile=commands.load_figure_libraries, exiting=exiting)
     if code:
         return code
     # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
-    return guarded(lambda: commands.figures([*scale, *(["--no-pictures"] if args.no_pictures else [])]), exiting)
+    return guarded(lambda: commands.figures([*figure_args, *(["--no-pictures"] if args.no_pictures else [])]), exiting)
 
 
 if __name__ == "__main__":

@@ -240,16 +240,16 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
             [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
              "-r", str(fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
              "-pix_fmt", "yuv420p", str(gif.with_suffix(".mp4"))], stdin=subprocess.PIPE)
-    if movie is None and split:
-        frames = _in_two(scene, palette, n)
-    elif movie is None:
-        frames = [_frame(scene, palette, k)[1] for k in range(n)]
-    else:  # the movie takes the RGB frames in order, through one pipe
+    if movie is not None:  # the movie takes the RGB frames in order, through one pipe
         frames = []
         for k in range(n):
             rgb, frame = _frame(scene, palette, k)
             frames.append(frame)
             movie.stdin.write(np.ascontiguousarray(rgb).tobytes())
+    elif split:
+        frames = _in_two(scene, palette, n)
+    else:
+        frames = [_frame(scene, palette, k)[1] for k in range(n)]
     tmp = gif.with_name(f".{gif.name}.tmp")
     frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     tmp.replace(gif)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 from ..jobs import records, tree
 from ..jobs.tree import FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
@@ -34,20 +34,32 @@ def outputs_arg(ap: argparse.ArgumentParser, value: Optional[str]) -> Path:
     return outputs
 
 
+def scale_options(ap: argparse.ArgumentParser, what: str = "select the jobs run with") -> None:
+    """--episodes and --steps, a quick run's scale (`scale` reads them back)."""
+    ap.add_argument("--episodes", type=int, help=f"{what} this many episodes (quick run)")
+    ap.add_argument("--steps", type=int, help=f"{what} this many steps (quick run)")
+
+
+def scale(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Dict[str, int]:
+    """The --episodes/--steps given, refused with exit 2 below 1."""
+    given = {key: getattr(args, key) for key in ("episodes", "steps") if getattr(args, key) is not None}
+    for key, value in given.items():
+        if value < 1:
+            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {value}\n")
+    return given
+
+
 def _parser(prog: str, description: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
-    ap.add_argument("--episodes", type=int, help="select the jobs run with this many episodes (quick run)")
-    ap.add_argument("--steps", type=int, help="select the jobs run with this many steps (quick run)")
+    scale_options(ap)
     return ap
 
 
 def _parse(ap: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> Tuple[argparse.Namespace, Path]:
     args = ap.parse_args(argv)
     outputs = outputs_arg(ap, args.outputs)
-    for key in ("episodes", "steps"):
-        if getattr(args, key) is not None and getattr(args, key) < 1:
-            ap.exit(2, f"{ap.prog}: --{key} must be >= 1, got {getattr(args, key)}\n")
+    scale(ap, args)
     return args, outputs
 
 
