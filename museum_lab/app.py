@@ -324,21 +324,41 @@ def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[Sweep
                   "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]})
 
 
-def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
-    """The remembered plan of this command line if its inputs are unchanged and every job says it
-    is complete for its config (then nothing will run and nothing needs composing); else None."""
-    plan = plans.recall(overrides, OUTPUTS_DIR)
+def _complete_jobs(plan: Optional[dict]) -> Optional[List[Tuple[Path, MuseumConfig, dict]]]:
+    """A remembered plan's jobs (folder, config, as remembered) if every one says it is complete
+    for its config, else None."""
     try:
-        name, n_jobs = plan["name"], plan["n_jobs"]
         jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
     except (ValueError, KeyError, TypeError):  # None, or a plan edited by hand
         return None
     # Each job's resume checks it in full; one found incomplete then is composed as it starts.
     if not all(not c.force and not c.dry_run and records.says_complete(d, c) for d, c, _ in jobs):
         return None  # (a dry run is never remembered: it composes, to list its jobs as planned)
+    return jobs
+
+
+def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
+    """The remembered plan of this command line if its inputs are unchanged and every job says it
+    is complete for its config (then nothing will run and nothing needs composing); else None."""
+    plan = plans.recall(overrides, OUTPUTS_DIR)
+    jobs = _complete_jobs(plan)
+    if jobs is None:
+        return None
+    try:
+        name, n_jobs = plan["name"], plan["n_jobs"]
+    except (KeyError, TypeError):
+        return None
     print(f"[{name}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
     return _Plan(name, n_jobs, [batch.Job(d, c, j["label"], functools.partial(
         _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])
+
+
+def _prestart(overrides: Sequence[str]) -> None:
+    """Start the pool's fork server while this sweep is composed, unless it last composed to jobs
+    that are all complete (say, after a code edit: most likely nothing runs). A fork server not
+    needed after all is stopped (`batch.stop_server`)."""
+    if _complete_jobs(plans.last(overrides, OUTPUTS_DIR)) is None:
+        batch.prestart()
 
 
 def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
@@ -432,8 +452,12 @@ def cli() -> None:
 
     def command() -> Optional[int]:
         overrides = _multirun_overrides(sys.argv[1:])
-        plan = None if overrides is None else _recalled(overrides) or _pool_plan(overrides)
+        plan = None if overrides is None else _recalled(overrides)
+        if plan is None and overrides is not None:
+            _prestart(overrides)
+            plan = _pool_plan(overrides)
         if plan is None:
+            batch.stop_server()
             main()
             return None
         return run_sweeps([plan])
@@ -457,6 +481,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
             if recalled is not None:
                 yield recalled
                 continue
+            _prestart(overrides)
             with compose.reading_once():
                 master = compose.multirun_config(overrides)  # an error: one line, by guarded
                 if not on_pool(master):

@@ -11,12 +11,13 @@ import argparse
 import sys
 from typing import Optional, Sequence
 
-from museum_lab.app import guarded, sweeps_main
-from museum_lab.report import commands
-
 
 def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     """The command line (`exiting`: its own process, see `app.guarded`)."""
+    # Imported here: every pool worker runs this module again (as multiprocessing's __mp_main__)
+    from museum_lab.app import guarded, sweeps_main
+    from museum_lab.report import commands
+
     ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
     commands.scale_options(ap, "run and draw")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")

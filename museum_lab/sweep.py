@@ -3,7 +3,7 @@ museum_lab.app.sweeps_main (several sweeps on one pool of workers)."""
 
 import sys
 
-from museum_lab.app import sweeps_main
+if __name__ == "__main__":  # the import here: each pool worker runs this module again (as __mp_main__)
+    from museum_lab.app import sweeps_main
 
-if __name__ == "__main__":
     sys.exit(sweeps_main(sys.argv[1:], exiting=True))

@@ -8,6 +8,11 @@ a sweep of a few long jobs still keeps every worker busy to its end and a short 
 process start; the tables are put together (`run.assemble`) and recorded in this process as each
 job's last piece comes in. The workers start only when a piece is submitted: a sweep whose jobs
 are all complete starts none.
+
+The workers are forked from a fork server (multiprocessing's forkserver) that has the kernel
+loaded from the numba cache (`jobs/server.py`): one interpreter start, import and cache load
+(~1 s of CPU) for all of them, not one each, and `prestart` starts it while the command still
+composes its sweep, on the core that composing leaves free.
 """
 
 from __future__ import annotations
@@ -16,8 +21,8 @@ import concurrent.futures
 import contextlib
 import ctypes
 import datetime
+import multiprocessing
 import os
-import queue
 import signal
 import sys
 import threading
@@ -35,8 +40,9 @@ _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def stop_with_the_command(command: Optional[int] = None) -> None:
-    """In a worker process the command started (joblib's loky workers, submitit_local; this pool's,
-    which name their parent `command`): ask Linux to kill it when the command dies. A plain `kill
+    """In a worker process the command started (joblib's loky workers, submitit_local, this pool's
+    fork server; this pool's workers, which name their parent, the server, `command`): ask Linux
+    to kill it when the command dies. A plain `kill
     <pid>` of the command would otherwise leave the workers running, and writing jobs, on their
     own. SIGKILL, as if killed with it: the results written so far stay and a job half done never
     looks complete (metrics.json is last). Without `command`, the process named by COMMAND_PID, and
@@ -150,14 +156,12 @@ def _ctrl_c_for_this_process_only() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    # Started before the block: the first worker start launches both resource trackers, and
-    # multiprocessing's (Python 3.11) unblocks SIGINT after launching its own, which left this
-    # process and every later worker open to it.
-    from joblib.externals.loky.backend import resource_tracker as loky_tracker
+    # Started before the block: the fork server's start launches the resource tracker, and
+    # multiprocessing's (Python 3.11) unblocks SIGINT after launching it, which left this process
+    # and every later worker open to it.
     from multiprocessing import resource_tracker
 
     resource_tracker.ensure_running()
-    loky_tracker.ensure_running()
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
@@ -168,17 +172,62 @@ def _ctrl_c_for_this_process_only() -> Iterator[None]:
 def _compile_first() -> None:
     """With no compiled kernel in the cache, compile it here before any worker starts (two
     processes, each compiling its half once: engine/warm.py) instead of in every worker at once."""
-    from ..engine.cachedir import cache_dir, compiled
-
-    if not compiled(cache_dir()):
+    if not _compiled():
         from ..engine.warm import warm
 
         warm()
 
 
+def _compiled() -> bool:
+    from ..engine.cachedir import cache_dir, compiled
+
+    return compiled(cache_dir())
+
+
+def _context():
+    """The workers' start method: forked from the fork server, which imports `jobs/server.py` first."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([f"{__package__}.server"])
+    return context
+
+
+def _server() -> int:
+    """Start the fork server unless it runs; its pid. (Python 3.11 has no public call for the
+    pid, nor for `stop_server`'s `_stop`, the one multiprocessing's own tests use.)"""
+    from multiprocessing import forkserver
+
+    _context()
+    forkserver.ensure_running()
+    return forkserver._forkserver._forkserver_pid
+
+
+def prestart() -> None:
+    """Start the fork server now, if the kernel is compiled (else the first submit compiles it
+    first, then starts the server): call it once a sweep will probably run a job, before composing
+    it. `stop_server` ends it; `Pool.close` does."""
+    if _compiled():
+        with _ctrl_c_for_this_process_only():
+            _server()
+
+
+def stop_server() -> None:
+    """End the fork server, if one runs, at once (it may still be loading the kernel). The next
+    pool in this process (tests, a notebook) starts a new one, with the code and environment of
+    then."""
+    from multiprocessing import forkserver
+
+    server = forkserver._forkserver
+    if server._forkserver_pid is not None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(server._forkserver_pid, signal.SIGKILL)
+        server._stop()
+
+
 class Pool:
     def __init__(self) -> None:
         self._executor = None
+        self._workers = 0
+        self._retired: list = []  # executors of another size, finishing the pieces they have
         self._futures: Dict[concurrent.futures.Future, _Running] = {}
         self.failed = 0
 
@@ -205,7 +254,12 @@ class Pool:
             if self._executor is None:
                 _compile_first()
             with _ctrl_c_for_this_process_only():
-                self._executor = self._pool(workers)
+                if self._executor is not None and self._workers != workers:
+                    self._executor.shutdown(wait=False)
+                    self._retired.append(self._executor)
+                    self._executor = None
+                if self._executor is None:
+                    self._executor, self._workers = self._pool(workers), workers
                 first = c.episode_offset
                 for count in counts:
                     self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
@@ -225,23 +279,22 @@ class Pool:
         return not self.failed
 
     def close(self) -> None:
-        """Stop the workers, if any started. Idle ones are killed: ending them gracefully takes
-        ~0.5 s (numba's teardown), and they hold nothing that a kill could lose."""
-        if self._executor is not None:
-            # An interrupted sweep's pieces still queued: loky's manager thread fails on them (a
-            # KeyError traceback on stderr) once kill_workers dropped their work items; unqueue them.
-            with contextlib.suppress(AttributeError, queue.Empty):
-                while True:
-                    self._executor._work_ids.get_nowait()
-            self._executor.shutdown(wait=True, kill_workers=True)
+        """Stop the workers, if any started, and the fork server. They are killed: ending them
+        gracefully takes ~0.5 s (numba's teardown), and they hold nothing that a kill could lose."""
+        for executor in filter(None, [*self._retired, self._executor]):
+            # Python 3.11 has no public call to kill an executor's workers (3.14: terminate_workers).
+            for process in list(getattr(executor, "_processes", {}).values()):
+                process.kill()
+            executor.shutdown(wait=True, cancel_futures=True)
+        stop_server()
 
     @staticmethod
     def _pool(workers: int):
-        from joblib.externals.loky import get_reusable_executor
-
-        # One executor per process, started at its first task; a sweep asking for another size resizes it.
-        # Its workers die with this process, however it ends (stop_with_the_command).
-        return get_reusable_executor(max_workers=workers, initializer=stop_with_the_command, initargs=(os.getpid(),))
+        # Its workers die with the fork server, and the server with this process, however it ends
+        # (stop_with_the_command; the server's own call is in jobs/server.py). Named, not found
+        # in the worker: a server killed just after a fork would leave it orphaned, and working.
+        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=_context(), initializer=stop_with_the_command,
+                                                      initargs=(_server(),))
 
     def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:
         if running.failed:

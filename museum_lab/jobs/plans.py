@@ -54,10 +54,14 @@ def recall(overrides: Sequence[str], outputs: str) -> Optional[Dict[str, Any]]:
     """The plan remembered for this command line if all it was composed from is unchanged, else
     None (never remembered, unreadable, or stale)."""
     digest = inputs(overrides, outputs)
-    if digest is None:
-        return None
+    plan = last(overrides, outputs) if digest is not None else None
+    return plan if plan is not None and plan.get("inputs") == digest else None
+
+
+def last(overrides: Sequence[str], outputs: str) -> Optional[Dict[str, Any]]:
+    """The plan last remembered for this command line, stale or not; None if none is readable."""
     try:
         plan = json.loads(_file(outputs, overrides).read_text())
     except (OSError, ValueError):
         return None
-    return plan if isinstance(plan, dict) and plan.get("inputs") == digest else None
+    return plan if isinstance(plan, dict) else None

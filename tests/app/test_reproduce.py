@@ -56,8 +56,8 @@ def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_o
 
     # In a fresh interpreter, nothing to do answers without matplotlib, seaborn or scipy.stats.
     said = subprocess.run(
-        [sys.executable, "-c", "import sys; from museum_lab import reproduce, report; "
-         "report.commands.FIGURE_EXPERIMENTS = ('tracking_goodrange',); "
+        [sys.executable, "-c", "import sys; from museum_lab import reproduce; from museum_lab.report import commands; "
+         "commands.FIGURE_EXPERIMENTS = ('tracking_goodrange',); "
          f"code = reproduce.main({[*QUICK, '--no-pictures']!r}); "
          "print(code, sorted({'matplotlib', 'seaborn', 'scipy.stats'} & set(sys.modules)))"],
         capture_output=True, text=True, timeout=120, check=True,
@@ -78,7 +78,9 @@ def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch
 
 
 def test_ctrl_c_while_the_figures_are_drawn_ends_it_with_one_line(monkeypatch, capsys):
-    monkeypatch.setattr(reproduce, "sweeps_main", lambda argv, **options: 0)  # the sweeps are done
+    from museum_lab import app
+
+    monkeypatch.setattr(app, "sweeps_main", lambda argv, **options: 0)  # the sweeps are done
 
     def pressed(argv):
         raise KeyboardInterrupt
@@ -96,3 +98,15 @@ def test_make_figures_runs_it():
     makefile = (Path(__file__).resolve().parents[2] / "Makefile").read_text()
     recipe = makefile.split("\nfigures:", 1)[1].split("\n\n", 1)[0]
     assert "-m museum_lab.reproduce" in recipe and "museum_lab.sweep" not in recipe, recipe
+
+
+@pytest.mark.parametrize("entry", ["museum_lab.reproduce", "museum_lab.sweep"])
+def test_its_module_and_the_sweeps_import_no_library_when_run_again_in_a_pool_worker(entry):
+    """Every pool worker runs the command's main module again (multiprocessing's `__mp_main__`),
+    so these modules import what the command needs only when it runs: not Hydra, pandas, plots."""
+    heavy = ("hydra", "omegaconf", "numpy", "pandas", "matplotlib")
+    done = subprocess.run(
+        [sys.executable, "-c", f"import runpy, sys; runpy.run_module({entry!r}, run_name='__mp_main__'); "
+                               f"print([m for m in {heavy!r} if m in sys.modules])"],
+        capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr

@@ -528,4 +528,110 @@ def test_the_pools_workers_leave_ctrl_c_to_the_command():
         assert blocked_meanwhile and not _sigint_blocked()
         assert [f.result(timeout=60) for f in seen] == [True] * 4
     finally:
-        executor.shutdown(wait=True, kill_workers=True)
+        executor.shutdown(wait=True)
+        batch.stop_server()
+
+
+def _as_forked() -> tuple:
+    """(pid, its parent, whether the kernel was loaded and the job code imported before this call,
+    the signal it gets when its parent dies)."""
+    import ctypes
+
+    from museum_lab.engine import kernel
+
+    death = ctypes.c_int()
+    ctypes.CDLL(None).prctl(2, ctypes.byref(death))  # PR_GET_PDEATHSIG
+    return (os.getpid(), os.getppid(), bool(kernel.simulate_episode.signatures), "museum_lab.jobs.run" in sys.modules,
+            death.value)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").exists() and Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_the_pools_workers_are_forked_with_the_kernel_loaded_and_end_with_the_pool():
+    """One fork server loads the kernel for every worker (~1 s of CPU each otherwise), started
+    before any job is composed (`prestart`); closing the pool ends the workers and the server."""
+    from multiprocessing import forkserver
+
+    from museum_lab.jobs import batch
+
+    batch.prestart()
+    server = forkserver._forkserver._forkserver_pid
+    assert server is not None and _alive(server)
+    pool = batch.Pool()
+    pool._executor = batch.Pool._pool(2)
+    seen = [pool._executor.submit(_as_forked) for _ in range(4)]
+    try:
+        results = [f.result(timeout=60) for f in seen]
+    finally:
+        pool.close()
+    assert {parent for _, parent, *_ in results} == {server}
+    assert all(loaded and imported and death == signal.SIGKILL for _, _, loaded, imported, death in results)
+    assert forkserver._forkserver._forkserver_pid is None
+    assert not any(_alive(pid) for pid in {server, *(pid for pid, *_ in results)})
+
+
+def test_a_worker_whose_fork_server_died_before_its_start_ends_at_once():
+    """Named, not looked up: a worker forked just before the server was killed has init as its
+    parent by the time it starts, and would otherwise take the queued pieces, orphaned."""
+    done = subprocess.run([sys.executable, "-c", "from museum_lab.jobs import batch; "
+                                                 "batch.stop_with_the_command(1); print('working')"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and "working" not in done.stdout
+
+
+def test_a_sweep_asking_for_another_number_of_workers_gets_its_own_and_the_last_ones_finish_what_they_have(
+        tmp_path, monkeypatch, InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    made, shut = [], []
+
+    class Recorded(InlineExecutor):
+        def shutdown(self, **how):
+            shut.append((made.index(self), how))
+
+    def executor(workers):
+        made.append(Recorded())
+        sizes.append(workers)
+        return made[-1]
+
+    sizes: list = []
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(executor))
+    plans = [app._pool_plan(["+experiment=tracking_goodrange", "tracker.good_range=0.3", f"steps={steps}",
+                             "episodes=2", f"hydra.launcher.n_jobs={n}"]) for steps, n in ((200, 1), (300, 1), (400, 2))]
+    pool = batch.Pool()
+    for plan in plans:
+        pool.add(plan.name, plan.jobs, plan.n_jobs)
+    assert sizes == [1, 2] and shut == [(0, {"wait": False})]  # the first kept for both sweeps of its size
+    assert pool.wait()
+    pool.close()
+    assert shut[1:] == [(0, {"wait": True, "cancel_futures": True}), (1, {"wait": True, "cancel_futures": True})]
+
+
+def test_the_fork_server_is_started_before_composing_unless_the_sweep_last_found_every_job_complete(
+        tmp_path, monkeypatch, capsys, InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    started = []
+    monkeypatch.setattr(batch, "prestart", lambda: started.append(True))
+    sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=200", "tracker.good_range=0.3,0.4"]
+
+    assert app.sweeps_main(sweep) == 0 and started  # nothing remembered: it will run
+    started.clear()
+    assert app.sweeps_main(sweep) == 0 and not started  # recalled, every job complete: nothing composed
+    jobs = sorted(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
+    (jobs[0] / records.SUMMARY_FILE).unlink()
+    assert app.sweeps_main(sweep) == 0 and started  # a job of the remembered plan incomplete
+    started.clear()
+    monkeypatch.setattr(app.plans, "recall", lambda *a: None)  # stale, as after an edit of the code or conf/
+    assert app.sweeps_main(sweep) == 0 and not started  # and every job complete: most likely nothing runs
