@@ -228,15 +228,21 @@ def bench_compile() -> Dict[str, Any]:
 
 
 def _jobs(sweep_dir: Path) -> List[Dict[str, float]]:
-    """Per job: compute seconds (metrics.json provenance), when it was handed to the workers (the
-    launcher writes .hydra/overrides.yaml as it starts a job) and when it ended (metrics.json is
-    its last write)."""
+    """Per job: compute seconds, the episodes' CPU time (the wall time they would take on an idle
+    core: other processes on the same core stretch their wall time, `wall_s`); when it was handed
+    to the workers (the launcher writes .hydra/overrides.yaml as it starts a job) and when it ended
+    (metrics.json is its last write). From metrics.json's provenance."""
     jobs = []
     for summary in sweep_dir.glob("*/" + records.SUMMARY_FILE):
         job = summary.parent
-        jobs.append({"wall_s": records.read_job(job).record["provenance"]["wall_s"],
+        made = records.read_job(job).record["provenance"]
+        jobs.append({"compute_s": made.get("cpu_s", made["wall_s"]), "wall_s": made["wall_s"],
                      "start": (job / ".hydra" / "overrides.yaml").stat().st_mtime, "end": summary.stat().st_mtime})
     return jobs
+
+
+def _compute(jobs: List[Dict[str, float]]) -> Dict[str, float]:
+    return {"compute_s": sum(j["compute_s"] for j in jobs), "jobs_wall_s": sum(j["wall_s"] for j in jobs)}
 
 
 def bench_full() -> Dict[str, Any]:
@@ -244,8 +250,8 @@ def bench_full() -> Dict[str, Any]:
     twice into one temp outputs root: empty (its sweeps on one pool, then the figures) and with
     nothing to do; then its sweeps alone with nothing to do but their remembered plans deleted
     (every job composed, validated and checked: the planning a first run pays too). Then `python -m museum_lab +experiment=tracking_goodrange -m` alone
-    into an empty root. Job compute is the jobs' own wall_s (the kernel's time, workers' first
-    cache load included); the rest of a command's wall time is overhead: start-up until the first
+    into an empty root. Job compute is the jobs' episodes' CPU time (the kernel's time on an idle
+    core); the rest of a command's wall time is overhead: start-up until the first
     job is handed to the workers, the workers' idle or non-episode time between the first job
     start and the last end (per job), and the figures after the last job's end."""
     from .report.commands import FIGURE_EXPERIMENTS
@@ -268,14 +274,14 @@ def bench_full() -> Dict[str, Any]:
         wall, launched = run("museum_lab.reproduce")
         jobs = {e: _jobs(Path(tmp) / e) for e in experiments}
         every = [j for js in jobs.values() for j in js]
-        compute = sum(j["wall_s"] for j in every)
+        compute = _compute(every)["compute_s"]
         first, last = min(j["start"] for j in every), max(j["end"] for j in every)
         out["warm"] = {
             "total_s": wall, "sweeps_s": last - launched, "figures_s": launched + wall - last,
-            "jobs": len(every), "compute_s": compute,
+            "jobs": len(every), **_compute(every),
             "startup_s": first - launched, "span_s": last - first, "span_efficiency": compute / (workers * (last - first)),
             "job_overhead_s": (workers * (last - first) - compute) / len(every),
-            "per_experiment": {e: {"jobs": len(js), "compute_s": sum(j["wall_s"] for j in js)} for e, js in jobs.items()}}
+            "per_experiment": {e: {"jobs": len(js), **_compute(js)} for e, js in jobs.items()}}
         out["unchanged"] = {"total_s": run("museum_lab.reproduce")[0]}
         shutil.rmtree(Path(tmp) / plans.PLANS_DIR)
         out["planning_s"] = run(*sweeps)[0]
@@ -285,7 +291,7 @@ def bench_full() -> Dict[str, Any]:
         env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
         wall = run("museum_lab", "+experiment=tracking_goodrange", "-m")[0]
         out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall,
-                            "compute_s": sum(j["wall_s"] for j in _jobs(Path(tmp) / "tracking_goodrange"))}
+                            **_compute(_jobs(Path(tmp) / "tracking_goodrange"))}
     w = out["warm"]
     w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
     # issue 12's goals, as wall / allowed (met when <= 1)
@@ -407,15 +413,15 @@ def table(res: Dict[str, Any]) -> str:
                   f"  empty outputs:    {w['total_s']:5.1f} s = sweeps {w['sweeps_s']:.1f} + figures "
                   f"{w['figures_s']:.1f} after the last job ({w['figures_no_pictures_s']:.1f} alone with "
                   f"--no-pictures); {w['jobs']} jobs, "
-                  f"compute {w['compute_s']:.1f} s (ideal {w['compute_s'] / f['workers']:.1f} s), "
-                  f"efficiency {w['efficiency']:.2f}",
+                  f"compute {w['compute_s']:.1f} s of CPU (ideal {w['compute_s'] / f['workers']:.1f} s; the "
+                  f"jobs' wall {w['jobs_wall_s']:.1f} s), efficiency {w['efficiency']:.2f}",
                   f"    sweeps: start-up {w['startup_s']:.1f} s to the first job handed out, span "
                   f"{w['span_s']:.1f} s (workers {100 * w['span_efficiency']:.0f} % in episodes), per-job "
                   f"overhead {w['job_overhead_s']:.2f} s",
                   f"    planning alone (compose, validate, check every job; nothing to run): {f['planning_s']:.1f} s",
                   f"  nothing to do:    {u['total_s']:5.1f} s",
                   f"  one sweep ({o['experiment']}, python -m museum_lab ... -m): {o['wall_s']:.1f} s, "
-                  f"compute {o['compute_s']:.1f} s"]
+                  f"compute {o['compute_s']:.1f} s of CPU (the jobs' wall {o['jobs_wall_s']:.1f} s)"]
         for e, x in w["per_experiment"].items():
             lines.append(f"    {e:20s} {x['jobs']:3d} jobs  compute {x['compute_s']:5.1f} s")
     lines += ["", "Targets"]

@@ -97,7 +97,7 @@ def resume(job_dir: Path, c: MuseumConfig, label: str, mine: bool,
 
 def record(job_dir: Path, res: run.Results, label: str, seconds: float, progress: str = "") -> dict:
     """Write a job's results (then drop the episodes it kept), print its headline."""
-    records.write_job(job_dir, res.config, res.episodes, res.summary, res.arrays, res.wall_s)
+    records.write_job(job_dir, res.config, res.episodes, res.summary, res.arrays, res.wall_s, res.cpu_s)
     run.discard_kept(job_dir)
     print(f"{label}: {res.headline()}  {seconds:.1f} s{progress}", flush=True)
     return res.summary

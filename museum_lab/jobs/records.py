@@ -114,7 +114,7 @@ def _git_commit() -> Optional[str]:
         return None
 
 
-def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
+def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) -> Dict[str, Any]:
     from .. import __version__
 
     return {
@@ -129,18 +129,19 @@ def provenance(c: MuseumConfig, wall_s: float) -> Dict[str, Any]:
         "seed": c.seed,
         "episodes": [c.episode_offset, c.episode_offset + c.episodes],
         "wall_s": round(wall_s, 3),
+        **({} if cpu_s is None else {"cpu_s": round(cpu_s, 3)}),
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "host": platform.node(),
     }
 
 
 def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary: Dict[str, Any],
-              arrays: Dict[str, np.ndarray], wall_s: float) -> None:
+              arrays: Dict[str, np.ndarray], wall_s: float, cpu_s: Optional[float] = None) -> None:
     job_dir = Path(job_dir)
     _atomic_write(job_dir / EPISODES_FILE, lambda p: episodes.to_csv(p, index=False))
     _atomic_write(job_dir / ARRAYS_FILE, lambda p: np.savez_compressed(open(p, "wb"), **arrays))
     record = {"complete": True, "config_hash": config_hash(c), "n_episodes": len(episodes),
-              "summary": summary, "provenance": provenance(c, wall_s)}
+              "summary": summary, "provenance": provenance(c, wall_s, cpu_s)}
     _atomic_write(job_dir / SUMMARY_FILE, lambda p: Path(p).write_text(json.dumps(record, indent=1)))
 
 

@@ -48,6 +48,7 @@ class Results:
     summary: Dict[str, Dict[str, float]]  # metric -> mean, std, ci, level, n
     arrays: Dict[str, np.ndarray]  # visits/memory per episode, trajectory of the first episode
     wall_s: float
+    cpu_s: float  # the episodes' CPU time: their wall time on an idle machine
 
     def headline(self) -> str:
         m = self.config.metrics.headline
@@ -65,6 +66,7 @@ class Episodes:
     memory: np.ndarray
     trajectory: Dict[str, np.ndarray]  # of the first episode, when the config records one
     wall_s: float
+    cpu_s: float  # of this thread, which runs the kernel: not stretched by other processes on its core
 
 
 def t_quantile(p: float, df: float) -> float:
@@ -154,7 +156,7 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[K
     from ..engine import kernel
 
     p = pack(c)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     seeds, metrics, visits, memory = [], [], [], []
     trajectory: Dict[str, np.ndarray] = {}
     for e in range(first, first + count):
@@ -175,7 +177,7 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[K
         if bar is not None:
             bar.update()
     return Episodes(first, np.array(seeds, dtype=np.uint64), np.stack(metrics), np.stack(visits),
-                    np.stack(memory), trajectory, time.perf_counter() - t0)
+                    np.stack(memory), trajectory, time.perf_counter() - t0, time.thread_time() - cpu0)
 
 
 def piece(c: MuseumConfig, first: int, count: int, job_dir: Path) -> Episodes:
@@ -205,7 +207,7 @@ def assemble(c: MuseumConfig, parts: Sequence[Episodes]) -> Results:
     trajectory = next((part.trajectory for part in parts if part.trajectory), {})
     arrays = {"visits": np.concatenate([part.visits for part in parts]),
               "memory": np.concatenate([part.memory for part in parts]), **trajectory}
-    return Results(c, table, summary, arrays, sum(part.wall_s for part in parts))
+    return Results(c, table, summary, arrays, sum(part.wall_s for part in parts), sum(part.cpu_s for part in parts))
 
 
 def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path] = None) -> Results:

@@ -64,11 +64,11 @@ def test_table_renders_every_section():
                        "worker": {"import_s": 1.0, "first_call_s": 0.2, "total_s": 1.2}},
            "full": {"experiments": ["search_memory"], "workers": 2, "planning_s": 1.5,
                     "warm": {"total_s": 14.0, "sweeps_s": 11.0, "figures_s": 3.0, "figures_no_pictures_s": 2.0,
-                             "jobs": 18, "compute_s": 20.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
+                             "jobs": 18, "compute_s": 20.0, "jobs_wall_s": 21.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
                              "span_efficiency": 0.99, "job_overhead_s": 0.01,
                              "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
                     "unchanged": {"total_s": 2.0},
-                    "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0},
+                    "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0, "jobs_wall_s": 4.5},
                     "goal_warm": 0.8, "goal_one_sweep": 0.9}}
     res["targets"] = bench.check_targets(res)
     text = bench.table(res)

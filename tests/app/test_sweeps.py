@@ -33,6 +33,7 @@ def test_a_job_run_in_pieces_assembles_to_the_tables_of_one_run(overrides):
     for k, a in whole.arrays.items():
         assert parts.arrays[k].dtype == a.dtype and np.array_equal(parts.arrays[k], a), k
     assert parts.wall_s == pytest.approx(sum(p.wall_s for p in pieces))
+    assert parts.cpu_s == pytest.approx(sum(p.cpu_s for p in pieces)) and 0 < parts.cpu_s <= 1.1 * parts.wall_s
 
 
 SWEEPS = {
@@ -137,7 +138,7 @@ def launched(tmp_path_factory, sweep_in_process):
 
 def _without_times(summary: bytes) -> dict:
     record = json.loads(summary)
-    del record["provenance"]["wall_s"], record["provenance"]["finished"]
+    del record["provenance"]["wall_s"], record["provenance"]["cpu_s"], record["provenance"]["finished"]
     return record
 
 
@@ -162,10 +163,7 @@ def test_the_pool_writes_the_job_directories_hydra_launchers_write(launched, lau
         if name.endswith(("hydra.yaml", "multirun.yaml")):
             assert _launcher_free(pool[name]) == _launcher_free(hydra[name]), name
         elif name.endswith(records.SUMMARY_FILE):
-            ours, theirs = json.loads(pool[name]), json.loads(hydra[name])
-            for record in (ours, theirs):
-                del record["provenance"]["wall_s"], record["provenance"]["finished"]
-            assert ours == theirs, name
+            assert _without_times(pool[name]) == _without_times(hydra[name]), name
         else:  # episodes.csv, arrays.npz, .hydra/config.yaml and overrides.yaml, museum_lab.log
             assert pool[name] == hydra[name], name
 
