@@ -294,10 +294,13 @@ def bench_full() -> Dict[str, Any]:
                             **_compute(_jobs(Path(tmp) / "tracking_goodrange"))}
     w = out["warm"]
     w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
-    # issue 12's goals, as wall / allowed (met when <= 1)
-    out["goal_warm"] = w["total_s"] / (1.3 * w["compute_s"] / workers + 3)
+    # issue 12's goals, as wall / allowed (met when <= 1); "_jobs_wall": against the jobs' wall
+    # time, which the command's own CPU use stretches (the issue's words; the lenient reading)
     o = out["one_sweep"]
-    out["goal_one_sweep"] = o["wall_s"] / (1.3 * o["compute_s"] / workers + 2)
+    for key, run, slack in (("warm", w, 3), ("one_sweep", o, 2)):
+        wall = run["total_s"] if key == "warm" else run["wall_s"]
+        out[f"goal_{key}"] = wall / (1.3 * run["compute_s"] / workers + slack)
+        out[f"goal_{key}_jobs_wall"] = wall / (1.3 * run["jobs_wall_s"] / workers + slack)
     return out
 
 
@@ -424,6 +427,8 @@ def table(res: Dict[str, Any]) -> str:
                   f"compute {o['compute_s']:.1f} s of CPU (the jobs' wall {o['jobs_wall_s']:.1f} s)"]
         for e, x in w["per_experiment"].items():
             lines.append(f"    {e:20s} {x['jobs']:3d} jobs  compute {x['compute_s']:5.1f} s")
+        lines.append(f"  the goals below against the jobs' wall time instead (their CPU time stretched by the "
+                     f"command's own): warm {f['goal_warm_jobs_wall']:.2f}, one sweep {f['goal_one_sweep_jobs_wall']:.2f}")
     lines += ["", "Targets"]
     for t in res["targets"]:
         op = "<=" if t["kind"] == "max" else ">="

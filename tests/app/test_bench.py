@@ -69,7 +69,8 @@ def test_table_renders_every_section():
                              "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
                     "unchanged": {"total_s": 2.0},
                     "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0, "jobs_wall_s": 4.5},
-                    "goal_warm": 0.8, "goal_one_sweep": 0.9}}
+                    "goal_warm": 0.8, "goal_one_sweep": 0.9, "goal_warm_jobs_wall": 0.7,
+                    "goal_one_sweep_jobs_wall": 0.85}}
     res["targets"] = bench.check_targets(res)
     text = bench.table(res)
     for heading in ("Kernel vs reference", "Scaling", "Compile and load", "make figures at paper scale", "Targets"):
@@ -77,3 +78,4 @@ def test_table_renders_every_section():
     assert "met     tracking kernel" in text and "NOT met cold compile" in text
     assert "in this process: entry 4.00 s, 20 callees 2.00 s" in text
     assert "met     make figures with nothing to do" in text
+    assert "against the jobs' wall time instead" in text and "warm 0.70, one sweep 0.85" in text
