@@ -433,6 +433,11 @@ def guarded(command: Callable[[], Optional[int]], exiting: bool = False) -> int:
             # The command is ending: another SIGINT meanwhile (Ctrl-C pressed again) would
             # interrupt the exit itself, and the process die by SIGINT right after its one line.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if isinstance(e, KeyboardInterrupt):
+            # A KeyboardInterrupt raised inside code exec'd from a string (scipy's and dataclasses'
+            # imports are) sets CPython's "unhandled Ctrl-C" flag, and a `python -m` process then
+            # ends by SIGINT whatever exit code it chose (3.11). Running any string clears it.
+            exec("")
         if not full_error:
             _exit_if_user_error(e)
         raise

@@ -108,6 +108,18 @@ def test_ctrl_c_in_a_sweep_is_one_line_and_leaves_nothing_half_done_looking_comp
         assert not (job / records.SUMMARY_FILE).exists() or records.check(job).complete, job
 
 
+def test_a_ctrl_c_caught_inside_code_run_from_a_string_still_exits_130(tmp_path):
+    """The Ctrl-C lands where it lands, e.g. in an import that scipy runs through exec(): caught
+    there, CPython still marks it unhandled and ends a `python -m` process by SIGINT (-2) after
+    the one line, unless the mark is cleared (the single-press failures of this test file)."""
+    (tmp_path / "ki_in_exec.py").write_text(
+        "import sys\nfrom museum_lab.app import guarded\n"
+        "sys.exit(guarded(lambda: exec('raise KeyboardInterrupt'), exiting=True))\n")
+    done = subprocess.run([sys.executable, "-m", "ki_in_exec"], cwd=tmp_path, capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(tmp_path)), timeout=60)
+    assert done.returncode == 130 and "interrupted" in one_line(done), (done.returncode, done.stderr)
+
+
 def test_after_a_ctrl_c_in_its_process_the_caller_and_what_it_starts_take_ctrl_c_again():
     """An ignored SIGINT is inherited: left so, every process a test (or a notebook) started later
     would ignore Ctrl-C. Only a command line's own process (`exiting`) keeps ignoring it."""
