@@ -77,9 +77,10 @@ def test_no_reader_of_an_output_directory_unpickles_its_arrays(tmp_path):
 
 
 def test_the_package_has_no_unsafe_loader_at_all():
-    """A source scan, so a new reader cannot quietly load pickles or run YAML tags."""
+    """A source scan, so a new reader cannot quietly load pickles or run YAML tags (`exec("")`, a
+    constant that runs nothing, is app.guarded's reset of CPython's Ctrl-C flag)."""
     unsafe = re.compile(r"\bpickle\.loads?\(|read_pickle|yaml\.(unsafe_|full_)?load\(|allow_pickle=True"
-                        r"|torch\.load|joblib\.load|\beval\(|\bexec\(")
+                        r"|torch\.load|joblib\.load|\beval\(|\bexec\((?!\"\"\))")
     for src in Path(museum_lab.__file__).parent.rglob("*.py"):  # every layer, not just the top
         text = src.read_text()
         assert not unsafe.search(text), f"{src.name}: {unsafe.search(text).group()}"
