@@ -342,12 +342,9 @@ def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
     is complete for its config (then nothing will run and nothing needs composing); else None."""
     plan = plans.recall(overrides, OUTPUTS_DIR)
     jobs = _complete_jobs(plan)
-    if jobs is None:
+    if jobs is None or not {"name", "n_jobs"} <= plan.keys():
         return None
-    try:
-        name, n_jobs = plan["name"], plan["n_jobs"]
-    except (KeyError, TypeError):
-        return None
+    name, n_jobs = plan["name"], plan["n_jobs"]
     print(f"[{name}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
     return _Plan(name, n_jobs, [batch.Job(d, c, j["label"], functools.partial(
         _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])

@@ -297,10 +297,9 @@ def bench_full() -> Dict[str, Any]:
     # issue 12's goals, as wall / allowed (met when <= 1); "_jobs_wall": against the jobs' wall
     # time, which the command's own CPU use stretches (the issue's words; the lenient reading)
     o = out["one_sweep"]
-    for key, run, slack in (("warm", w, 3), ("one_sweep", o, 2)):
-        wall = run["total_s"] if key == "warm" else run["wall_s"]
-        out[f"goal_{key}"] = wall / (1.3 * run["compute_s"] / workers + slack)
-        out[f"goal_{key}_jobs_wall"] = wall / (1.3 * run["jobs_wall_s"] / workers + slack)
+    for key, wall, slack, measured in (("warm", w["total_s"], 3, w), ("one_sweep", o["wall_s"], 2, o)):
+        out[f"goal_{key}"] = wall / (1.3 * measured["compute_s"] / workers + slack)
+        out[f"goal_{key}_jobs_wall"] = wall / (1.3 * measured["jobs_wall_s"] / workers + slack)
     return out
 
 

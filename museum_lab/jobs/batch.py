@@ -184,21 +184,16 @@ def _compiled() -> bool:
     return compiled(cache_dir())
 
 
-def _context():
-    """The workers' start method: forked from the fork server, which imports `jobs/server.py` first."""
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([f"{__package__}.server"])
-    return context
-
-
-def _server() -> int:
-    """Start the fork server unless it runs; its pid. (Python 3.11 has no public call for the
-    pid, nor for `stop_server`'s `_stop`, the one multiprocessing's own tests use.)"""
+def _server():
+    """Start the fork server unless it runs (it imports `jobs/server.py` first): the workers' start
+    method, and the server's pid. (Python 3.11 has no public call for the pid, nor for
+    `stop_server`'s `_stop`, the one multiprocessing's own tests use.)"""
     from multiprocessing import forkserver
 
-    _context()
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([f"{__package__}.server"])
     forkserver.ensure_running()
-    return forkserver._forkserver._forkserver_pid
+    return context, forkserver._forkserver._forkserver_pid
 
 
 def prestart() -> None:
@@ -293,8 +288,9 @@ class Pool:
         # Its workers die with the fork server, and the server with this process, however it ends
         # (stop_with_the_command; the server's own call is in jobs/server.py). Named, not found
         # in the worker: a server killed just after a fork would leave it orphaned, and working.
-        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=_context(), initializer=stop_with_the_command,
-                                                      initargs=(_server(),))
+        context, server = _server()
+        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=stop_with_the_command,
+                                                      initargs=(server,))
 
     def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:
         if running.failed:

@@ -1,4 +1,4 @@
-"""Imported once in the pool's fork server (multiprocessing's forkserver preload, `batch._context`)
+"""Imported once in the pool's fork server (multiprocessing's forkserver preload, `batch._server`)
 before it forks any worker: every worker starts with the job code imported and the kernel loaded
 from the numba cache."""
 
