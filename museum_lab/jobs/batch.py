@@ -222,7 +222,7 @@ class Pool:
     def __init__(self) -> None:
         self._executor = None
         self._workers = 0
-        self._retired: list = []  # executors of another size, finishing the pieces they have
+        self._retired: list = []  # executors of another size, running the pieces they have until `close`
         self._futures: Dict[concurrent.futures.Future, _Running] = {}
         self.failed = 0
 
@@ -250,7 +250,7 @@ class Pool:
                 _compile_first()
             with _ctrl_c_for_this_process_only():
                 if self._executor is not None and self._workers != workers:
-                    self._executor.shutdown(wait=False)
+                    # Not shut down: that drops its handles on its workers, which `close` kills.
                     self._retired.append(self._executor)
                     self._executor = None
                 if self._executor is None:

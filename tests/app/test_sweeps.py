@@ -584,33 +584,32 @@ def test_a_worker_whose_fork_server_died_before_its_start_ends_at_once():
 
 
 def test_a_sweep_asking_for_another_number_of_workers_gets_its_own_and_the_last_ones_finish_what_they_have(
-        tmp_path, monkeypatch, InlineExecutor):
+        tmp_path, monkeypatch):
     from museum_lab import app
     from museum_lab.jobs import batch
 
-    made, shut = [], []
-
-    class Recorded(InlineExecutor):
-        def shutdown(self, **how):
-            shut.append((made.index(self), how))
+    made = []
 
     def executor(workers):
-        made.append(Recorded())
-        sizes.append(workers)
-        return made[-1]
+        made.append((workers, real(workers)))
+        return made[-1][1]
 
-    sizes: list = []
+    real = batch.Pool._pool
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(executor))
     plans = [app._pool_plan(["+experiment=tracking_goodrange", "tracker.good_range=0.3", f"steps={steps}",
                              "episodes=2", f"hydra.launcher.n_jobs={n}"]) for steps, n in ((200, 1), (300, 1), (400, 2))]
     pool = batch.Pool()
-    for plan in plans:
-        pool.add(plan.name, plan.jobs, plan.n_jobs)
-    assert sizes == [1, 2] and shut == [(0, {"wait": False})]  # the first kept for both sweeps of its size
-    assert pool.wait()
-    pool.close()
-    assert shut[1:] == [(0, {"wait": True, "cancel_futures": True}), (1, {"wait": True, "cancel_futures": True})]
+    try:
+        for plan in plans:
+            pool.add(plan.name, plan.jobs, plan.n_jobs)
+        assert [n for n, _ in made] == [1, 2]  # the first kept for both sweeps of its size
+        assert pool.wait()
+        workers = [p.pid for _, e in made for p in e._processes.values()]
+    finally:
+        pool.close()
+    assert all(records.check(job.dir).complete for plan in plans for job in plan.jobs)
+    assert workers and not any(_alive(pid) for pid in workers)
 
 
 def test_the_fork_server_is_started_before_composing_unless_the_sweep_last_found_every_job_complete(
