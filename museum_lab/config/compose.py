@@ -5,7 +5,7 @@ private sweep expansion, override application and config repository are used her
 from __future__ import annotations
 
 import contextlib
-import copy
+import pickle
 from pathlib import Path
 from typing import Dict, Iterator, List, Sequence, Tuple
 
@@ -50,13 +50,20 @@ def reading_once() -> Iterator[None]:
         yield
 
 
+def _copy(pickled: bytes):
+    """A copy of a config kept pickled (`pickle.dumps`): a deep copy, metadata and flags included
+    (OmegaConf's own pickling), at a fifth of `copy.deepcopy`'s cost, most of a sweep's planning."""
+    return pickle.loads(pickled)
+
+
 class _ReadOnce:
     """Hydra's config repository, each config loaded once. Hydra copies the repository at the start
     of every composition so that setting the search path changes only the copy: here a copy shares
     what was loaded, and setting its search path gives it a repository of its own. Each load is
-    returned as a copy: Hydra merges what it loads into the config it composes and changes it there."""
+    returned as a copy (`_copy`): Hydra merges what it loads into the config it composes and
+    changes it there."""
 
-    def __init__(self, repository, loaded: Dict[Tuple, object]) -> None:
+    def __init__(self, repository, loaded: Dict[Tuple, bytes]) -> None:
         self._repository, self._loaded = repository, loaded
 
     def __getattr__(self, name: str):
@@ -73,8 +80,8 @@ class _ReadOnce:
     def load_config(self, config_path: str):
         key = (tuple((s.provider, s.path) for s in self._repository.get_sources()), config_path)
         if key not in self._loaded:
-            self._loaded[key] = self._repository.load_config(config_path)
-        return copy.deepcopy(self._loaded[key])
+            self._loaded[key] = pickle.dumps(self._repository.load_config(config_path), pickle.HIGHEST_PROTOCOL)
+        return _copy(self._loaded[key])
 
 
 def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictConfig:
@@ -138,7 +145,7 @@ class Sweep:
     def __init__(self, master: DictConfig) -> None:
         self.master = master
         self.jobs = sweep_job_overrides(master)
-        self._composed: Dict[Tuple[str, ...], DictConfig] = {}
+        self._composed: Dict[Tuple[str, ...], bytes] = {}  # pickled (`_copy`)
 
     def config(self, job: Sequence[str]) -> DictConfig:
         from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
@@ -156,8 +163,9 @@ class Sweep:
                      for o in parsed]
             choices = tuple(o.input_line for o, g in zip(parsed, group) if g)
             if choices not in self._composed:
-                self._composed[choices] = loader.load_sweep_config(self.master, list(choices))
-            cfg = copy.deepcopy(self._composed[choices])
+                self._composed[choices] = pickle.dumps(loader.load_sweep_config(self.master, list(choices)),
+                                                       pickle.HIGHEST_PROTOCOL)
+            cfg = _copy(self._composed[choices])
             ConfigLoaderImpl._apply_overrides_to_config([o for o, g in zip(parsed, group) if not g], cfg)
             every = parser.parse_overrides([*self.master.hydra.overrides.hydra, *job])
             task = [o for o in every if not o.is_hydra_override()]

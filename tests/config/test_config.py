@@ -112,3 +112,39 @@ def test_a_config_already_of_the_schemas_keys_and_types_is_typed_without_the_mer
         except ConfigError:  # the merge refuses it: the short way must not have taken it
             pass
         assert merges, path
+
+
+def _nodes(cfg, path="") -> list:
+    """(key path, type, metadata, flags) of every node of a config, its root included."""
+    from omegaconf import Container
+
+    meta = cfg._metadata
+    out = [(path, type(cfg).__name__, meta.ref_type, meta.object_type if isinstance(cfg, Container) else None,
+            getattr(meta, "key_type", None), getattr(meta, "element_type", None), meta.optional,
+            dict(meta.flags or {}), cfg._is_missing() or cfg._is_none() or cfg._value() if not
+            isinstance(cfg, Container) else None)]
+    if isinstance(cfg, Container) and not cfg._is_none() and not cfg._is_missing():
+        keys = cfg.keys() if hasattr(cfg, "keys") else range(len(cfg))
+        for k in keys:
+            out += _nodes(cfg._get_node(k), f"{path}.{k}")
+    return out
+
+
+@pytest.mark.parametrize("experiment", ["search_memory", "museum"])
+def test_a_kept_config_copies_as_a_deep_copy_does_metadata_and_flags_included(experiment):
+    """compose._copy (pickled) stands in for copy.deepcopy of loaded and composed configs: the same
+    nodes with the same types, schema, flags and values, and nothing shared with the original."""
+    import copy
+    import pickle
+
+    from omegaconf import open_dict
+
+    with compose.reading_once():
+        master = compose.multirun_config([f"+experiment={experiment}"])
+        job = compose.Sweep(master).config(compose.sweep_job_overrides(master)[0])
+    for cfg in (master, job):
+        kept = compose._copy(pickle.dumps(cfg))
+        assert _nodes(kept) == _nodes(copy.deepcopy(cfg)) == _nodes(cfg)
+        with open_dict(kept):
+            kept.tracker.good_range, kept.hydra.job.name = 0.123, "changed"
+        assert cfg.tracker.good_range != 0.123 and cfg.hydra.job.name != "changed"
