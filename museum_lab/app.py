@@ -33,7 +33,7 @@ from omegaconf.errors import OmegaConfBaseException
 from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.schema import MuseumConfig
-from .config.validate import ConfigError, check_launcher, to_schema
+from .config.validate import ConfigError, check_launcher, to_schema, without_hydra
 from .jobs import batch, plans, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
@@ -81,8 +81,15 @@ class Preflight(Callback):
 class SweepJob:
     overrides: List[str]
     composed: DictConfig  # as the launcher composes it, `hydra` node included
+    task: DictConfig  # without it, as the job's config.yaml holds it
     config: MuseumConfig  # validated
     dir: Path
+
+
+def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
+    """A composed job, validated (ConfigError otherwise)."""
+    task = without_hydra(cfg)
+    return SweepJob(overrides, cfg, task, to_schema(task), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir))
 
 
 def sweep_jobs(master: DictConfig) -> List[SweepJob]:
@@ -92,12 +99,10 @@ def sweep_jobs(master: DictConfig) -> List[SweepJob]:
     with compose.session():
         for overrides in sweep.jobs:
             try:
-                job = sweep.config(overrides)
-                c = to_schema(job)
+                out.append(_sweep_job(overrides, sweep.config(overrides)))
             except (ConfigError, ConfigCompositionException) as e:
                 # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
                 raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
-            out.append(SweepJob(overrides, job, c, Path(job.hydra.sweep.dir) / str(job.hydra.sweep.subdir)))
     return out
 
 
@@ -282,9 +287,7 @@ def _start(job: SweepJob, num: int) -> None:
     configure_log(cfg.hydra.job_logging, cfg.hydra.verbose)
     if cfg.hydra.output_subdir is not None:
         out = job.dir / str(cfg.hydra.output_subdir)
-        # The config without its `hydra` node, as Hydra's copy-and-delete makes it, without copying that node.
-        task = OmegaConf.masked_copy(cfg, [key for key in cfg if key != "hydra"])
-        _save_config(task, "config.yaml", out)
+        _save_config(job.task, "config.yaml", out)
         _save_config(HydraConfig.instance().cfg, "hydra.yaml", out)
         _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
 
@@ -363,7 +366,7 @@ def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     compose it after all, and start it as a planned one."""
     with compose.reading_once():
         cfg = compose.Sweep(compose.multirun_config(overrides)).config(job)
-    _start(SweepJob(job, cfg, to_schema(cfg), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir)), num)
+    _start(_sweep_job(job, cfg), num)
 
 
 def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] = None) -> int:

@@ -65,7 +65,8 @@ def to_schema(cfg: Any) -> MuseumConfig:
         validate(cfg)
         return cfg
     if isinstance(cfg, DictConfig):
-        cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
+        if "hydra" in cfg or cfg._get_parent() is not None:
+            cfg = without_hydra(cfg)
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
     obj = exact(cfg)
@@ -84,6 +85,12 @@ def to_schema(cfg: Any) -> MuseumConfig:
         raise ConfigError(f"{key or 'config'}: {msg}") from None
     validate(obj)
     return obj
+
+
+def without_hydra(cfg: DictConfig) -> DictConfig:
+    """A composed config without its `hydra` node, as Hydra's copy-and-delete makes a job's config,
+    without copying that node: interpolations into it fail, as in a job."""
+    return OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
 
 
 def exact(d: Any, cls: type = MuseumConfig) -> Optional[Any]:
