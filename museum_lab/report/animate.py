@@ -22,14 +22,14 @@ from typing import List, Optional, Sequence, Tuple
 
 import matplotlib
 import numpy as np
-from matplotlib import colors
+from matplotlib import colors, font_manager
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 from hydra.errors import HydraException
-from PIL import Image
+from PIL import Image, ImageDraw, ImageFont
 
 from ..config import compose
 from ..config.schema import MuseumConfig, TargetKind
@@ -100,7 +100,10 @@ def legend_handles(tr: Trajectory) -> List:
 
 class Scene:
     """The artists of one frame, updated in place. The arena axes are blitted over a background
-    (colour bar, legend) drawn once, which is most of the drawing cost."""
+    (colour bar, legend) drawn once, which is most of the drawing cost. Two choices keep a frame
+    at a third of its plain cost: the memory is a mesh of flat cells, not an image resampled to the
+    axes' pixels (the same cells, coloured alike); the title, a new string every frame, is drawn by
+    Pillow in Matplotlib's font (Matplotlib renders and blends each glyph on its own)."""
 
     def __init__(self, tr: Trajectory, trail_s: float, size_px: int = 480, dpi: int = 80):
         c = tr.config
@@ -113,14 +116,12 @@ class Scene:
         g, L = c.world.grid, c.world.size
         self.heat = None
         if tr.has_memory:
-            self.heat = ax.imshow(tr.memory[0].reshape(g, g), origin="lower", extent=(0, L, 0, L),
-                                  cmap=MEMORY_CMAP, norm=memory_norm(tr.memory), zorder=0,
-                                  interpolation="nearest", interpolation_stage="rgba")
+            edges = np.linspace(0.0, L, g + 1)
+            self.heat = ax.pcolormesh(edges, edges, tr.memory[0].reshape(g, g), cmap=MEMORY_CMAP,
+                                      norm=memory_norm(tr.memory), zorder=0, antialiased=False)
             cb = memory_colorbar(self.fig, self.heat, cax=self.fig.add_axes((0.2, 0.125, 0.6, 0.02)),
                                  orientation="horizontal")
             cb.set_label("team memory G (Eq. 1)", fontsize=8, labelpad=1)
-            # Every frame's colours at once: the same pixels, a third less drawing per frame.
-            self.memory_rgba = self.heat.to_rgba(tr.memory, bytes=True).reshape(len(tr.memory), g, g, 4)
         draw_arena(ax, c)
         R = tr.robots.shape[1]
         # Filled discs over the heatmap would mix into colours the GIF palette cannot hold.
@@ -131,7 +132,12 @@ class Scene:
         self.robots = ax.scatter(np.zeros(R), np.zeros(R), s=36, zorder=8, edgecolors="white", linewidths=0.5)
         self.inside = ax.scatter([], [], s=12, color="black", zorder=7)
         self.leaving = ax.scatter([], [], s=16, marker="x", color="0.4", zorder=7)
-        self.text = ax.set_title("", fontsize=9, y=1.0)
+        self.title, self._ink = "", tuple(round(255 * v) for v in colors.to_rgb(matplotlib.rcParams["text.color"]))
+        # Where Matplotlib puts a 9-point title: centred, its baseline titlepad above the axes.
+        self._font = ImageFont.truetype(font_manager.findfont(font_manager.FontProperties(size=9)), 9 * dpi / 72)
+        box = ax.get_position()
+        pad = matplotlib.rcParams["axes.titlepad"] * dpi / 72
+        self._title_at = ((box.x0 + box.x1) / 2 * self.fig.bbox.width, self.fig.bbox.height * (1 - box.y1) - pad)
         self.fig.legend(handles=legend_handles(tr), loc="lower center", ncol=3, fontsize=7, frameon=False,
                         bbox_to_anchor=(0.5, 0.0))
         ax.set_animated(True)
@@ -157,15 +163,16 @@ class Scene:
         d2 = ((t[present, None, :2] - r[None, :, :2]) ** 2).sum(axis=2)
         seen = int((d2 <= c.world.sensor_range ** 2).any(axis=1).sum())
         step = k * tr.every
-        self.text.set_text(f"step {step:,} ({step * c.world.dt:,.0f} s)   "
-                           f"{seen} of {int(present.sum())} targets in view")
+        self.title = f"step {step:,} ({step * c.world.dt:,.0f} s)   {seen} of {int(present.sum())} targets in view"
         if self.heat is not None:
-            self.heat.set_data(self.memory_rgba[k])
+            self.heat.set_array(tr.memory[k])
 
     def rgb(self) -> np.ndarray:
         self.canvas.restore_region(self.background)
         self.fig.draw_artist(self.ax)
-        return np.asarray(self.canvas.buffer_rgba())[..., :3]
+        frame = Image.fromarray(np.asarray(self.canvas.buffer_rgba())[..., :3])
+        ImageDraw.Draw(frame).text(self._title_at, self.title, fill=self._ink, font=self._font, anchor="ms")
+        return np.asarray(frame)
 
 
 def _swatch(width: int, band: int = 40) -> np.ndarray:

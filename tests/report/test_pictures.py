@@ -166,14 +166,25 @@ def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(co
     assert str(os.getpid()) not in {pids[str(k)] for k in range(10, 20)}
 
 
-def test_the_memory_heatmap_coloured_ahead_is_what_matplotlib_colours_per_frame(compose_cfg):
+def test_each_frame_shows_its_memory_in_its_cells_and_its_step_in_the_title(compose_cfg):
     tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
     scene = animate.Scene(tr, trail_s=10.0)
-    g = tr.config.world.grid
+    for artist in (scene.discs, scene.robots, scene.inside, scene.leaving, *scene.trails):
+        artist.set_visible(False)  # nothing over the cells' centres
+    c, g = tr.config, tr.config.world.grid
+    cell = c.world.size / g
+    centres = [(i, j, scene.ax.transData.transform(((j + 0.5) * cell, (i + 0.5) * cell))) for i in range(g) for j in range(g)]
+    titles = {}
     for k in (0, 7, 19):
         scene.update(k)
-        ahead = scene.rgb().copy()
-        scene.heat.set_data(tr.memory[k].reshape(g, g))  # the values, through the image's norm and colour map
-        assert np.array_equal(scene.rgb(), ahead)
-        assert k == 0 or not np.array_equal(ahead, first)
-        first = ahead if k == 0 else first
+        frame = scene.rgb().astype(int)
+        h = frame.shape[0]
+        expected = scene.heat.cmap(scene.heat.norm(tr.memory[k].reshape(g, g)), bytes=True)[..., :3]
+        got = np.array([frame[h - 1 - int(y), int(x)] for _, _, (x, y) in centres]).reshape(g, g, 3)
+        assert np.abs(got - expected).max() <= 1  # Agg rounds a colour to within one level
+        band = frame[: int(h - scene.ax.bbox.y1)]  # above the axes: the title, on the background
+        assert (band.min(axis=2) < 128).sum() > 50
+        titles[scene.title] = band
+    assert len(titles) == 3 and f"step {19 * tr.every:,}" in scene.title
+    bands = list(titles.values())
+    assert not np.array_equal(bands[0], bands[2])
