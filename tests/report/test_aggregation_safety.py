@@ -76,16 +76,27 @@ def test_no_reader_of_an_output_directory_unpickles_its_arrays(tmp_path):
     assert not marker.exists()
 
 
+# The one unpickling allowed: config.compose._copy, of bytes the process pickled itself (planning's
+# copies of configs, never written anywhere), and only there.
+PLANNING_COPY = ("compose.py", "return pickle.loads(pickled)")
+
+
 def test_the_package_has_no_unsafe_loader_at_all():
     """A source scan, so a new reader cannot quietly load pickles or run YAML tags (`exec("")`, a
     constant that runs nothing, is app.guarded's reset of CPython's Ctrl-C flag)."""
     unsafe = re.compile(r"\bpickle\.loads?\(|read_pickle|yaml\.(unsafe_|full_)?load\(|allow_pickle=True"
                         r"|torch\.load|joblib\.load|\beval\(|\bexec\((?!\"\"\))")
+    allowed = 0
     for src in Path(museum_lab.__file__).parent.rglob("*.py"):  # every layer, not just the top
+        for line in src.read_text().splitlines():
+            if (src.name, line.strip()) == PLANNING_COPY:
+                allowed += 1
+                continue
+            assert not unsafe.search(line), f"{src.name}: {unsafe.search(line).group()}"
         text = src.read_text()
-        assert not unsafe.search(text), f"{src.name}: {unsafe.search(text).group()}"
         for call in re.findall(r"np\.load\(.*", text):  # one call per line
             assert "allow_pickle=False" in call, f"{src.name}: {call}"
+    assert allowed == 1
 
 
 def test_collecting_writes_nothing_in_outputs_or_the_working_directory(tmp_path, monkeypatch):
