@@ -95,6 +95,7 @@ def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
 def sweep_jobs(master: DictConfig) -> List[SweepJob]:
     """Every job of a basic sweep, composed and validated; a ConfigError names the failing job."""
     sweep = compose.Sweep(master)
+    sweep.prepare()
     out = []
     with compose.session():
         for overrides in sweep.jobs:

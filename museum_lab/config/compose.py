@@ -5,9 +5,12 @@ private sweep expansion, override application and config repository are used her
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import pickle
+import signal
+import threading
 from pathlib import Path
-from typing import Dict, Iterator, List, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -52,7 +55,9 @@ def reading_once() -> Iterator[None]:
 
 def _copy(pickled: bytes):
     """A copy of a config kept pickled (`pickle.dumps`): a deep copy, metadata and flags included
-    (OmegaConf's own pickling), at a fifth of `copy.deepcopy`'s cost, most of a sweep's planning."""
+    (OmegaConf's own pickling), at a fifth of `copy.deepcopy`'s cost, most of a sweep's planning.
+    Only of bytes this process pickled itself, or its forked helper (`Sweep.prepare`): never of
+    anything read from a file (the one unpickling the package does, tested)."""
     return pickle.loads(pickled)
 
 
@@ -146,6 +151,70 @@ class Sweep:
         self.master = master
         self.jobs = sweep_job_overrides(master)
         self._composed: Dict[Tuple[str, ...], bytes] = {}  # pickled (`_copy`)
+        self._parsed: Dict[Tuple[str, ...], tuple] = {}
+
+    def prepare(self) -> None:
+        """Compose the sweep's group combinations before its jobs are asked for, every other one in
+        a forked copy of this process, on the core planning leaves idle: composing them is most of
+        the time before a sweep's first job can start. Only in a process of one thread: a fork
+        copies no other thread, and a lock one of them held would stay locked in the copy. A
+        combination that fails to compose is left to `config`, which raises its error in job order."""
+        if self.master.hydra.searchpath or threading.active_count() > 1:
+            return
+        with session():
+            todo = [c for c in dict.fromkeys(self._split(job)[2] for job in self.jobs) if c not in self._composed]
+            if len(todo) < 2:
+                return
+            theirs = todo[1::2]
+            context = multiprocessing.get_context("fork")
+            receive, send = context.Pipe(duplex=False)
+
+            def compose_theirs() -> None:
+                send.send([self._kept(c) for c in theirs])
+
+            helper = context.Process(target=compose_theirs, daemon=True)
+            # Started with SIGINT blocked, which it inherits for good: a Ctrl-C is this process's to
+            # report (the helper would print a traceback). Here it is delivered once the block ends.
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                helper.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            send.close()  # the helper's end only: its death is then an EOFError here
+            try:
+                ours = [(c, self._kept(c)) for c in todo[0::2]]
+                try:
+                    ours += zip(theirs, receive.recv())
+                except EOFError:  # the helper died: `config` composes its half
+                    pass
+            finally:
+                helper.terminate()
+                helper.join()
+                receive.close()
+            self._composed.update((c, kept) for c, kept in ours if kept is not None)
+
+    def _split(self, job: Sequence[str]) -> tuple:
+        """The job's overrides parsed, which of them choose a config group, and those choices."""
+        from hydra.core.global_hydra import GlobalHydra
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        if tuple(job) not in self._parsed:
+            repository = GlobalHydra.instance().config_loader().repository
+            parsed = OverridesParser.create().parse_overrides(list(job))
+            # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
+            group = [repository.group_exists(o.key_or_group) and not isinstance(o.value(), dict) for o in parsed]
+            self._parsed[tuple(job)] = parsed, group, tuple(o.input_line for o, g in zip(parsed, group) if g)
+        return self._parsed[tuple(job)]
+
+    def _kept(self, choices: Tuple[str, ...]) -> Optional[bytes]:
+        """The combination composed and pickled (`_copy`), None if it fails to compose."""
+        from hydra.core.global_hydra import GlobalHydra
+
+        try:
+            cfg = GlobalHydra.instance().config_loader().load_sweep_config(self.master, list(choices))
+        except Exception:
+            return None
+        return pickle.dumps(cfg, pickle.HIGHEST_PROTOCOL)
 
     def config(self, job: Sequence[str]) -> DictConfig:
         from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
@@ -156,18 +225,13 @@ class Sweep:
             loader = GlobalHydra.instance().config_loader()
             if self.master.hydra.searchpath:  # groups may come from there: only a full compose sees them
                 return loader.load_sweep_config(self.master, list(job))
-            parser = OverridesParser.create()
-            parsed = parser.parse_overrides(list(job))
-            # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
-            group = [loader.repository.group_exists(o.key_or_group) and not isinstance(o.value(), dict)
-                     for o in parsed]
-            choices = tuple(o.input_line for o, g in zip(parsed, group) if g)
+            parsed, group, choices = self._split(job)
             if choices not in self._composed:
                 self._composed[choices] = pickle.dumps(loader.load_sweep_config(self.master, list(choices)),
                                                        pickle.HIGHEST_PROTOCOL)
             cfg = _copy(self._composed[choices])
             ConfigLoaderImpl._apply_overrides_to_config([o for o, g in zip(parsed, group) if not g], cfg)
-            every = parser.parse_overrides([*self.master.hydra.overrides.hydra, *job])
+            every = OverridesParser.create().parse_overrides([*self.master.hydra.overrides.hydra, *job])
             task = [o for o in every if not o.is_hydra_override()]
             cfg.hydra.overrides.hydra = [o.input_line for o in every if o.is_hydra_override()]
             cfg.hydra.overrides.task = [o.input_line for o in task]

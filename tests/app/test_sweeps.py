@@ -8,6 +8,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +61,45 @@ def composed_alike(overrides) -> None:
         expected = [OmegaConf.to_yaml(loader.load_sweep_config(master, job)) for job in compose.sweep_job_overrides(master)]
     with compose.reading_once():
         sweep = compose.Sweep(compose.multirun_config(overrides))
+        sweep.prepare()  # half the group combinations composed in a forked copy of this process
         assert len(sweep.jobs) > 1
         assert [OmegaConf.to_yaml(sweep.config(job)) for job in sweep.jobs] == expected
+
+
+def test_a_sweep_prepared_composes_every_other_group_combination_in_a_second_process(tmp_path, monkeypatch):
+    import threading
+
+    composed_by = tmp_path / "pids"
+    kept = compose.Sweep._kept
+
+    def recording(self, choices):
+        with open(composed_by, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        return kept(self, choices)
+
+    monkeypatch.setattr(compose.Sweep, "_kept", recording)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # whatever else this test process runs
+    with compose.reading_once():
+        sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms", "seed=1,2"]))
+        sweep.prepare()
+        assert len(sweep._composed) == 4  # a combination per tracker, each shared by two jobs
+    pids = composed_by.read_text().split()
+    assert sorted(pids.count(p) for p in set(pids)) == [2, 2] and str(os.getpid()) in pids
+
+
+def test_a_group_combination_that_fails_to_compose_fails_its_job_as_unprepared(monkeypatch):
+    import threading
+
+    from hydra.errors import HydraException
+
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    with compose.reading_once():
+        sweep = compose.Sweep(compose.multirun_config(["tracker=pure,nosuch,weighted"]))
+        sweep.prepare()
+        assert set(sweep._composed) == {("tracker=pure",), ("tracker=weighted",)}  # the second process's failed
+        assert sweep.config(["tracker=weighted"]).tracker.name == "weighted"
+        with pytest.raises(HydraException, match="nosuch"):
+            sweep.config(["tracker=nosuch"])
 
 
 @pytest.mark.parametrize("case", list(SWEEPS))
@@ -632,3 +670,31 @@ def test_the_fork_server_is_started_before_composing_unless_the_sweep_last_found
     started.clear()
     monkeypatch.setattr(app.plans, "recall", lambda *a: None)  # stale, as after an edit of the code or conf/
     assert app.sweeps_main(sweep) == 0 and not started  # and every job complete: most likely nothing runs
+
+
+def test_a_ctrl_c_while_a_sweep_is_prepared_ends_the_second_process_too(monkeypatch, capfd):
+    import multiprocessing
+    import threading
+
+    parent = os.getpid()
+
+    def interrupted_here_slow_there(self, choices):
+        if os.getpid() == parent:
+            time.sleep(0.5)  # the helper ignores SIGINT by now
+            # Ctrl-C: the terminal signals them all; the helper first, to give it time to complain
+            for process in multiprocessing.active_children():
+                os.kill(process.pid, signal.SIGINT)
+            time.sleep(0.5)
+            os.kill(parent, signal.SIGINT)
+            time.sleep(5)
+        time.sleep(60)
+
+    monkeypatch.setattr(compose.Sweep, "_kept", interrupted_here_slow_there)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    with compose.reading_once():
+        sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms"]))
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            sweep.prepare()
+    assert time.monotonic() - t0 < 5 and multiprocessing.active_children() == []
+    assert "Traceback" not in capfd.readouterr().err  # the helper said nothing
