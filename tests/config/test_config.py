@@ -121,8 +121,7 @@ def _nodes(cfg, path="") -> list:
     meta = cfg._metadata
     out = [(path, type(cfg).__name__, meta.ref_type, meta.object_type if isinstance(cfg, Container) else None,
             getattr(meta, "key_type", None), getattr(meta, "element_type", None), meta.optional,
-            dict(meta.flags or {}), cfg._is_missing() or cfg._is_none() or cfg._value() if not
-            isinstance(cfg, Container) else None)]
+            dict(meta.flags or {}), None if isinstance(cfg, Container) else cfg._value())]
     if isinstance(cfg, Container) and not cfg._is_none() and not cfg._is_missing():
         keys = cfg.keys() if hasattr(cfg, "keys") else range(len(cfg))
         for k in keys:
