@@ -53,8 +53,13 @@ def reading_once() -> Iterator[None]:
         yield
 
 
+def _keep(cfg) -> bytes:
+    """`cfg` pickled, for `_copy`."""
+    return pickle.dumps(cfg, pickle.HIGHEST_PROTOCOL)
+
+
 def _copy(pickled: bytes):
-    """A copy of a config kept pickled (`pickle.dumps`): a deep copy, metadata and flags included
+    """A copy of a config kept pickled (`_keep`): a deep copy, metadata and flags included
     (OmegaConf's own pickling), at a fifth of `copy.deepcopy`'s cost, most of a sweep's planning.
     Only of bytes this process pickled itself, or its forked helper (`Sweep.prepare`): never of
     anything read from a file (the one unpickling the package does, tested)."""
@@ -85,7 +90,7 @@ class _ReadOnce:
     def load_config(self, config_path: str):
         key = (tuple((s.provider, s.path) for s in self._repository.get_sources()), config_path)
         if key not in self._loaded:
-            self._loaded[key] = pickle.dumps(self._repository.load_config(config_path), pickle.HIGHEST_PROTOCOL)
+            self._loaded[key] = _keep(self._repository.load_config(config_path))
         return _copy(self._loaded[key])
 
 
@@ -150,7 +155,7 @@ class Sweep:
     def __init__(self, master: DictConfig) -> None:
         self.master = master
         self.jobs = sweep_job_overrides(master)
-        self._composed: Dict[Tuple[str, ...], bytes] = {}  # pickled (`_copy`)
+        self._composed: Dict[Tuple[str, ...], bytes] = {}  # kept (`_keep`)
         self._parsed: Dict[Tuple[str, ...], tuple] = {}
 
     def prepare(self) -> None:
@@ -206,15 +211,18 @@ class Sweep:
             self._parsed[tuple(job)] = parsed, group, tuple(o.input_line for o, g in zip(parsed, group) if g)
         return self._parsed[tuple(job)]
 
-    def _kept(self, choices: Tuple[str, ...]) -> Optional[bytes]:
-        """The combination composed and pickled (`_copy`), None if it fails to compose."""
+    def _compose(self, choices: Tuple[str, ...]) -> bytes:
+        """The combination of group choices composed as the launcher composes it, kept (`_keep`)."""
         from hydra.core.global_hydra import GlobalHydra
 
+        return _keep(GlobalHydra.instance().config_loader().load_sweep_config(self.master, list(choices)))
+
+    def _kept(self, choices: Tuple[str, ...]) -> Optional[bytes]:
+        """`_compose`, or None if the combination fails to compose."""
         try:
-            cfg = GlobalHydra.instance().config_loader().load_sweep_config(self.master, list(choices))
+            return self._compose(choices)
         except Exception:
             return None
-        return pickle.dumps(cfg, pickle.HIGHEST_PROTOCOL)
 
     def config(self, job: Sequence[str]) -> DictConfig:
         from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
@@ -227,8 +235,7 @@ class Sweep:
                 return loader.load_sweep_config(self.master, list(job))
             parsed, group, choices = self._split(job)
             if choices not in self._composed:
-                self._composed[choices] = pickle.dumps(loader.load_sweep_config(self.master, list(choices)),
-                                                       pickle.HIGHEST_PROTOCOL)
+                self._composed[choices] = self._compose(choices)
             cfg = _copy(self._composed[choices])
             ConfigLoaderImpl._apply_overrides_to_config([o for o, g in zip(parsed, group) if not g], cfg)
             every = OverridesParser.create().parse_overrides([*self.master.hydra.overrides.hydra, *job])

@@ -236,7 +236,7 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
     samples = []
     for k in np.linspace(0, n - 1, min(n, 8)).astype(int):
         scene.update(k)
-        samples.append(scene.rgb().copy())
+        samples.append(scene.rgb())  # a frame of its own, not a view of the canvas
     h, w = samples[0].shape[:2]
     palette = Image.fromarray(np.concatenate(samples + [_swatch(w)])).quantize(
         colors=255, method=Image.Quantize.MEDIANCUT)
