@@ -34,7 +34,7 @@ from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.schema import MuseumConfig
 from .config.validate import ConfigError, check_launcher, to_schema, without_hydra
-from .jobs import batch, plans, records, run, tree
+from .jobs import batch, forking, plans, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
 
@@ -355,11 +355,13 @@ def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
 
 
 def _prestart(overrides: Sequence[str]) -> None:
-    """Start the pool's fork server while this sweep is composed, unless it last composed to jobs
-    that are all complete (say, after a code edit: most likely nothing runs). A fork server not
-    needed after all is stopped (`batch.stop_server`)."""
+    """Have the pool's fork server start while this sweep is composed (`python -m museum_lab`
+    starts it before its imports), unless the sweep last composed to jobs that are all complete
+    (say, after a code edit: most likely nothing runs): then none runs meanwhile."""
     if _complete_jobs(plans.last(overrides, OUTPUTS_DIR)) is None:
-        batch.prestart()
+        forking.prestart()
+    else:
+        forking.stop_server()
 
 
 def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
@@ -463,7 +465,7 @@ def cli() -> None:
             _prestart(overrides)
             plan = _pool_plan(overrides)
         if plan is None:
-            batch.stop_server()
+            forking.stop_server()
             main()
             return None
         return run_sweeps([plan])

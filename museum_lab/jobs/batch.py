@@ -11,8 +11,8 @@ are all complete starts none.
 
 The workers are forked from a fork server (multiprocessing's forkserver) that has the kernel
 loaded from the numba cache (`jobs/server.py`): one interpreter start, import and cache load
-(~1 s of CPU) for all of them, not one each, and `prestart` starts it while the command still
-composes its sweep, on the core that composing leaves free.
+(~1 s of CPU) for all of them, not one each, and `forking.prestart` starts it while the command
+still starts and composes its sweep, on the core that doing so leaves free.
 """
 
 from __future__ import annotations
@@ -21,18 +21,16 @@ import concurrent.futures
 import contextlib
 import ctypes
 import datetime
-import multiprocessing
 import os
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Sequence
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
 
 from ..config.schema import MuseumConfig
-from . import records, run
+from . import forking, records, run
 
 PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
 COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by the command line, inherited by the launcher's worker processes
@@ -147,75 +145,13 @@ def pieces(episodes: int, workers: int) -> List[int]:
     return [episodes // n + (k < episodes % n) for k in range(n)]
 
 
-@contextlib.contextmanager
-def _ctrl_c_for_this_process_only() -> Iterator[None]:
-    """SIGINT blocked while workers may be started (in `submit`): they inherit the mask, so Ctrl-C
-    on the terminal, which signals the whole process group, interrupts this process alone (one
-    line, then `close` kills the workers) instead of printing a worker's traceback, say from the
-    middle of its imports. A Ctrl-C meanwhile is delivered once the block ends."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    # Started before the block: the fork server's start launches the resource tracker, and
-    # multiprocessing's (Python 3.11) unblocks SIGINT after launching it, which left this process
-    # and every later worker open to it.
-    from multiprocessing import resource_tracker
-
-    resource_tracker.ensure_running()
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-
-
 def _compile_first() -> None:
     """With no compiled kernel in the cache, compile it here before any worker starts (two
     processes, each compiling its half once: engine/warm.py) instead of in every worker at once."""
-    if not _compiled():
+    if not forking.compiled():
         from ..engine.warm import warm
 
         warm()
-
-
-def _compiled() -> bool:
-    from ..engine.cachedir import cache_dir, compiled
-
-    return compiled(cache_dir())
-
-
-def _server():
-    """Start the fork server unless it runs (it imports `jobs/server.py` first): the workers' start
-    method, and the server's pid. (Python 3.11 has no public call for the pid, nor for
-    `stop_server`'s `_stop`, the one multiprocessing's own tests use.)"""
-    from multiprocessing import forkserver
-
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([f"{__package__}.server"])
-    forkserver.ensure_running()
-    return context, forkserver._forkserver._forkserver_pid
-
-
-def prestart() -> None:
-    """Start the fork server now, if the kernel is compiled (else the first submit compiles it
-    first, then starts the server): call it once a sweep will probably run a job, before composing
-    it. `stop_server` ends it; `Pool.close` does."""
-    if _compiled():
-        with _ctrl_c_for_this_process_only():
-            _server()
-
-
-def stop_server() -> None:
-    """End the fork server, if one runs, at once (it may still be loading the kernel). The next
-    pool in this process (tests, a notebook) starts a new one, with the code and environment of
-    then."""
-    from multiprocessing import forkserver
-
-    server = forkserver._forkserver
-    if server._forkserver_pid is not None:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(server._forkserver_pid, signal.SIGKILL)
-        server._stop()
 
 
 class Pool:
@@ -248,7 +184,7 @@ class Pool:
             running = _Running(job, sweep, lock, len(counts))
             if self._executor is None:
                 _compile_first()
-            with _ctrl_c_for_this_process_only():
+            with forking.ctrl_c_for_this_process_only():
                 if self._executor is not None and self._workers != workers:
                     # Not shut down: that drops its handles on its workers, which `close` kills.
                     self._retired.append(self._executor)
@@ -281,14 +217,14 @@ class Pool:
             for process in list(getattr(executor, "_processes", {}).values()):
                 process.kill()
             executor.shutdown(wait=True, cancel_futures=True)
-        stop_server()
+        forking.stop_server()
 
     @staticmethod
     def _pool(workers: int):
         # Its workers die with the fork server, and the server with this process, however it ends
         # (stop_with_the_command; the server's own call is in jobs/server.py). Named, not found
         # in the worker: a server killed just after a fork would leave it orphaned, and working.
-        context, server = _server()
+        context, server = forking.server()
         return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=stop_with_the_command,
                                                       initargs=(server,))
 

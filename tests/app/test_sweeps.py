@@ -8,6 +8,7 @@ import re
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -554,9 +555,9 @@ def test_the_pools_workers_leave_ctrl_c_to_the_command():
     """Ctrl-C signals the whole process group: the workers start with SIGINT blocked (the command
     stops them), so none prints a traceback from the middle of its start-up, and the command
     itself holds it back until they are started, then takes it."""
-    from museum_lab.jobs import batch
+    from museum_lab.jobs import batch, forking
 
-    with batch._ctrl_c_for_this_process_only():
+    with forking.ctrl_c_for_this_process_only():
         executor = batch.Pool._pool(2)
         seen = [executor.submit(_sigint_blocked) for _ in range(4)]
         blocked_meanwhile = _sigint_blocked()  # no worker start may lift it (multiprocessing's tracker did)
@@ -565,7 +566,7 @@ def test_the_pools_workers_leave_ctrl_c_to_the_command():
         assert [f.result(timeout=60) for f in seen] == [True] * 4
     finally:
         executor.shutdown(wait=True)
-        batch.stop_server()
+        forking.stop_server()
 
 
 def _as_forked() -> tuple:
@@ -594,9 +595,9 @@ def test_the_pools_workers_are_forked_with_the_kernel_loaded_and_end_with_the_po
     before any job is composed (`prestart`); closing the pool ends the workers and the server."""
     from multiprocessing import forkserver
 
-    from museum_lab.jobs import batch
+    from museum_lab.jobs import batch, forking
 
-    batch.prestart()
+    forking.prestart()
     server = forkserver._forkserver._forkserver_pid
     assert server is not None and _alive(server)
     pool = batch.Pool()
@@ -610,6 +611,78 @@ def test_the_pools_workers_are_forked_with_the_kernel_loaded_and_end_with_the_po
     assert all(loaded and imported and death == signal.SIGKILL for _, _, loaded, imported, death in results)
     assert forkserver._forkserver._forkserver_pid is None
     assert not any(_alive(pid) for pid in {server, *(pid for pid, *_ in results)})
+
+
+def _blas_as_forked() -> tuple:
+    """(whether scipy.linalg was imported before this call, numba's answer to its BLAS probe, a
+    dot product numba compiles here)."""
+    import numba
+    import numba.np.arraymath
+
+    before = "scipy.linalg" in sys.modules
+    dot = numba.njit(lambda a: np.dot(a, a))
+    return before, numba.np.arraymath._HAVE_BLAS, float(dot(np.arange(3.0)))
+
+
+def test_the_fork_server_loads_the_kernel_without_numbas_blas_probe_and_its_workers_compile_as_anywhere():
+    """The probe imports scipy.linalg (~0.5 s of the server's start), which the kernel never needs;
+    a worker still has numba's own answer to it and compiles BLAS calls (a plug-in's)."""
+    import numba.np.arraymath
+
+    from museum_lab.jobs import batch, forking
+
+    forking.prestart()
+    pool = batch.Pool()
+    pool._executor = batch.Pool._pool(1)
+    try:
+        before, have_blas, dot = pool._executor.submit(_blas_as_forked).result(timeout=120)
+    finally:
+        pool.close()
+    assert not before
+    assert have_blas is numba.np.arraymath._HAVE_BLAS is True  # this process's numba probed for real
+    assert dot == 5.0
+
+
+def test_a_sweep_command_line_starts_the_fork_server_before_its_imports():
+    """`python -m museum_lab ... -m` starts it before importing Hydra, OmegaConf, numpy or the app
+    (~0.5 s), on the core they leave idle; any other command line does not."""
+    probe = textwrap.dedent("""
+        import runpy, sys
+        from museum_lab.jobs import forking
+        seen = []
+        forking.prestart = lambda: seen.append([m for m in ("hydra", "omegaconf", "numpy", "museum_lab.app")
+                                                if m in sys.modules])
+        sys.argv = ["museum_lab", *sys.argv[1:]]
+        try:
+            runpy.run_module("museum_lab", run_name="__main__", alter_sys=True)
+        except SystemExit:
+            pass
+        print("prestarted:", seen)
+        """)
+
+    def prestarted(*args: str) -> str:
+        done = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=120)
+        return done.stdout.splitlines()[-1]
+
+    assert prestarted("--help", "-m") == "prestarted: [[]]"
+    assert prestarted("--help") == "prestarted: []"
+
+
+def test_a_fork_server_started_early_is_stopped_when_the_sweep_last_found_every_job_complete(
+        tmp_path, monkeypatch, InlineExecutor):
+    from multiprocessing import forkserver
+
+    from museum_lab import app
+    from museum_lab.jobs import batch, forking
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda n: InlineExecutor()))
+    sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=200", "tracker.good_range=0.3,0.4"]
+    assert app.sweeps_main(sweep) == 0
+    forking.prestart()
+    assert forkserver._forkserver._forkserver_pid is not None
+    app._prestart(sweep)
+    assert forkserver._forkserver._forkserver_pid is None
 
 
 def test_a_worker_whose_fork_server_died_before_its_start_ends_at_once():
@@ -653,12 +726,12 @@ def test_a_sweep_asking_for_another_number_of_workers_gets_its_own_and_the_last_
 def test_the_fork_server_is_started_before_composing_unless_the_sweep_last_found_every_job_complete(
         tmp_path, monkeypatch, capsys, InlineExecutor):
     from museum_lab import app
-    from museum_lab.jobs import batch
+    from museum_lab.jobs import batch, forking
 
     monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda n: InlineExecutor()))
     started = []
-    monkeypatch.setattr(batch, "prestart", lambda: started.append(True))
+    monkeypatch.setattr(forking, "prestart", lambda: started.append(True))
     sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=200", "tracker.good_range=0.3,0.4"]
 
     assert app.sweeps_main(sweep) == 0 and started  # nothing remembered: it will run
