@@ -10,5 +10,6 @@ if __name__ == "__main__":
 
         prestart()
     from museum_lab.app import cli
+    from museum_lab.exiting import end_process
 
-    cli()
+    end_process(cli())

@@ -454,9 +454,10 @@ def guarded(command: Callable[[], Optional[int]], exiting: bool = False) -> int:
             signal.signal(signal.SIGINT, handler)
 
 
-def cli() -> None:
-    """`python -m museum_lab`: a plain basic sweep on the default launcher runs on the pool, all
-    else (single runs, other launchers and sweepers, --cfg, --help, errors) is Hydra's app."""
+def cli() -> int:
+    """`python -m museum_lab`, its exit code: a plain basic sweep on the default launcher runs on
+    the pool, all else (single runs, other launchers and sweepers, --cfg, --help, errors) is
+    Hydra's app."""
 
     def command() -> Optional[int]:
         overrides = _multirun_overrides(sys.argv[1:])
@@ -470,7 +471,7 @@ def cli() -> None:
             return None
         return run_sweeps([plan])
 
-    sys.exit(guarded(command, exiting=True))
+    return guarded(command, exiting=True)
 
 
 def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False) -> int:

@@ -8,7 +8,6 @@ instead of after them. The outputs root is $MUSEUM_LAB_OUTPUTS or <repo>/outputs
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Optional, Sequence
 
 
@@ -34,4 +33,6 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(exiting=True))
+    from museum_lab.exiting import end_process
+
+    end_process(main(exiting=True))

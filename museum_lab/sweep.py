@@ -5,5 +5,6 @@ import sys
 
 if __name__ == "__main__":  # the import here: each pool worker runs this module again (as __mp_main__)
     from museum_lab.app import sweeps_main
+    from museum_lab.exiting import end_process
 
-    sys.exit(sweeps_main(sys.argv[1:], exiting=True))
+    end_process(sweeps_main(sys.argv[1:], exiting=True))
