@@ -26,12 +26,14 @@ def session() -> Iterator[None]:
     """Hydra's compose API, initialised on conf/ unless a running app (or an enclosing session)
     already did; initialising costs ~0.05 s, so a caller composing many configs holds one."""
     from hydra import initialize_config_dir
+    from hydra.core.config_store import ConfigStore
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
         yield
         return
-    register()
+    if "museum_schema.yaml" not in ConfigStore.instance().repo:  # the app registers it as it loads (~0.04 s)
+        register()
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3", job_name="museum_lab"):
         yield
 

@@ -12,7 +12,6 @@ import numpy as np
 
 from ..config import compose
 from ..config.schema import Memory, MuseumConfig
-from ..engine import kernel
 from ..jobs import records
 from ..model.params import episode_seed, pack
 
@@ -41,6 +40,8 @@ def default_every(c: MuseumConfig) -> int:
 
 def simulate(c: MuseumConfig, every: Optional[int] = None) -> Trajectory:
     """Run the first episode of `c` (index episode_offset) recording every `every` steps."""
+    from ..engine import kernel  # here: the figures' process imports this module, and needs no numba
+
     every = every or default_every(c)
     c = replace(c, metrics=replace(c.metrics, trajectory_every=every))
     out = kernel.run_episode(pack(c), episode_seed(c.seed, c.episode_offset))

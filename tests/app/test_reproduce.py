@@ -110,3 +110,13 @@ def test_its_module_and_the_sweeps_import_no_library_when_run_again_in_a_pool_wo
                                f"print([m for m in {heavy!r} if m in sys.modules])"],
         capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr
+
+
+def test_the_figures_libraries_leave_numba_to_the_process_that_re_runs_an_episode():
+    """The command imports the figures' libraries while its workers run; numba (~0.5 s) is only
+    for the pictures' process that re-runs an episode at a finer sampling."""
+    done = subprocess.run(
+        [sys.executable, "-c", "import sys; from museum_lab.report import commands; commands.load_figure_libraries(); "
+                               "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel') if m in sys.modules])"],
+        capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr
