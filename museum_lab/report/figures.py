@@ -17,9 +17,9 @@ import multiprocessing
 import os
 import shutil
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
-from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tuple
+from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tuple, Union
 
 import pandas as pd
 
@@ -152,26 +152,27 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     from . import pictures as pics
 
     scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
-    # The animation and the other pictures need none of the tables: two more processes (forked,
-    # so they start with this one's imports and theme) draw them meanwhile. The animation's is not
-    # split in two: the tables take longest, and a fourth process would take CPU from them.
-    # Leaving the block waits for them, so nothing writes into the folder after build() has moved
-    # or removed it.
+    # The animation, the other pictures and the plots need nothing this process makes after the
+    # tables: three more processes (forked, so they start with this one's imports and theme) draw
+    # them meanwhile, the plots as their tables are made. The animation's is not split in two: a
+    # fifth process would take CPU from the rest. Leaving the block waits for them, so nothing
+    # writes into the folder after build() has moved or removed it.
     animated = pics.animated_job(outputs, scale)
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+    with ProcessPoolExecutor(3, mp_context=multiprocessing.get_context("fork")) as pool:
         pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated),
                           pool.submit(pics.make_animation, animated, out, False)]
-        res = _tables_and_plots(outputs, out, episodes, steps)
+        res = _tables_and_plots(outputs, out, episodes, steps, pool)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res
 
 
-def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]
-                      ) -> Dict[str, object]:
+def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
+                      pool: Optional[ProcessPoolExecutor] = None) -> Dict[str, object]:
+    """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md."""
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
-    written: List[Path] = []
+    written: List[Union[List[Path], Future]] = []  # in the order of the files, a plot's as it is drawn
     for f in FIGURES:
         sel, t = _selected(agg, f, episodes, steps)
         sels[f.key], tables[f.key] = sel, t
@@ -183,15 +184,17 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
                 old.unlink(missing_ok=True)  # never leave an older run's figure looking current
         else:
             t.to_csv(stem.with_suffix(".csv"), index=False)
-            written += [stem.with_suffix(".csv"), *f.plot(t, sel, stem)]
+            plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
+            written += [[stem.with_suffix(".csv")], plot]
         if diffs is not None:
             diffs.to_csv(diffs_csv, index=False)
-            written.append(diffs_csv)
+            written.append([diffs_csv])
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
-        written.append(stem.with_suffix(".md"))
+        written.append([stem.with_suffix(".md")])
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
-    written.append(claims_md)
-    return {"tables": tables, "selections": sels, "verdicts": verdicts, "written": written,
+    written.append([claims_md])
+    return {"tables": tables, "selections": sels, "verdicts": verdicts,
+            "written": [p for part in written for p in (part.result() if isinstance(part, Future) else part)],
             "skipped": agg.skipped}
 
 

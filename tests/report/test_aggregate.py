@@ -4,9 +4,11 @@ module, written to a tmp outputs root by the sweep command's own code (in this p
 from __future__ import annotations
 
 import errno
+import functools
 import itertools
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -23,6 +25,7 @@ from museum_lab.report import aggregate, commands, figures
 from museum_lab.report.stats import lincomb
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
+FIGURES = list(figures.FIGURES)
 EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange", "museum"]
 EPISODES, STEPS = 2, 300
 
@@ -211,6 +214,30 @@ def test_strip_plots_are_the_same_files_on_every_build(tiny, tmp_path):
     np.random.seed(12345)  # what else the process draws must not move the episodes' dots
     figures.build(out, EPISODES, STEPS, pictures=False)
     assert [f.read_bytes() for f in files] == first
+
+
+def _drawn_in(plot, pids: Path, *args):
+    with open(pids, "a") as f:
+        f.write(f"{os.getpid()}\n")
+    return plot(*args)
+
+
+def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(tiny, tmp_path, monkeypatch):
+    """With the pictures, the figures' plots are drawn by the pictures' processes as their tables
+    are made (the tables' process is the figures stage's longest); the files are the ones this
+    process draws without them."""
+    pids = {"apart": tmp_path / "apart.pids", "here": tmp_path / "here.pids"}
+    drawn = {}
+    for where, pictures in (("apart", True), ("here", False)):
+        monkeypatch.setattr(figures, "FIGURES", [f._replace(plot=functools.partial(_drawn_in, f.plot, pids[where]))
+                                                 for f in FIGURES])
+        out = copy_experiments(tiny, tmp_path / where, *EXPERIMENTS)
+        figures.build(out, EPISODES, STEPS, pictures=pictures)
+        drawn[where] = {p.name: p.read_bytes() for p in (out / aggregate.FIGURES_DIR).glob("fig*.p*")}
+    apart, here = ([int(pid) for pid in pids[w].read_text().split()] for w in ("apart", "here"))
+    assert len(apart) == len(here) == 4 and os.getpid() not in apart and set(here) == {os.getpid()}
+    assert sorted(drawn["apart"]) == sorted(f"fig{i}.{e}" for i in (3, 4, 5, 6) for e in ("png", "pdf"))
+    assert drawn["apart"] == drawn["here"]
 
 
 def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tiny, tmp_path):
