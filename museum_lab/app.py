@@ -372,10 +372,11 @@ def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     _start(_sweep_job(job, cfg), num)
 
 
-def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] = None) -> int:
+def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] = None,
+               keep_server: bool = False) -> int:
     """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
-    submitted, and the next is planned while they run (`meanwhile`: see `batch.Pool.wait`).
-    Exit code: 1 if a job failed."""
+    submitted, and the next is planned while they run (`meanwhile`: see `batch.Pool.wait`;
+    `keep_server`: see `batch.Pool.close`). Exit code: 1 if a job failed."""
     pool = batch.Pool()
     handlers = logging.getLogger().handlers[:]
     try:
@@ -383,7 +384,7 @@ def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] =
             pool.add(plan.name, plan.jobs, plan.n_jobs)
         return 0 if pool.wait(meanwhile) else 1
     finally:
-        pool.close()
+        pool.close(keep_server)
         if logging.getLogger().handlers != handlers:
             _end_job_logging()
 
@@ -474,10 +475,12 @@ def cli() -> int:
     return guarded(command, exiting=True)
 
 
-def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False) -> int:
+def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False,
+                keep_server: bool = False) -> int:
     """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
     sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool
-    (`meanwhile`: see `batch.Pool.wait`; `exiting`: see `guarded`)."""
+    (`meanwhile`: see `batch.Pool.wait`; `exiting`: see `guarded`; `keep_server`: see
+    `batch.Pool.close`)."""
     if any(a.startswith("-") for a in argv):
         _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
@@ -499,4 +502,4 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 plan = _planned(overrides, master)
             yield plan
 
-    return guarded(lambda: run_sweeps(plans(), meanwhile), exiting)
+    return guarded(lambda: run_sweeps(plans(), meanwhile, keep_server), exiting)

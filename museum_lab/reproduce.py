@@ -15,6 +15,7 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     """The command line (`exiting`: its own process, see `app.guarded`)."""
     # Imported here: every pool worker runs this module again (as multiprocessing's __mp_main__)
     from museum_lab.app import guarded, sweeps_main
+    from museum_lab.jobs.forking import stop_server
     from museum_lab.report import commands
 
     ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
@@ -25,11 +26,16 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     overrides = [f"{key}={value}" for key, value in given.items()]
     figure_args = [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
     code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
-                       meanwhile=commands.load_figure_libraries, exiting=exiting)
+                       meanwhile=commands.load_figure_libraries, exiting=exiting,
+                       keep_server=not args.no_pictures)  # the pictures re-run episodes there
     if code:
         return code
     # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
-    return guarded(lambda: commands.figures([*figure_args, *(["--no-pictures"] if args.no_pictures else [])]), exiting)
+    try:
+        return guarded(lambda: commands.figures([*figure_args, *(["--no-pictures"] if args.no_pictures else [])]),
+                       exiting)
+    finally:
+        stop_server()  # the sweeps' (keep_server)
 
 
 if __name__ == "__main__":

@@ -154,6 +154,23 @@ def _compile_first() -> None:
         warm()
 
 
+
+def elsewhere(fn: Callable, *args):
+    """`fn(*args)` in a process forked from the fork server, where the kernel is loaded already:
+    say an episode re-run for a picture, ~0.1 s there against ~1.5 s of numba's import and cache
+    load in a process of its own. A server this starts is stopped again after."""
+    started = not forking.running()
+    with forking.ctrl_c_for_this_process_only():  # the server's children inherit its blocked SIGINT
+        context, server = forking.server()
+    try:
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=context, initializer=stop_with_the_command,
+                                                    initargs=(server,)) as executor:
+            return executor.submit(fn, *args).result()
+    finally:
+        if started:
+            forking.stop_server()
+
+
 class Pool:
     def __init__(self) -> None:
         self._executor = None
@@ -209,15 +226,17 @@ class Pool:
                 self._collect(self._futures.pop(future), future)
         return not self.failed
 
-    def close(self) -> None:
-        """Stop the workers, if any started, and the fork server. They are killed: ending them
-        gracefully takes ~0.5 s (numba's teardown), and they hold nothing that a kill could lose."""
+    def close(self, keep_server: bool = False) -> None:
+        """Stop the workers, if any started, and the fork server unless `keep_server` (for what
+        this process does next: `elsewhere`). They are killed: ending them gracefully takes ~0.5 s
+        (numba's teardown), and they hold nothing that a kill could lose."""
         for executor in filter(None, [*self._retired, self._executor]):
             # Python 3.11 has no public call to kill an executor's workers (3.14: terminate_workers).
             for process in list(getattr(executor, "_processes", {}).values()):
                 process.kill()
             executor.shutdown(wait=True, cancel_futures=True)
-        forking.stop_server()
+        if not keep_server:
+            forking.stop_server()
 
     @staticmethod
     def _pool(workers: int):

@@ -41,6 +41,13 @@ def compiled() -> bool:
     return in_cache(cache_dir())
 
 
+def running() -> bool:
+    """A fork server was started by this process and has not been stopped (it may have died)."""
+    from multiprocessing import forkserver
+
+    return forkserver._forkserver._forkserver_pid is not None
+
+
 def server():
     """Start the fork server unless it runs (it imports `jobs/server.py` first): the workers' start
     method, and the server's pid. (Python 3.11 has no public call for the pid, nor for

@@ -24,7 +24,7 @@ import time
 import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Dict, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -178,6 +178,12 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[K
             bar.update()
     return Episodes(first, np.array(seeds, dtype=np.uint64), np.stack(metrics), np.stack(visits),
                     np.stack(memory), trajectory, time.perf_counter() - t0, time.thread_time() - cpu0)
+
+
+def first_trajectories(configs: Sequence[MuseumConfig]) -> List[Dict[str, np.ndarray]]:
+    """The frames each config's first episode (index episode_offset) records at its
+    metrics.trajectory_every, as `episodes` stores them."""
+    return [episodes(c, c.episode_offset, 1).trajectory for c in configs]
 
 
 def piece(c: MuseumConfig, first: int, count: int, job_dir: Path) -> Episodes:

@@ -158,9 +158,10 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     # fifth process would take CPU from the rest. Leaving the block waits for them, so nothing
     # writes into the folder after build() has moved or removed it.
     animated = pics.animated_job(outputs, scale)
+    runs = pics.episodes(outputs, out, scale, animated)  # first: its threads are gone before the forks
     with ProcessPoolExecutor(3, mp_context=multiprocessing.get_context("fork")) as pool:
-        pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated),
-                          pool.submit(pics.make_animation, animated, out, False)]
+        pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
+                          pool.submit(pics.make_animation, runs.animation, out, False)]
         res = _tables_and_plots(outputs, out, episodes, steps, pool)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
 from matplotlib.collections import LineCollection
@@ -78,14 +78,14 @@ def _paths(ax, tr: trajectory.Trajectory) -> None:
     draw_arena(ax, c)
 
 
-def trajectories(job_dirs: Sequence[Path], path: Path, titles: Optional[Sequence[str]] = None) -> Path:
-    """One panel per job: the last WINDOW_S seconds of its first episode, re-run at fine sampling."""
-    fig = Figure(figsize=(3.6 * len(job_dirs), 4.2))
-    axes = np.atleast_1d(fig.subplots(1, len(job_dirs)))
-    for k, (ax, job_dir) in enumerate(zip(axes, job_dirs)):
-        tr = trajectory.from_job(job_dir, PATH_EVERY)
+def trajectories(runs: Sequence[trajectory.Trajectory], path: Path, titles: Sequence[str]) -> Path:
+    """One panel per run (a job's first episode, sampled every PATH_EVERY steps: `episodes`): its
+    last WINDOW_S seconds."""
+    fig = Figure(figsize=(3.6 * len(runs), 4.2))
+    axes = np.atleast_1d(fig.subplots(1, len(runs)))
+    for ax, tr, title in zip(axes, runs, titles):
         _paths(ax, tr)
-        ax.set_title(titles[k] if titles else Path(job_dir).name, fontsize=9)
+        ax.set_title(title, fontsize=9)
     c: MuseumConfig = tr.config
     handles = [Line2D([], [], color=SEARCH_COLOUR, label="robot searching"),
                Line2D([], [], color=TRACK_COLOUR, label="robot tracking"),
@@ -127,34 +127,48 @@ def animated_job(outputs_dir: Path, select: str = "") -> Optional[Path]:
 ANIMATION_FRAMES, ANIMATION_FPS = 150, 10
 
 
-def make_animation(job_dir: Optional[Path], figures_dir: Path, split: bool = True) -> List[Path]:
-    """The episode animation of `animated_job` (see make_pictures), rendered only when its results
-    changed (it dominates a warm `make figures`); `split` as for `animate.save`. Returns the files
-    written."""
-    gif = Path(figures_dir) / "search_memory_episode.gif"
-    if job_dir is None or not _stale(gif, [job_dir]):
-        return []
-    return animate.save(trajectory.thinned(trajectory.from_job(job_dir), ANIMATION_FRAMES), gif, ANIMATION_FPS,
-                        split=split)
+class Episodes(NamedTuple):
+    """The episodes the pictures draw."""
+    animation: Optional[trajectory.Trajectory]  # None: nothing to animate, or its GIF is up to date
+    paths: List[trajectory.Trajectory]  # one per tracker, in name order
+    titles: List[str]  # the paths' panel titles
 
 
-def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> List[Path]:
-    """The pictures but the animation (see make_pictures); `animated` is `animated_job`. Returns
-    the files written."""
+def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> Episodes:
+    """What the animation (of `animated_job`, only when its results changed: it dominates a warm
+    `make figures`) and the tracking paths (each tracker's fullest run) draw, the episodes to re-run
+    run together where the kernel is loaded (`trajectory.from_jobs`)."""
+    by_tracker = {}
+    for job in tree.complete_jobs(Path(outputs_dir) / "tracking_algorithms", select):  # most work first
+        name = job.config.tracker.name
+        by_tracker.setdefault(name, (job.dir, f"{name}: {_headline(job)}"))
+    paths = [by_tracker[k] for k in sorted(by_tracker)]
+    animate_it = animated is not None and _stale(_gif(figures_dir), [animated])
+    runs = trajectory.from_jobs([(animated, None)] * animate_it + [(job_dir, PATH_EVERY) for job_dir, _ in paths])
+    shown = trajectory.thinned(runs.pop(0), ANIMATION_FRAMES) if animate_it else None
+    return Episodes(shown, runs, [title for _, title in paths])
+
+
+def _gif(figures_dir: Path) -> Path:
+    return Path(figures_dir) / "search_memory_episode.gif"
+
+
+def make_animation(tr: Optional[trajectory.Trajectory], figures_dir: Path, split: bool = True) -> List[Path]:
+    """The episode animation of `episodes`, if any; `split` as for `animate.save`. Returns the
+    files written."""
+    return [] if tr is None else animate.save(tr, _gif(figures_dir), ANIMATION_FPS, split=split)
+
+
+def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path],
+                runs: Episodes) -> List[Path]:
+    """The pictures but the animation (see make_pictures); `animated` is `animated_job`, `runs`
+    its `episodes`. Returns the files written."""
     outputs_dir, figures_dir = Path(outputs_dir), Path(figures_dir)
     written: List[Path] = []
     if animated is not None:
         written.append(memory_vs_visits(animated, figures_dir / "search_memory_memory_vs_visits.png"))
-    jobs = tree.complete_jobs(outputs_dir / "tracking_algorithms", select)
-    by_tracker = {}
-    for job in jobs:  # most work first: keep the fullest run of each tracker
-        name = job.config.tracker.name
-        by_tracker.setdefault(name, (job.dir, f"{name}: {_headline(job)}"))
-    if by_tracker:
-        order = sorted(by_tracker)
-        written.append(trajectories([by_tracker[k][0] for k in order],
-                                    figures_dir / "tracking_algorithms_paths.png",
-                                    [by_tracker[k][1] for k in order]))
+    if runs.paths:
+        written.append(trajectories(runs.paths, figures_dir / "tracking_algorithms_paths.png", runs.titles))
     from . import tune
 
     if tune.trials(outputs_dir / tune.NAME, select):
@@ -168,7 +182,8 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
     highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
     against the good range. Returns the files written."""
     job_dir = animated_job(outputs_dir, select)
-    return make_animation(job_dir, figures_dir) + make_stills(outputs_dir, figures_dir, select, job_dir)
+    runs = episodes(outputs_dir, figures_dir, select, job_dir)
+    return make_animation(runs.animation, figures_dir) + make_stills(outputs_dir, figures_dir, select, job_dir, runs)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:

@@ -6,14 +6,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..config import compose
 from ..config.schema import Memory, MuseumConfig
-from ..jobs import records
-from ..model.params import episode_seed, pack
+from ..jobs import batch, records, run
 
 MAX_FRAMES = 300  # default sampling: about this many frames whatever the episode length
 
@@ -38,14 +37,21 @@ def default_every(c: MuseumConfig) -> int:
     return c.metrics.trajectory_every or max(1, math.ceil(c.steps / MAX_FRAMES))
 
 
+def sampled(c: MuseumConfig, every: Optional[int] = None) -> MuseumConfig:
+    """`c` recording every `every` steps (default: `default_every`)."""
+    return replace(c, metrics=replace(c.metrics, trajectory_every=every or default_every(c)))
+
+
+def _frames(c: MuseumConfig, arrays) -> Trajectory:
+    """The Trajectory of `c`'s first episode from its recorded arrays (as `run.episodes` keeps them)."""
+    return Trajectory(c, c.metrics.trajectory_every, arrays["traj_robots"], arrays["traj_targets"],
+                      arrays["traj_memory"])
+
+
 def simulate(c: MuseumConfig, every: Optional[int] = None) -> Trajectory:
     """Run the first episode of `c` (index episode_offset) recording every `every` steps."""
-    from ..engine import kernel  # here: the figures' process imports this module, and needs no numba
-
-    every = every or default_every(c)
-    c = replace(c, metrics=replace(c.metrics, trajectory_every=every))
-    out = kernel.run_episode(pack(c), episode_seed(c.seed, c.episode_offset))
-    return Trajectory(c, every, out[3], out[4], out[5])
+    c = sampled(c, every)
+    return _frames(c, run.first_trajectories([c])[0])
 
 
 def from_overrides(overrides: Sequence[str], every: Optional[int] = None) -> Trajectory:
@@ -60,13 +66,31 @@ def thinned(tr: Trajectory, max_frames: int) -> Trajectory:
     return replace(tr, every=tr.every * s, robots=tr.robots[::s], targets=tr.targets[::s], memory=tr.memory[::s])
 
 
-def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:
-    """The job's stored trajectory of its first episode, or that episode re-run when it has none
-    (or a different sampling `every` is asked for)."""
-    c = records.read_config(job_dir)
+def _stored(job_dir: Path, c: MuseumConfig, every: Optional[int]) -> Optional[Trajectory]:
+    """The job's stored trajectory of its first episode, if it has one sampled every `every` steps
+    (None: as stored)."""
     stored = c.metrics.trajectory_every
     if stored and every in (None, stored):
         with np.load(Path(job_dir) / records.ARRAYS_FILE, allow_pickle=False) as a:
             if "traj_robots" in a:
-                return Trajectory(c, stored, a["traj_robots"], a["traj_targets"], a["traj_memory"])
-    return simulate(c, every)
+                return _frames(c, a)
+    return None
+
+
+def from_job(job_dir: Path, every: Optional[int] = None) -> Trajectory:
+    """The job's stored trajectory of its first episode, or that episode re-run when it has none
+    (or a different sampling `every` is asked for)."""
+    c = records.read_config(job_dir)
+    return _stored(job_dir, c, every) or simulate(c, every)
+
+
+def from_jobs(asked: Sequence[Tuple[Path, Optional[int]]]) -> List[Trajectory]:
+    """`from_job` of each (job_dir, every), the episodes to re-run run together in one process
+    forked from the jobs' fork server (`batch.elsewhere`), where the kernel is loaded already:
+    this process imports no numba."""
+    configs = [records.read_config(job_dir) for job_dir, _ in asked]
+    found = [_stored(job_dir, c, every) for (job_dir, every), c in zip(asked, configs)]
+    rerun = [sampled(c, every) for (_, every), c, tr in zip(asked, configs, found) if tr is None]
+    frames = iter(batch.elsewhere(run.first_trajectories, rerun) if rerun else [])
+    reruns = iter(rerun)
+    return [tr if tr is not None else _frames(next(reruns), next(frames)) for tr in found]

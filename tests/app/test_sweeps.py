@@ -613,6 +613,38 @@ def test_the_pools_workers_are_forked_with_the_kernel_loaded_and_end_with_the_po
     assert not any(_alive(pid) for pid in {server, *(pid for pid, *_ in results)})
 
 
+
+def _elsewhere_as_forked() -> tuple:
+    return (*_as_forked(), _sigint_blocked())
+
+
+def test_elsewhere_runs_a_call_forked_from_the_server_and_stops_only_a_server_it_started():
+    """`batch.elsewhere` (the pictures' episode re-runs): the call runs in a child of the fork
+    server, with the kernel loaded and Ctrl-C left to the command; a server it had to start is
+    stopped after, one that ran before (the sweeps', kept by `Pool.close(keep_server=True)`) is not."""
+    from multiprocessing import forkserver
+
+    from museum_lab.jobs import batch, forking
+
+    pid, parent, loaded, imported, death, blocked = batch.elsewhere(_elsewhere_as_forked)
+    assert pid != os.getpid() and parent != os.getpid() and not _alive(parent)  # its server, stopped
+    assert loaded and imported and death == signal.SIGKILL and blocked
+    assert forkserver._forkserver._forkserver_pid is None
+
+    forking.prestart()
+    pool = batch.Pool()
+    pool._executor = batch.Pool._pool(1)
+    pool._executor.submit(os.getpid).result(timeout=60)
+    pool.close(keep_server=True)
+    server = forkserver._forkserver._forkserver_pid
+    try:
+        assert server is not None and _alive(server)
+        assert batch.elsewhere(_elsewhere_as_forked)[1] == server
+        assert forkserver._forkserver._forkserver_pid == server and _alive(server)
+    finally:
+        forking.stop_server()
+    assert not _alive(server)
+
 def _blas_as_forked() -> tuple:
     """(whether scipy.linalg was imported before this call, numba's answer to its BLAS probe, a
     dot product numba compiles here)."""

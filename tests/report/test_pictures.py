@@ -66,6 +66,29 @@ def test_a_thinned_trajectory_is_the_episode_sampled_less_often(make_job, tmp_pa
     assert trajectory.thinned(stored, 25) is not stored and trajectory.thinned(stored, 25).every == 20
 
 
+
+def test_from_jobs_reads_stored_trajectories_and_reruns_the_rest_elsewhere(make_job, tmp_path, monkeypatch):
+    """The pictures' episodes (`from_jobs`): each the same frames as `from_job` gives, stored ones
+    read here, the re-runs all in one call of `batch.elsewhere` (where the kernel is loaded)."""
+    from museum_lab.jobs import batch
+
+    stored = make_job(tmp_path, "s", *SEARCH, "metrics.trajectory_every=20")
+    plain = make_job(tmp_path, "r", *SEARCH, "episode_offset=2")
+    calls = []
+    elsewhere = batch.elsewhere
+    monkeypatch.setattr(batch, "elsewhere", lambda fn, *args: calls.append(args) or elsewhere(fn, *args))
+    asked = [(plain, 25), (stored, None), (stored, 50), (plain, None)]
+    got = trajectory.from_jobs(asked)
+    assert [len(configs) for configs, in calls] == [3]  # the stored one is read, not re-run
+    for tr, (job, every) in zip(got, asked):
+        want = trajectory.from_job(job, every)
+        assert tr.every == want.every and tr.config == want.config
+        for name in ("robots", "targets", "memory"):
+            np.testing.assert_array_equal(getattr(tr, name), getattr(want, name))
+    assert [tr.every for tr in got] == [25, 20, 50, 2]  # 500 steps: about 300 frames
+    calls.clear()
+    assert trajectory.from_jobs([(stored, 20)])[0].every == 20 and calls == []
+
 @pytest.fixture(scope="module")
 def tiny_outputs(make_job, tmp_path_factory):
     outputs = tmp_path_factory.mktemp("pictures_outputs")
@@ -81,8 +104,9 @@ def tiny_outputs(make_job, tmp_path_factory):
 
 def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monkeypatch):
     animated = []
-    from_job = trajectory.from_job
-    monkeypatch.setattr(trajectory, "from_job", lambda d, every=None: animated.append(Path(d).name) or from_job(d, every))
+    from_jobs = trajectory.from_jobs
+    monkeypatch.setattr(trajectory, "from_jobs", lambda asked: animated.extend(Path(d).name for d, _ in asked)
+                        or from_jobs(asked))
     monkeypatch.setattr(pictures, "ANIMATION_FRAMES", 10)
     written = pictures.make_pictures(tiny_outputs, tmp_path)
     names = sorted(p.name for p in written if p.suffix != ".mp4")
