@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
+import pandas as pd
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from scipy import stats
 
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records, tree
@@ -33,6 +33,12 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation as scipy.stats.spearmanr computes it (Pearson's correlation of
+    the average ranks), without importing scipy.stats (~1 s)."""
+    return float(np.corrcoef(pd.Series(a).rank().to_numpy(), pd.Series(b).rank().to_numpy())[0, 1])
+
+
 def memory_vs_visits(job_dir: Path, path: Path) -> Path:
     """Final team memory G against the true visit frequency, both averaged over the job's episodes."""
     job_dir = Path(job_dir)
@@ -42,7 +48,7 @@ def memory_vs_visits(job_dir: Path, path: Path) -> Path:
         memory, visits = a["memory"].astype(float), a["visits"].astype(float)
     share = visits / np.maximum(visits.sum(axis=1, keepdims=True), 1.0)
     mean_g, mean_share = memory.mean(axis=0), share.mean(axis=0)
-    rho = stats.spearmanr(mean_g, mean_share).statistic if np.ptp(mean_g) > 0 else float("nan")
+    rho = spearman(mean_g, mean_share) if np.ptp(mean_g) > 0 else float("nan")
     fig = Figure(figsize=(9.0, 4.3))
     axes = fig.subplots(1, 2)
     fig.subplots_adjust(left=0.02, right=0.95, bottom=0.03, top=0.86, wspace=0.15)

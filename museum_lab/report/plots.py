@@ -3,6 +3,7 @@ selected episodes."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import List, Optional, Tuple
 
@@ -15,7 +16,31 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import seaborn as sns  # noqa: E402
+
+
+def _scipy_gaussian_kde(*args, **kwargs):
+    from scipy.stats import gaussian_kde
+
+    return gaussian_kde(*args, **kwargs)
+
+
+def _import_seaborn():
+    """seaborn without scipy.stats (~1 s of CPU), which it imports only for its KDE: these figures
+    draw none. Its KDE gets scipy's gaussian_kde when it first fits one, as it would have."""
+    if "scipy.stats" in sys.modules:
+        import seaborn
+        return seaborn
+    sys.modules["scipy.stats"] = None  # seaborn falls back to its copy, which is replaced below
+    try:
+        import seaborn
+        from seaborn import _statistics
+    finally:
+        del sys.modules["scipy.stats"]
+    _statistics.gaussian_kde, _statistics._no_scipy = _scipy_gaussian_kde, False
+    return seaborn
+
+
+sns = _import_seaborn()
 
 from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
                     ordered)

@@ -112,11 +112,25 @@ def test_its_module_and_the_sweeps_import_no_library_when_run_again_in_a_pool_wo
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr
 
 
-def test_the_figures_libraries_leave_numba_to_the_process_that_re_runs_an_episode():
-    """The command imports the figures' libraries while its workers run; numba (~0.5 s) is only
-    for the pictures' process that re-runs an episode at a finer sampling."""
+_SEABORN_KDE = """
+import numpy as np, seaborn
+from seaborn._statistics import KDE
+x = np.random.default_rng(0).normal(size=50)
+density, cumulative = KDE()(x)[0], KDE(cumulative=True)(x)[0]
+from scipy.stats import gaussian_kde
+support = KDE()(x)[1]
+print(np.allclose(density, gaussian_kde(x)(support)), cumulative[-1] > 0.99, type(seaborn.matrix.dendrogram))
+"""
+
+
+def test_the_figures_libraries_leave_numba_and_scipy_stats_out():
+    """The command imports the figures' libraries while its workers run; numba (~0.5 s) is for the
+    fork server's children that re-run an episode, and scipy.stats (~1 s), which seaborn imports
+    for its KDE alone, is imported by seaborn when it first fits one: its KDEs are scipy's."""
     done = subprocess.run(
         [sys.executable, "-c", "import sys; from museum_lab.report import commands; commands.load_figure_libraries(); "
-                               "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel') if m in sys.modules])"],
+                               "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel', 'scipy.stats')"
+                               " if m in sys.modules])" + _SEABORN_KDE],
         capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr
+    assert done.returncode == 0 and done.stdout.split("\n")[:2] == ["[]", "True True <class 'function'>"], \
+        done.stdout + done.stderr

@@ -89,6 +89,16 @@ def test_from_jobs_reads_stored_trajectories_and_reruns_the_rest_elsewhere(make_
     calls.clear()
     assert trajectory.from_jobs([(stored, 20)])[0].every == 20 and calls == []
 
+
+def test_spearman_is_scipys_rank_correlation():
+    from scipy import stats
+
+    rng = np.random.default_rng(1)
+    for ties in (3, 1000):
+        a, b = rng.integers(0, ties, 100).astype(float), rng.random(100)
+        assert pictures.spearman(a, b) == pytest.approx(stats.spearmanr(a, b).statistic, abs=1e-12)
+    assert pictures.spearman(np.arange(5.0), -np.arange(5.0)) == pytest.approx(-1.0)
+
 @pytest.fixture(scope="module")
 def tiny_outputs(make_job, tmp_path_factory):
     outputs = tmp_path_factory.mktemp("pictures_outputs")
