@@ -275,22 +275,34 @@ def on_pool(master: DictConfig) -> bool:
 
 def _start(job: SweepJob, num: int) -> None:
     """What the joblib launcher and Hydra's `run_job` do before a job's task, in their order:
-    number the job, set its output dir, configure its logging, save its configs and overrides."""
-    from hydra.core.utils import _save_config, configure_log
+    number the job, set its output dir, configure its logging, save its configs and overrides.
+    The job runs in another process, so this one's HydraConfig is not set: its copy of the hydra
+    node (~15 ms a job) is what hydra.yaml holds, written here from the node itself."""
+    from hydra.core.utils import configure_log
 
     cfg = job.composed
     with open_dict(cfg):
         cfg.hydra.job.id = f"{cfg.hydra.job.name}_{num}"
         cfg.hydra.job.num = num
         cfg.hydra.runtime.output_dir = os.path.abspath(job.dir)
-    HydraConfig.instance().set_config(cfg)
     job.dir.mkdir(parents=True, exist_ok=True)
     configure_log(cfg.hydra.job_logging, cfg.hydra.verbose)
     if cfg.hydra.output_subdir is not None:
         out = job.dir / str(cfg.hydra.output_subdir)
-        _save_config(job.task, "config.yaml", out)
-        _save_config(HydraConfig.instance().cfg, "hydra.yaml", out)
-        _save_config(cfg.hydra.overrides.task, "overrides.yaml", out)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, node in (("config.yaml", job.task), ("hydra.yaml", {"hydra": cfg.hydra}),
+                           ("overrides.yaml", cfg.hydra.overrides.task)):
+            (out / name).write_text(_to_yaml(node), encoding="utf-8")
+
+
+def _to_yaml(node) -> str:
+    """`OmegaConf.to_yaml` (what Hydra's job files hold) of a config node, or of a dict of them."""
+    from omegaconf._utils import get_omega_conf_dumper
+
+    container = ({k: OmegaConf.to_container(v, enum_to_str=True) for k, v in node.items()} if isinstance(node, dict)
+                 else OmegaConf.to_container(node, enum_to_str=True))
+    return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False,
+                     Dumper=get_omega_conf_dumper())
 
 
 @dataclass
