@@ -297,12 +297,29 @@ def _start(job: SweepJob, num: int) -> None:
 
 def _to_yaml(node) -> str:
     """`OmegaConf.to_yaml` (what Hydra's job files hold) of a config node, or of a dict of them."""
-    from omegaconf._utils import get_omega_conf_dumper
-
     container = ({k: OmegaConf.to_container(v, enum_to_str=True) for k, v in node.items()} if isinstance(node, dict)
                  else OmegaConf.to_container(node, enum_to_str=True))
-    return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False,
-                     Dumper=get_omega_conf_dumper())
+    return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False, Dumper=_dumper())
+
+
+@functools.lru_cache(maxsize=None)
+def _dumper() -> type:
+    """OmegaConf's YAML dumper, remembering its analysis of each scalar (a function of the text
+    alone, a third of a dump): the jobs' files repeat the same texts, Hydra's help above all."""
+    from omegaconf._utils import get_omega_conf_dumper
+
+    class Dumper(get_omega_conf_dumper()):
+        analyses: dict = {}
+
+        def analyze_scalar(self, scalar):
+            key = (scalar, self.allow_unicode)
+            if key not in self.analyses:
+                if len(self.analyses) > 10_000:  # a huge sweep's paths and labels: start again
+                    self.analyses.clear()
+                self.analyses[key] = super().analyze_scalar(scalar)
+            return self.analyses[key]
+
+    return Dumper
 
 
 @dataclass
