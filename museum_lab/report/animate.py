@@ -167,12 +167,19 @@ class Scene:
         if self.heat is not None:
             self.heat.set_array(tr.memory[k])
 
-    def rgb(self) -> np.ndarray:
+    def image(self) -> Image.Image:
+        """The frame `update` set, as an RGB image of its own. Pillow drops the canvas's alpha
+        itself: copying the strided RGB view of it was a third of a frame's cost."""
         self.canvas.restore_region(self.background)
         self.fig.draw_artist(self.ax)
-        frame = Image.fromarray(np.asarray(self.canvas.buffer_rgba())[..., :3])
+        canvas = self.canvas.buffer_rgba()
+        h, w = canvas.shape[:2]
+        frame = Image.frombuffer("RGBA", (w, h), canvas, "raw", "RGBA", 0, 1).convert("RGB")
         ImageDraw.Draw(frame).text(self._title_at, self.title, fill=self._ink, font=self._font, anchor="ms")
-        return np.asarray(frame)
+        return frame
+
+    def rgb(self) -> np.ndarray:
+        return np.asarray(self.image())
 
 
 def _swatch(width: int, band: int = 40) -> np.ndarray:
@@ -184,11 +191,11 @@ def _swatch(width: int, band: int = 40) -> np.ndarray:
     return (255 * np.concatenate(rows)).round().astype(np.uint8)
 
 
-def _frame(scene: Scene, palette: Image.Image, k: int) -> Tuple[np.ndarray, Image.Image]:
+def _frame(scene: Scene, palette: Image.Image, k: int) -> Tuple[Image.Image, Image.Image]:
     """Frame k as RGB and as the GIF stores it (the palette's colours, no dithering)."""
     scene.update(k)
-    rgb = scene.rgb()
-    return rgb, Image.fromarray(rgb).quantize(palette=palette, dither=Image.Dither.NONE)
+    rgb = scene.image()
+    return rgb, rgb.quantize(palette=palette, dither=Image.Dither.NONE)
 
 
 def _in_two(scene: Scene, palette: Image.Image, n: int) -> List[Image.Image]:
@@ -252,7 +259,7 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
         for k in range(n):
             rgb, frame = _frame(scene, palette, k)
             frames.append(frame)
-            movie.stdin.write(np.ascontiguousarray(rgb).tobytes())
+            movie.stdin.write(rgb.tobytes())
     elif split:
         frames = _in_two(scene, palette, n)
     else:
