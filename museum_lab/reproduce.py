@@ -39,6 +39,11 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
 
 
 if __name__ == "__main__":
+    # As `python -m museum_lab ... -m` does: the workers' fork server loads the kernel on the core
+    # this process's imports leave idle (stopped again when no job will run).
+    from museum_lab.jobs.forking import prestart
+
+    prestart()
     from museum_lab.exiting import end_process
 
     end_process(main(exiting=True))

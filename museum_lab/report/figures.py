@@ -153,13 +153,14 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
 
     scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
     # The animation, the other pictures and the plots need nothing this process makes after the
-    # tables: three more processes (forked, so they start with this one's imports and theme) draw
-    # them meanwhile, the plots as their tables are made. The animation's is not split in two: a
-    # fifth process would take CPU from the rest. Leaving the block waits for them, so nothing
+    # tables: more processes (forked, so they start with this one's imports and theme) draw them
+    # meanwhile, the plots as their tables are made, each in a process of its own: queued behind
+    # another, the last plot ended alone, a core idle. The animation's is not split in two: one
+    # more process would take CPU from the rest. Leaving the block waits for them, so nothing
     # writes into the folder after build() has moved or removed it.
     animated = pics.animated_job(outputs, scale)
     runs = pics.episodes(outputs, out, scale, animated)  # first: its threads are gone before the forks
-    with ProcessPoolExecutor(3, mp_context=multiprocessing.get_context("fork")) as pool:
+    with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork")) as pool:
         pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
                           pool.submit(pics.make_animation, runs.animation, out, False)]
         res = _tables_and_plots(outputs, out, episodes, steps, pool)

@@ -664,6 +664,7 @@ def test_elsewhere_runs_a_call_forked_from_the_server_and_stops_only_a_server_it
         forking.stop_server()
     assert not _alive(server)
 
+
 def _blas_as_forked() -> tuple:
     """(whether scipy.linalg was imported before this call, numba's answer to its BLAS probe, a
     dot product numba compiles here)."""
@@ -695,17 +696,18 @@ def test_the_fork_server_loads_the_kernel_without_numbas_blas_probe_and_its_work
 
 
 def test_a_sweep_command_line_starts_the_fork_server_before_its_imports():
-    """`python -m museum_lab ... -m` starts it before importing Hydra, OmegaConf, numpy or the app
-    (~0.5 s), on the core they leave idle; any other command line does not."""
+    """`python -m museum_lab ... -m` and `make figures`'s `python -m museum_lab.reproduce` start it
+    before importing Hydra, OmegaConf, numpy or the app (~0.5 s), on the core they leave idle; any
+    other command line does not."""
     probe = textwrap.dedent("""
         import runpy, sys
         from museum_lab.jobs import forking
         seen = []
         forking.prestart = lambda: seen.append([m for m in ("hydra", "omegaconf", "numpy", "museum_lab.app")
                                                 if m in sys.modules])
-        sys.argv = ["museum_lab", *sys.argv[1:]]
+        sys.argv = sys.argv[1:]
         try:
-            runpy.run_module("museum_lab", run_name="__main__", alter_sys=True)
+            runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
         except SystemExit:
             pass
         print("prestarted:", seen)
@@ -715,8 +717,9 @@ def test_a_sweep_command_line_starts_the_fork_server_before_its_imports():
         done = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=120)
         return done.stdout.splitlines()[-1]
 
-    assert prestarted("--help", "-m") == "prestarted: [[]]"
-    assert prestarted("--help") == "prestarted: []"
+    assert prestarted("museum_lab", "--help", "-m") == "prestarted: [[]]"
+    assert prestarted("museum_lab", "--help") == "prestarted: []"
+    assert prestarted("museum_lab.reproduce", "--help") == "prestarted: [[]]"
 
 
 def test_a_fork_server_started_early_is_stopped_when_the_sweep_last_found_every_job_complete(
