@@ -109,23 +109,28 @@ def test_sweep_jobs_are_composed_as_the_launcher_composes_them(case):
 
 
 
-def test_a_jobs_hydra_files_are_the_texts_hydra_writes():
+@pytest.mark.parametrize("experiment", ["tracking_algorithms", "museum"])
+def test_a_jobs_hydra_files_are_the_texts_hydra_writes(experiment):
     """The pool writes a job's config.yaml, hydra.yaml and overrides.yaml from its composed config
-    (no HydraConfig set, scalar analyses remembered across files): Hydra's `_save_config` texts."""
+    (no HydraConfig set, entries' texts remembered across jobs): Hydra's `_save_config` texts."""
     from omegaconf import OmegaConf
 
     from museum_lab import app
 
     with compose.reading_once():
-        jobs = app.sweep_jobs(compose.multirun_config(["+experiment=tracking_algorithms"]))
-    for _ in range(2):  # the second time from remembered analyses
+        jobs = app.sweep_jobs(compose.multirun_config([f"+experiment={experiment}"]))
+    app._ENTRIES.clear()
+    for _ in range(2):  # the second time from remembered entries
         for job in jobs:
             cfg = job.composed
             assert app._to_yaml(job.task) == OmegaConf.to_yaml(job.task)
             assert app._to_yaml({"hydra": cfg.hydra}) == OmegaConf.to_yaml(OmegaConf.masked_copy(cfg, "hydra"))
             assert app._to_yaml(cfg.hydra.overrides.task) == OmegaConf.to_yaml(cfg.hydra.overrides.task)
-    assert len({app._to_yaml({"hydra": j.composed.hydra}) for j in jobs}) == len(jobs) == 4
-    assert app._dumper().analyses
+    assert len({app._to_yaml({"hydra": j.composed.hydra}) for j in jobs}) == len(jobs)
+    assert app._ENTRIES
+    for data in ({"a": {}}, {"a": []}, {"a": 1, "b": 1.0, "c": "1", "d": True, "e": None, "f": "x: y"}, {}, []):
+        assert app._to_yaml(OmegaConf.create(data)) == OmegaConf.to_yaml(data)
+    assert app._to_yaml({"hydra": OmegaConf.create({})}) == OmegaConf.to_yaml({"hydra": {}})
 
 def test_a_config_changed_after_composing_leaves_the_next_one_read_from_the_same_files_alone():
     from omegaconf import OmegaConf, open_dict
