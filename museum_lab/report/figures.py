@@ -174,8 +174,10 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
-    written: List[Union[List[Path], Future]] = []  # in the order of the files, a plot's as it is drawn
-    for f in FIGURES:
+    files: Dict[str, List[Union[List[Path], Future]]] = {}  # per figure in the order of its files, a plot's as it is drawn
+    # Last figure first: Fig. 6's plot (nine panels) is the largest, and started last it ended alone.
+    for f in reversed(FIGURES):
+        written = files[f.key] = []
         sel, t = _selected(agg, f, episodes, steps)
         sels[f.key], tables[f.key] = sel, t
         diffs = f.differences(sel.table, t) if t is not None and f.differences else None
@@ -194,9 +196,9 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append([stem.with_suffix(".md")])
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
-    written.append([claims_md])
-    return {"tables": tables, "selections": sels, "verdicts": verdicts,
-            "written": [p for part in written for p in (part.result() if isinstance(part, Future) else part)],
+    parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
+    return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
+            "verdicts": verdicts, "written": [p for part in parts for p in (part.result() if isinstance(part, Future) else part)],
             "skipped": agg.skipped}
 
 

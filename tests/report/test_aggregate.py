@@ -227,17 +227,25 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
     are made (the tables' process is the figures stage's longest); the files are the ones this
     process draws without them."""
     pids = {"apart": tmp_path / "apart.pids", "here": tmp_path / "here.pids"}
-    drawn = {}
+    drawn, written, made = {}, {}, []
+    selected = figures._selected
+    monkeypatch.setattr(figures, "_selected", lambda agg, f, *a: made.append(f.key) or selected(agg, f, *a))
     for where, pictures in (("apart", True), ("here", False)):
         monkeypatch.setattr(figures, "FIGURES", [f._replace(plot=functools.partial(_drawn_in, f.plot, pids[where]))
                                                  for f in FIGURES])
         out = copy_experiments(tiny, tmp_path / where, *EXPERIMENTS)
-        figures.build(out, EPISODES, STEPS, pictures=pictures)
+        res = figures.build(out, EPISODES, STEPS, pictures=pictures)
         drawn[where] = {p.name: p.read_bytes() for p in (out / aggregate.FIGURES_DIR).glob("fig*.p*")}
+        written[where] = [p.relative_to(out).as_posix() for p in res["written"] if p.name.startswith(("fig", "claims"))]
     apart, here = ([int(pid) for pid in pids[w].read_text().split()] for w in ("apart", "here"))
     assert len(apart) == len(here) == 4 and os.getpid() not in apart and set(here) == {os.getpid()}
     assert sorted(drawn["apart"]) == sorted(f"fig{i}.{e}" for i in (3, 4, 5, 6) for e in ("png", "pdf"))
     assert drawn["apart"] == drawn["here"]
+    # Made last figure first (Fig. 6's plot is the largest), listed in the figures' order.
+    assert made == ["fig6", "fig5", "fig4", "fig3"] * 2
+    assert written["apart"] == written["here"] and written["apart"][-1] == "figures/claims.md"
+    figure_of = [name.split("/")[1][:4] for name in written["apart"][:-1]]
+    assert figure_of == sorted(figure_of) and set(figure_of) == {"fig3", "fig4", "fig5", "fig6"}
 
 
 def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tiny, tmp_path):
