@@ -154,7 +154,6 @@ def _compile_first() -> None:
         warm()
 
 
-
 def elsewhere(fn: Callable, *args):
     """`fn(*args)` in a process forked from the fork server, where the kernel is loaded already:
     say an episode re-run for a picture, ~0.1 s there against ~1.5 s of numba's import and cache
