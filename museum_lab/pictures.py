@@ -1,7 +1,7 @@
 """`python -m museum_lab.pictures`: the command line of museum_lab.report.pictures."""
 
-from museum_lab.exiting import end_process
-from museum_lab.report.pictures import main
+if __name__ == "__main__":  # imported here: its episodes' re-run imports this module again (as __mp_main__)
+    from museum_lab.exiting import end_process
+    from museum_lab.report.pictures import main
 
-if __name__ == "__main__":
     end_process(main())
