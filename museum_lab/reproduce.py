@@ -25,22 +25,22 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     given = commands.scale(ap, args)
     overrides = [f"{key}={value}" for key, value in given.items()]
     figure_args = [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
-    code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
-                       meanwhile=commands.load_figure_libraries, exiting=exiting,
-                       keep_server=not args.no_pictures)  # the pictures re-run episodes there
-    if code:
-        return code
-    # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
     try:
+        code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
+                           meanwhile=commands.load_figure_libraries, exiting=exiting,
+                           keep_server=not args.no_pictures)  # the pictures re-run episodes there
+        if code:
+            return code
+        # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
         return guarded(lambda: commands.figures([*figure_args, *(["--no-pictures"] if args.no_pictures else [])]),
                        exiting)
     finally:
-        stop_server()  # the sweeps' (keep_server)
+        stop_server()  # the one the sweeps kept, or started early
 
 
 if __name__ == "__main__":
     # As `python -m museum_lab ... -m` does: the workers' fork server loads the kernel on the core
-    # this process's imports leave idle (stopped again when no job will run).
+    # this process's imports leave idle (`main` stops it at its end).
     from museum_lab.jobs.forking import prestart
 
     prestart()

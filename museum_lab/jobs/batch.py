@@ -160,10 +160,9 @@ def elsewhere(fn: Callable, *args):
     load in a process of its own. A server this starts is stopped again after."""
     started = not forking.running()
     with forking.ctrl_c_for_this_process_only():  # the server's children inherit its blocked SIGINT
-        context, server = forking.server()
+        executor = Pool._pool(1)
     try:
-        with concurrent.futures.ProcessPoolExecutor(1, mp_context=context, initializer=stop_with_the_command,
-                                                    initargs=(server,)) as executor:
+        with executor:
             return executor.submit(fn, *args).result()
     finally:
         if started:

@@ -174,7 +174,7 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
     agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
-    files: Dict[str, List[Union[List[Path], Future]]] = {}  # per figure in the order of its files, a plot's as it is drawn
+    files: Dict[str, List[Union[List[Path], Future]]] = {}  # per figure, in order; a plot's as it is drawn
     # Last figure first: Fig. 6's plot (nine panels) is the largest, and started last it ended alone.
     for f in reversed(FIGURES):
         written = files[f.key] = []
@@ -197,9 +197,9 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         written.append([stem.with_suffix(".md")])
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
+    written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
-            "verdicts": verdicts, "written": [p for part in parts for p in (part.result() if isinstance(part, Future) else part)],
-            "skipped": agg.skipped}
+            "verdicts": verdicts, "written": written, "skipped": agg.skipped}
 
 
 def summary(res: Dict[str, object], folder: Path) -> str:
