@@ -126,11 +126,13 @@ print(np.allclose(density, gaussian_kde(x)(support)), cumulative[-1] > 0.99, typ
 def test_the_figures_libraries_leave_numba_and_scipy_stats_out():
     """The command imports the figures' libraries while its workers run; numba (~0.5 s) is for the
     fork server's children that re-run an episode, and scipy.stats (~1 s), which seaborn imports
-    for its KDE alone, is imported by seaborn when it first fits one: its KDEs are scipy's."""
+    for its KDE alone, is imported by seaborn when it first fits one: its KDEs are scipy's. The PDF
+    backend is in: the processes that save the plots are forked after the import."""
     done = subprocess.run(
         [sys.executable, "-c", "import sys; from museum_lab.report import commands; commands.load_figure_libraries(); "
                                "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel', 'scipy.stats')"
-                               " if m in sys.modules])" + _SEABORN_KDE],
+                               " if m in sys.modules], 'matplotlib.backends.backend_pdf' in sys.modules)"
+                               + _SEABORN_KDE],
         capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0 and done.stdout.split("\n")[:2] == ["[]", "True True <class 'function'>"], \
+    assert done.returncode == 0 and done.stdout.split("\n")[:2] == ["[] True", "True True <class 'function'>"], \
         done.stdout + done.stderr
