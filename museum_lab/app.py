@@ -526,6 +526,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
     experiments = [[a] for a in argv if a.startswith("+experiment=")] or [[]]
 
     def plans() -> Iterator[_Plan]:
+        parsed = compose.Parsed()  # for every sweep's composing
         for experiment in experiments:
             overrides = [*experiment, *shared]
             recalled = _recalled(overrides)
@@ -533,7 +534,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 yield recalled
                 continue
             _prestart(overrides)
-            with compose.reading_once():
+            with compose.reading_once(parsed):
                 master = compose.multirun_config(overrides)  # an error: one line, by guarded
                 if not on_pool(master):
                     _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "

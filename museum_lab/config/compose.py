@@ -5,9 +5,11 @@ private sweep expansion, override application and config repository are used her
 from __future__ import annotations
 
 import contextlib
+import functools
 import multiprocessing
 import pickle
 import signal
+import sys
 import threading
 from pathlib import Path
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
@@ -38,20 +40,32 @@ def session() -> Iterator[None]:
         yield
 
 
+class Parsed:
+    """What `reading_once` sessions parsed and merged, for a caller that plans several sweeps to
+    hand to each one's session: config files are parsed again only when their text changed."""
+
+    def __init__(self) -> None:
+        self.configs: Dict[Tuple, Tuple[Optional[bytes], bytes]] = {}  # see _ReadOnce
+        self.hydra: Dict[Tuple, bytes] = {}  # see _compose_from_defaults
+
+
 @contextlib.contextmanager
-def reading_once() -> Iterator[None]:
-    """A session (`session`) in which each config file is read once, however many configs are
+def reading_once(parsed: Optional[Parsed] = None) -> Iterator[None]:
+    """A session (`session`) in which each config file is parsed once, however many configs are
     composed in it: a sweep's own config and each of its group combinations read the same files,
-    and reading them is ~15 % of composing. A file edited meanwhile is not read again, so hold it
-    for one sweep's planning, no longer. Inside a running app's session, or another one: as that."""
+    and parsing them is ~15 % of composing; Hydra's own configs, which every composition starts
+    with, are merged once too (`_compose_from_defaults`). `parsed`: see `Parsed` (default: this session's own). Inside a
+    running app's session, or another one: as that."""
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
         yield
         return
+    parsed = Parsed() if parsed is None else parsed
     with session():
         loader = GlobalHydra.instance().config_loader()
-        loader.repository = _ReadOnce(loader.repository, {})
+        loader.repository = _ReadOnce(loader.repository, parsed.configs)
+        loader._compose_config_from_defaults_list = functools.partial(_compose_from_defaults, loader, parsed.hydra)
         yield
 
 
@@ -69,13 +83,15 @@ def _copy(pickled: bytes):
 
 
 class _ReadOnce:
-    """Hydra's config repository, each config loaded once. Hydra copies the repository at the start
+    """Hydra's config repository, each config parsed once. Hydra copies the repository at the start
     of every composition so that setting the search path changes only the copy: here a copy shares
-    what was loaded, and setting its search path gives it a repository of its own. Each load is
-    returned as a copy (`_copy`): Hydra merges what it loads into the config it composes and
-    changes it there."""
+    what was loaded, and setting its search path gives it a repository of its own. A config read
+    from a file is kept with the file's text, and parsed again when the text is not the same; the
+    package's and plugins' configs (installed files, the config store) stay as they are while the
+    process runs. Each load is returned as a copy (`_copy`): Hydra merges what it loads into the
+    config it composes and changes it there."""
 
-    def __init__(self, repository, loaded: Dict[Tuple, bytes]) -> None:
+    def __init__(self, repository, loaded: Dict[Tuple, Tuple[Optional[bytes], bytes]]) -> None:
         self._repository, self._loaded = repository, loaded
 
     def __getattr__(self, name: str):
@@ -89,11 +105,73 @@ class _ReadOnce:
 
         self._repository = ConfigRepository(config_search_path=config_search_path)
 
+    def text(self, config_path: str) -> Optional[bytes]:
+        """The file the config is read from, as it is now (None: not a file)."""
+        from hydra.core.object_type import ObjectType
+        from hydra.plugins.config_source import ConfigSource
+
+        source = self._repository._find_object_source(config_path, ObjectType.CONFIG)
+        if source is None or source.scheme() != "file":
+            return None
+        path = Path(source.path) / ConfigSource._normalize_file_name(config_path)
+        try:
+            return path.read_bytes()
+        except OSError:  # gone meanwhile: Hydra says so
+            return None
+
     def load_config(self, config_path: str):
         key = (tuple((s.provider, s.path) for s in self._repository.get_sources()), config_path)
-        if key not in self._loaded:
-            self._loaded[key] = _keep(self._repository.load_config(config_path))
-        return _copy(self._loaded[key])
+        text, kept = self._loaded.get(key, (None, None))
+        now = self.text(config_path)
+        if kept is None or now != text:
+            text, kept = self._loaded[key] = now, _keep(self._repository.load_config(config_path))
+        return _copy(kept)
+
+
+def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -> DictConfig:
+    """`ConfigLoaderImpl._compose_config_from_defaults_list` as hydra-core 1.3 writes it (each
+    default's config merged in order into an empty one, then leftover `defaults` lists removed),
+    but the merge of the defaults list's start, Hydra's own configs, the same in every composition,
+    is kept in `merged` by what it merged (the defaults, their files' texts): planning the paper's
+    sweeps composes 21 configs, and this is an eighth of it."""
+    from hydra.errors import ConfigCompositionException
+    from omegaconf import flag_override
+    from omegaconf.errors import OmegaConfBaseException
+
+    own = next(k for k, d in enumerate([*defaults, None]) if d is None or not d.config_path.startswith("hydra/"))
+    key = (tuple((s.provider, s.path) for s in repo.get_sources()),
+           *((d.config_path, d.parent, d.package, d.is_self, d.primary, d.override_key,
+              repo.delegate.text(d.config_path)) for d in defaults[:own]))
+    start = own if own and key in merged else 0
+    cfg = _copy(merged[key]) if start else OmegaConf.create()
+    cfg._set_flag("no_deepcopy_set_nodes", None)  # kept while it was set
+    with flag_override(cfg, "no_deepcopy_set_nodes", True):
+        for k, default in enumerate(defaults[start:], start):
+            loaded = loader._load_single_config(default=default, repo=repo)
+            try:
+                cfg.merge_with(loaded.config)
+            except OmegaConfBaseException as e:
+                raise ConfigCompositionException(f"In '{default.config_path}': {type(e).__name__} raised while"
+                                                 f" composing config:\n{e}").with_traceback(sys.exc_info()[2])
+            if k + 1 == own:
+                merged[key] = _keep(cfg)
+    _strip_defaults(cfg)
+    return cfg
+
+
+def _strip_defaults(cfg) -> None:
+    """Hydra's (see `_compose_from_defaults`)."""
+    from omegaconf import flag_override
+
+    if isinstance(cfg, DictConfig):
+        if cfg._is_missing() or cfg._is_none():
+            return
+        with flag_override(cfg, ["readonly", "struct"], False):
+            if cfg._get_flag("HYDRA_REMOVE_TOP_LEVEL_DEFAULTS"):
+                cfg._set_flag("HYDRA_REMOVE_TOP_LEVEL_DEFAULTS", None)
+                cfg.pop("defaults", None)
+        for _key, value in cfg.items_ex(resolve=False):
+            _strip_defaults(value)
 
 
 def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictConfig:

@@ -64,7 +64,9 @@ def composed_alike(overrides) -> None:
         sweep = compose.Sweep(compose.multirun_config(overrides))
         sweep.prepare()  # half the group combinations composed in a forked copy of this process
         assert len(sweep.jobs) > 1
-        assert [OmegaConf.to_yaml(sweep.config(job)) for job in sweep.jobs] == expected
+        configs = [sweep.config(job) for job in sweep.jobs]
+        assert [OmegaConf.to_yaml(cfg) for cfg in configs] == expected
+        assert all(cfg._get_flag("no_deepcopy_set_nodes") is None for cfg in configs)  # as Hydra leaves it
 
 
 def test_a_sweep_prepared_composes_every_other_group_combination_in_a_second_process(tmp_path, monkeypatch):
@@ -107,6 +109,54 @@ def test_a_group_combination_that_fails_to_compose_fails_its_job_as_unprepared(m
 def test_sweep_jobs_are_composed_as_the_launcher_composes_them(case):
     composed_alike(SWEEPS[case])
 
+
+def test_sweeps_planned_together_parse_each_file_once_and_again_when_it_changed(tmp_path, monkeypatch):
+    """`make figures` plans its sweeps with one `compose.Parsed`: a file is parsed once for all of
+    them, and Hydra's own configs merged once, unless its text changed meanwhile (here between two
+    sweeps: a group option's file and one of the files Hydra's own configs are merged from)."""
+    import shutil
+
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from omegaconf import OmegaConf
+
+    conf = tmp_path / "conf"
+    shutil.copytree(compose.CONF_DIR, conf)
+    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
+    parsed_files = []
+    load = OmegaConf.load
+    monkeypatch.setattr(OmegaConf, "load", lambda f: parsed_files.append(os.path.relpath(f.name, conf)) or load(f))
+    merged = []  # the defaults merged, by config path
+    load_single = ConfigLoaderImpl._load_single_config
+    monkeypatch.setattr(ConfigLoaderImpl, "_load_single_config",
+                        lambda self, default, repo: merged.append(default.config_path) or load_single(self, default, repo))
+    parsed = compose.Parsed()
+
+    def sweep(experiment):
+        with compose.reading_once(parsed):
+            master = compose.multirun_config([f"+experiment={experiment}"])
+            return master, [compose.Sweep(master).config(job) for job in compose.sweep_job_overrides(master)]
+
+    master, jobs = sweep("tracking_algorithms")
+    assert len(parsed_files) == len(set(parsed_files)) > 10  # each file once, Hydra's and ours
+    hydra_own = [p for p in merged if p.startswith("hydra/")]
+    assert len(jobs) == 4 and "hydra/config" in hydra_own and len(hydra_own) == len(set(hydra_own))  # once in 5
+    assert len(parsed.hydra) == 1
+    parsed_files.clear(), merged.clear()
+    sweep("tracking_algorithms")
+    assert parsed_files == [] and len(parsed.hydra) == 1 and not [p for p in merged if p.startswith("hydra/")]
+    tracker, help_file = conf / "tracker" / "pure.yaml", conf / "hydra" / "help" / "museum_lab.yaml"
+    tracker.write_text(tracker.read_text().replace("good_range: null", "good_range: 0.123"))
+    help_file.write_text(help_file.read_text().replace("template: |", "template: |\n  edited."))
+    master, jobs = sweep("tracking_algorithms")
+    assert sorted(parsed_files) == ["hydra/help/museum_lab.yaml", "tracker/pure.yaml"]
+    def help_text(cfg):
+        return OmegaConf.to_container(cfg.hydra.help, resolve=False)["template"]
+
+    assert [j.tracker.good_range for j in jobs if j.tracker.name == "pure"] == [0.123]
+    assert all(help_text(cfg).startswith("edited.") for cfg in [master, *jobs])
+    assert len(parsed.hydra) == 2
+    with compose.session():  # what Hydra composes from the edited files, every file read afresh
+        assert OmegaConf.to_yaml(compose.multirun_config(["+experiment=tracking_algorithms"])) == OmegaConf.to_yaml(master)
 
 
 @pytest.mark.parametrize("experiment", ["tracking_algorithms", "museum"])
