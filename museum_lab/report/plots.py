@@ -27,19 +27,32 @@ def _scipy_gaussian_kde(*args, **kwargs):
     return gaussian_kde(*args, **kwargs)
 
 
+class _ScipyHierarchy:
+    """scipy.cluster.hierarchy, imported when seaborn's clustermap first uses it."""
+
+    def __getattr__(self, name: str):
+        from scipy.cluster import hierarchy
+
+        return getattr(hierarchy, name)
+
+
 def _import_seaborn():
-    """seaborn without scipy.stats (~1 s of CPU), which it imports only for its KDE: these figures
-    draw none. Its KDE gets scipy's gaussian_kde when it first fits one, as it would have."""
-    if "scipy.stats" in sys.modules:
-        import seaborn
-        return seaborn
-    sys.modules["scipy.stats"] = None  # seaborn falls back to its copy, which is replaced below
+    """seaborn without scipy.stats (~1 s of CPU) and scipy.cluster (~0.2 s), which it imports for
+    its KDE and its clustermap alone: these figures draw neither. They get scipy's gaussian_kde and
+    hierarchy when they are first used, as they would have."""
+    blocked = [m for m in ("scipy.stats", "scipy.cluster") if m not in sys.modules and "seaborn" not in sys.modules]
+    for m in blocked:
+        sys.modules[m] = None  # seaborn falls back (its own KDE, no clustering), replaced below
     try:
         import seaborn
-        from seaborn import _statistics
+        from seaborn import _statistics, matrix
     finally:
-        del sys.modules["scipy.stats"]
-    _statistics.gaussian_kde, _statistics._no_scipy = _scipy_gaussian_kde, False
+        for m in blocked:
+            del sys.modules[m]
+    if "scipy.stats" in blocked:
+        _statistics.gaussian_kde, _statistics._no_scipy = _scipy_gaussian_kde, False
+    if "scipy.cluster" in blocked:
+        matrix.hierarchy, matrix._no_scipy = _ScipyHierarchy(), False
     return seaborn
 
 

@@ -119,20 +119,24 @@ x = np.random.default_rng(0).normal(size=50)
 density, cumulative = KDE()(x)[0], KDE(cumulative=True)(x)[0]
 from scipy.stats import gaussian_kde
 support = KDE()(x)[1]
-print(np.allclose(density, gaussian_kde(x)(support)), cumulative[-1] > 0.99, type(seaborn.matrix.dendrogram))
+grid = seaborn.clustermap(np.random.default_rng(0).normal(size=(6, 4)))
+from scipy.cluster import hierarchy
+print(np.allclose(density, gaussian_kde(x)(support)), cumulative[-1] > 0.99,
+      grid.dendrogram_row.linkage.shape, seaborn.matrix.hierarchy.linkage is hierarchy.linkage)
 """
 
 
 def test_the_figures_libraries_leave_numba_and_scipy_stats_out():
     """The command imports the figures' libraries while its workers run; numba (~0.5 s) is for the
-    fork server's children that re-run an episode, and scipy.stats (~1 s), which seaborn imports
-    for its KDE alone, is imported by seaborn when it first fits one: its KDEs are scipy's. The PDF
-    backend is in: the processes that save the plots are forked after the import."""
+    fork server's children that re-run an episode, and scipy.stats (~1 s) and scipy.cluster, which
+    seaborn imports for its KDE and clustermap alone, are imported by seaborn when it first uses
+    them: its KDEs and clusterings are scipy's. The PDF backend is in: the processes that save the
+    plots are forked after the import."""
     done = subprocess.run(
         [sys.executable, "-c", "import sys; from museum_lab.report import commands; commands.load_figure_libraries(); "
-                               "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel', 'scipy.stats')"
+                               "print([m for m in ('numba', 'llvmlite', 'museum_lab.engine.kernel', 'scipy.stats', 'scipy.cluster')"
                                " if m in sys.modules], 'matplotlib.backends.backend_pdf' in sys.modules)"
                                + _SEABORN_KDE],
         capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0 and done.stdout.split("\n")[:2] == ["[] True", "True True <class 'function'>"], \
+    assert done.returncode == 0 and done.stdout.split("\n")[:2] == ["[] True", "True True (5, 4) True"], \
         done.stdout + done.stderr
