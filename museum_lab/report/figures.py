@@ -180,7 +180,6 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         written = files[f.key] = []
         sel, t = _selected(agg, f, episodes, steps)
         sels[f.key], tables[f.key] = sel, t
-        diffs = f.differences(sel.table, t) if t is not None and f.differences else None
         stem = out / f.key
         diffs_csv = stem.with_name(f"{f.key}_differences.csv")
         if t is None:
@@ -190,6 +189,7 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             t.to_csv(stem.with_suffix(".csv"), index=False)
             plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
             written += [[stem.with_suffix(".csv")], plot]
+        diffs = f.differences(sel.table, t) if t is not None and f.differences else None  # as the plot is drawn
         if diffs is not None:
             diffs.to_csv(diffs_csv, index=False)
             written.append([diffs_csv])

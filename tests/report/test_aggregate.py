@@ -222,17 +222,25 @@ def _drawn_in(plot, pids: Path, *args):
     return plot(*args)
 
 
+def _noted(events: list, event: str, function, *args):
+    events.append(event)
+    return function(*args)
+
+
 def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(tiny, tmp_path, monkeypatch):
     """With the pictures, the figures' plots are drawn by the pictures' processes as their tables
     are made (the tables' process is the figures stage's longest); the files are the ones this
-    process draws without them."""
+    process draws without them; a plot is handed to them before its differences are computed."""
     pids = {"apart": tmp_path / "apart.pids", "here": tmp_path / "here.pids"}
-    drawn, written, made = {}, {}, []
+    drawn, written, made, events = {}, {}, [], []
     selected = figures._selected
     monkeypatch.setattr(figures, "_selected", lambda agg, f, *a: made.append(f.key) or selected(agg, f, *a))
-    for where, pictures in (("apart", True), ("here", False)):
-        monkeypatch.setattr(figures, "FIGURES", [f._replace(plot=functools.partial(_drawn_in, f.plot, pids[where]))
-                                                 for f in FIGURES])
+    for where, pictures in (("apart", True), ("here", False)):  # "here" last: its plots are noted here
+        events.clear()
+        monkeypatch.setattr(figures, "FIGURES", [
+            f._replace(plot=functools.partial(_noted, events, f"plot {f.key}", functools.partial(_drawn_in, f.plot, pids[where])),
+                       differences=f.differences and functools.partial(_noted, events, f"differences {f.key}", f.differences))
+            for f in FIGURES])
         out = copy_experiments(tiny, tmp_path / where, *EXPERIMENTS)
         res = figures.build(out, EPISODES, STEPS, pictures=pictures)
         drawn[where] = {p.name: p.read_bytes() for p in (out / aggregate.FIGURES_DIR).glob("fig*.p*")}
@@ -243,6 +251,8 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
     assert drawn["apart"] == drawn["here"]
     # Made last figure first (Fig. 6's plot is the largest), listed in the figures' order.
     assert made == ["fig6", "fig5", "fig4", "fig3"] * 2
+    with_differences = [f.key for f in FIGURES if f.differences]
+    assert with_differences and all(events.index(f"plot {k}") < events.index(f"differences {k}") for k in with_differences)
     assert written["apart"] == written["here"] and written["apart"][-1] == "figures/claims.md"
     figure_of = [name.split("/")[1][:4] for name in written["apart"][:-1]]
     assert figure_of == sorted(figure_of) and set(figure_of) == {"fig3", "fig4", "fig5", "fig6"}
