@@ -33,7 +33,7 @@ from ..model.params import episode_seed, pack
 from . import records
 
 LONG_JOB_S = 60.0
-_PROBE_STEPS = 2000  # of the first episode, timed to estimate a job's duration
+_PROBE_STEPS = 500  # of the first episode, timed to estimate a job's duration (by each of its pieces)
 _KEPT = ".episodes-"  # + config hash: a job folder's finished episodes, until the job is written
 _OUTPUTS = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")  # of kernel.run_episode
 
