@@ -171,14 +171,18 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
 def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
                       pool: Optional[ProcessPoolExecutor] = None) -> Dict[str, object]:
     """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md."""
-    agg = aggregate.collect(outputs, [f.experiment for f in FIGURES])
+    # Each experiment's jobs read as its first figure's turn comes: the first plot starts before
+    # the other experiments are read (a third of this process's work).
+    aggs: Dict[str, aggregate.Aggregate] = {}
     tables: Dict[str, Optional[pd.DataFrame]] = {}
     sels: Dict[str, Selection] = {}
     files: Dict[str, List[Union[List[Path], Future]]] = {}  # per figure, in order; a plot's as it is drawn
     # Last figure first: Fig. 6's plot (nine panels) is the largest, and started last it ended alone.
     for f in reversed(FIGURES):
         written = files[f.key] = []
-        sel, t = _selected(agg, f, episodes, steps)
+        if f.experiment not in aggs:
+            aggs[f.experiment] = aggregate.collect(outputs, [f.experiment])
+        sel, t = _selected(aggs[f.experiment], f, episodes, steps)
         sels[f.key], tables[f.key] = sel, t
         stem = out / f.key
         diffs_csv = stem.with_name(f"{f.key}_differences.csv")
@@ -199,7 +203,8 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
-            "verdicts": verdicts, "written": written, "skipped": agg.skipped}
+            "verdicts": verdicts, "written": written,
+            "skipped": [skip for _, agg in sorted(aggs.items()) for skip in agg.skipped]}
 
 
 def summary(res: Dict[str, object], folder: Path) -> str:

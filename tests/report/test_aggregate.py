@@ -230,11 +230,14 @@ def _noted(events: list, event: str, function, *args):
 def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(tiny, tmp_path, monkeypatch):
     """With the pictures, the figures' plots are drawn by the pictures' processes as their tables
     are made (the tables' process is the figures stage's longest); the files are the ones this
-    process draws without them; a plot is handed to them before its differences are computed."""
+    process draws without them; a plot is handed to them before its differences are computed, and
+    before the next figure's experiment is read."""
     pids = {"apart": tmp_path / "apart.pids", "here": tmp_path / "here.pids"}
     drawn, written, made, events = {}, {}, [], []
-    selected = figures._selected
+    selected, collect = figures._selected, aggregate.collect
     monkeypatch.setattr(figures, "_selected", lambda agg, f, *a: made.append(f.key) or selected(agg, f, *a))
+    monkeypatch.setattr(aggregate, "collect", lambda outputs, experiments: _noted(
+        events, f"read {' '.join(experiments)}", collect, outputs, experiments))
     for where, pictures in (("apart", True), ("here", False)):  # "here" last: its plots are noted here
         events.clear()
         monkeypatch.setattr(figures, "FIGURES", [
@@ -251,6 +254,9 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
     assert drawn["apart"] == drawn["here"]
     # Made last figure first (Fig. 6's plot is the largest), listed in the figures' order.
     assert made == ["fig6", "fig5", "fig4", "fig3"] * 2
+    # Each experiment read as its figure's turn comes: Fig. 6's plot before the other experiments are read.
+    assert [e for e in events if e.startswith("read")] == [f"read {f.experiment}" for f in reversed(FIGURES)]
+    assert events.index("plot fig6") < events.index(f"read {FIGURES[-2].experiment}")
     with_differences = [f.key for f in FIGURES if f.differences]
     assert with_differences and all(events.index(f"plot {k}") < events.index(f"differences {k}") for k in with_differences)
     assert written["apart"] == written["here"] and written["apart"][-1] == "figures/claims.md"
