@@ -155,14 +155,15 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     # The animation, the other pictures and the plots need nothing this process makes after the
     # tables: more processes (forked, so they start with this one's imports and theme) draw them
     # meanwhile, the plots as their tables are made, each in a process of its own: queued behind
-    # another, the last plot ended alone, a core idle. The animation's is not split in two: one
-    # more process would take CPU from the rest. Leaving the block waits for them, so nothing
-    # writes into the folder after build() has moved or removed it.
+    # another, the last plot ended alone, a core idle. The animation is drawn in two halves
+    # (`animate.save`): whole, it was the stage's longest chain and ended alone, a core idle ~1 s.
+    # Leaving the block waits for them, so nothing writes into the folder after build() has moved
+    # or removed it.
     animated = pics.animated_job(outputs, scale)
     runs = pics.episodes(outputs, out, scale, animated)  # first: its threads are gone before the forks
     with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork")) as pool:
         pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
-                          pool.submit(pics.make_animation, runs.animation, out, False)]
+                          pool.submit(pics.make_animation, runs.animation, out)]
         res = _tables_and_plots(outputs, out, episodes, steps, pool)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res

@@ -143,7 +143,7 @@ def test_tune_report_compares_trials_of_one_setting(tiny_outputs):
     assert tune.report(tiny_outputs / tune.NAME, "steps=300")["n_trials"] == 1
 
 
-def test_the_figures_render_the_animation_in_a_second_process_and_fail_with_it(tiny_outputs, tmp_path, monkeypatch):
+def test_the_figures_render_the_animation_in_processes_of_its_own_and_fail_with_it(tiny_outputs, tmp_path, monkeypatch):
     import os
 
     from museum_lab.report import figures
@@ -155,14 +155,16 @@ def test_the_figures_render_the_animation_in_a_second_process_and_fail_with_it(t
 
     def recording(tr, gif, *args, **kwargs):
         with open(rendered_by, "a") as f:
-            f.write(f"{os.getpid()}\n")
+            f.write(f"{os.getpid()} {kwargs.get('split', True)}\n")
         return save(tr, gif, *args, **kwargs)
 
     monkeypatch.setattr(animate, "save", recording)
     res = figures.build(out, 2, 500)
     gif = out / "figures" / "search_memory_episode.gif"
     assert gif in res["written"] and gif.is_file() and out / "figures" / "tracking_algorithms_paths.png" in res["written"]
-    assert [int(p) != os.getpid() for p in rendered_by.read_text().split()] == [True]
+    # in two halves (the stage's longest chain, drawn whole, ended alone)
+    assert [(int(pid) != os.getpid(), split) for pid, split in map(str.split, rendered_by.read_text().splitlines())] \
+        == [(True, "True")]
 
     def failing(*args, **kwargs):
         raise RuntimeError("the animation failed")
