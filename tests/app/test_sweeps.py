@@ -873,10 +873,15 @@ def test_a_ctrl_c_while_a_sweep_is_prepared_ends_the_second_process_too(monkeypa
 
     monkeypatch.setattr(compose.Sweep, "_kept", interrupted_here_slow_there)
     monkeypatch.setattr(threading, "active_count", lambda: 1)
-    with compose.reading_once():
-        sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms"]))
-        t0 = time.monotonic()
-        with pytest.raises(KeyboardInterrupt):
-            sweep.prepare()
+    # Python's own handler, as in a terminal: a suite started in the background has SIGINT ignored
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with compose.reading_once():
+            sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms"]))
+            t0 = time.monotonic()
+            with pytest.raises(KeyboardInterrupt):
+                sweep.prepare()
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert time.monotonic() - t0 < 5 and multiprocessing.active_children() == []
     assert "Traceback" not in capfd.readouterr().err  # the helper said nothing
