@@ -54,8 +54,8 @@ def reading_once(parsed: Optional[Parsed] = None) -> Iterator[None]:
     """A session (`session`) in which each config file is parsed once, however many configs are
     composed in it: a sweep's own config and each of its group combinations read the same files,
     and parsing them is ~15 % of composing; Hydra's own configs, which every composition starts
-    with, are merged once too (`_compose_from_defaults`). `parsed`: see `Parsed` (default: this session's own). Inside a
-    running app's session, or another one: as that."""
+    with, are merged once too (`_compose_from_defaults`). `parsed`: see `Parsed` (default: this
+    session's own). Inside a running app's session, or another one: as that."""
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
@@ -67,6 +67,11 @@ def reading_once(parsed: Optional[Parsed] = None) -> Iterator[None]:
         loader.repository = _ReadOnce(loader.repository, parsed.configs)
         loader._compose_config_from_defaults_list = functools.partial(_compose_from_defaults, loader, parsed.hydra)
         yield
+
+
+def _sources(repository) -> Tuple:
+    """What a repository searches (a config's path names one config only in that)."""
+    return tuple((s.provider, s.path) for s in repository.get_sources())
 
 
 def _keep(cfg) -> bytes:
@@ -120,7 +125,7 @@ class _ReadOnce:
             return None
 
     def load_config(self, config_path: str):
-        key = (tuple((s.provider, s.path) for s in self._repository.get_sources()), config_path)
+        key = (_sources(self._repository), config_path)
         text, kept = self._loaded.get(key, (None, None))
         now = self.text(config_path)
         if kept is None or now != text:
@@ -139,7 +144,7 @@ def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -
     from omegaconf.errors import OmegaConfBaseException
 
     own = next(k for k, d in enumerate([*defaults, None]) if d is None or not d.config_path.startswith("hydra/"))
-    key = (tuple((s.provider, s.path) for s in repo.get_sources()),
+    key = (_sources(repo),
            *((d.config_path, d.parent, d.package, d.is_self, d.primary, d.override_key,
               repo.delegate.text(d.config_path)) for d in defaults[:own]))
     start = own if own and key in merged else 0

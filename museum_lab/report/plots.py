@@ -10,10 +10,10 @@ from typing import List, Optional, Tuple
 import matplotlib
 
 matplotlib.use("Agg")  # files only; works without a display
+
 # The PDF backend is imported with the figures' libraries, not by the first PDF saved: each plot is
 # saved by a process forked after they were imported, which would import it again (~0.25 s each).
-
-import matplotlib.backends.backend_pdf  # noqa: E402,F401  (see below)
+import matplotlib.backends.backend_pdf  # noqa: E402,F401
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
