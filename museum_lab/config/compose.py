@@ -62,11 +62,33 @@ def reading_once(parsed: Optional[Parsed] = None) -> Iterator[None]:
         yield
         return
     parsed = Parsed() if parsed is None else parsed
-    with session():
+    with session(), _interpolation_maps_when_read():
         loader = GlobalHydra.instance().config_loader()
         loader.repository = _ReadOnce(loader.repository, parsed.configs)
         loader._compose_config_from_defaults_list = functools.partial(_compose_from_defaults, loader, parsed.hydra)
         yield
+
+
+@contextlib.contextmanager
+def _interpolation_maps_when_read() -> Iterator[None]:
+    """Hydra 1.3 builds, for every config in a defaults tree, an OmegaConf map of the group choices
+    known so far (`defaults_list._create_interpolation_map`, called by name), to resolve the
+    interpolated defaults (`- tracker: ${...}`) of that config's own defaults list: a fifth of
+    composing, and a config without such a default never reads it. Built only for one with."""
+    from hydra._internal import defaults_list
+
+    build = defaults_list._create_interpolation_map
+
+    def when_read(overrides, defaults, self_added):
+        # Its one reader resolves each child of the config that is an interpolation; every such
+        # child is one of `defaults` (an options list's items cannot be one: Hydra refuses them).
+        return build(overrides, defaults, self_added) if any(d.is_interpolation() for d in defaults) else None
+
+    defaults_list._create_interpolation_map = when_read
+    try:
+        yield
+    finally:
+        defaults_list._create_interpolation_map = build
 
 
 def _sources(repository) -> Tuple:

@@ -110,6 +110,31 @@ def test_sweep_jobs_are_composed_as_the_launcher_composes_them(case):
     composed_alike(SWEEPS[case])
 
 
+def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_path, monkeypatch):
+    """A defaults list may choose an option by the choices made so far (`- metrics: ${tracker}`):
+    Hydra's map of them, which planning builds only for a config with such a default, resolves it."""
+    import shutil
+
+    from hydra._internal import defaults_list
+
+    conf = tmp_path / "conf"
+    shutil.copytree(compose.CONF_DIR, conf)
+    for tracker, every in (("pure", 7), ("conditional", 9)):
+        (conf / "metrics" / f"{tracker}.yaml").write_text(f"defaults:\n  - base_metrics\ntrajectory_every: {every}\n")
+    primary = conf / "config.yaml"
+    primary.write_text(primary.read_text().replace("  - metrics: default\n", "  - metrics: ${tracker}\n"))
+    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
+    composed_alike(["tracker=pure,conditional"])
+    built, build = [], defaults_list._create_interpolation_map
+    monkeypatch.setattr(defaults_list, "_create_interpolation_map", lambda *a: built.append(1) or build(*a))
+    counting = defaults_list._create_interpolation_map
+    with compose.reading_once():
+        sweep = compose.Sweep(compose.multirun_config(["tracker=pure,conditional"]))
+        assert [sweep.config(job).metrics.trajectory_every for job in sweep.jobs] == [7, 9]
+    assert len(built) == 3  # for the primary config alone, in each of the three compositions
+    assert defaults_list._create_interpolation_map is counting  # as it was, outside planning
+
+
 def test_sweeps_planned_together_parse_each_file_once_and_again_when_it_changed(tmp_path, monkeypatch):
     """`make figures` plans its sweeps with one `compose.Parsed`: a file is parsed once for all of
     them, and Hydra's own configs merged once, unless its text changed meanwhile (here between two
