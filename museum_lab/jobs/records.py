@@ -114,6 +114,12 @@ def _git_commit() -> Optional[str]:
         return None
 
 
+@functools.lru_cache(maxsize=None)  # as the commit; each lookup scans the installed distributions
+def _installed(distribution: str) -> str:
+    """The installed version, read without importing numba into a process that only writes records."""
+    return importlib.metadata.version(distribution)
+
+
 def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) -> Dict[str, Any]:
     from .. import __version__
 
@@ -123,9 +129,8 @@ def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) ->
         "git_commit": _git_commit(),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        # The installed versions, read without importing numba into a process that only writes records.
-        "numba": importlib.metadata.version("numba"),
-        "hydra": importlib.metadata.version("hydra-core"),
+        "numba": _installed("numba"),
+        "hydra": _installed("hydra-core"),
         "seed": c.seed,
         "episodes": [c.episode_offset, c.episode_offset + c.episodes],
         "wall_s": round(wall_s, 3),
