@@ -160,8 +160,10 @@ def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -
     default's config merged in order into an empty one, then leftover `defaults` lists removed),
     but the merge of the defaults list's start, Hydra's own configs, the same in every composition,
     is kept in `merged` by what it merged (the defaults, their files' texts): planning the paper's
-    sweeps composes 21 configs, and this is an eighth of it."""
-    from hydra.errors import ConfigCompositionException
+    sweeps composes 21 configs, and this is an eighth of it. The configs are merged in one
+    `merge_with` call each side of that point: OmegaConf then re-parents the whole config once,
+    not after each (a third of merging); should one fail, all are merged again one at a time, for
+    Hydra's error, which names the config."""
     from omegaconf import flag_override
     from omegaconf.errors import OmegaConfBaseException
 
@@ -172,17 +174,36 @@ def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -
     start = own if own and key in merged else 0
     cfg = _copy(merged[key]) if start else OmegaConf.create()
     cfg._set_flag("no_deepcopy_set_nodes", None)  # kept while it was set
+
+    def merge(part) -> None:
+        cfg.merge_with(*[loader._load_single_config(default=d, repo=repo).config for d in part])
+
+    try:
+        with flag_override(cfg, "no_deepcopy_set_nodes", True):
+            if start < own:
+                merge(defaults[:own])
+                merged[key] = _keep(cfg)
+            merge(defaults[own:])
+    except OmegaConfBaseException:
+        cfg = _merged_one_by_one(loader, repo, defaults)
+    _strip_defaults(cfg)
+    return cfg
+
+
+def _merged_one_by_one(loader, repo, defaults) -> DictConfig:
+    """Hydra's loop: each default's config merged in turn, and the one that fails named."""
+    from hydra.errors import ConfigCompositionException
+    from omegaconf import flag_override
+    from omegaconf.errors import OmegaConfBaseException
+
+    cfg = OmegaConf.create()
     with flag_override(cfg, "no_deepcopy_set_nodes", True):
-        for k, default in enumerate(defaults[start:], start):
-            loaded = loader._load_single_config(default=default, repo=repo)
+        for default in defaults:
             try:
-                cfg.merge_with(loaded.config)
+                cfg.merge_with(loader._load_single_config(default=default, repo=repo).config)
             except OmegaConfBaseException as e:
                 raise ConfigCompositionException(f"In '{default.config_path}': {type(e).__name__} raised while"
                                                  f" composing config:\n{e}").with_traceback(sys.exc_info()[2])
-            if k + 1 == own:
-                merged[key] = _keep(cfg)
-    _strip_defaults(cfg)
     return cfg
 
 

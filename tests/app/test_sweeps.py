@@ -135,6 +135,25 @@ def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_pa
     assert defaults_list._create_interpolation_map is counting  # as it was, outside planning
 
 
+def test_a_config_that_fails_to_merge_is_named_as_hydra_names_it(tmp_path, monkeypatch):
+    """Planning merges a composition's configs in one call; the error is still Hydra's, naming the file."""
+    import shutil
+
+    from hydra.errors import ConfigCompositionException
+
+    conf = tmp_path / "conf"
+    shutil.copytree(compose.CONF_DIR, conf)
+    (conf / "world" / "typo.yaml").write_text("defaults:\n  - base_world\nsenor_range: 2.0\n")
+    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
+    overrides = ["world=typo", "seed=1,2"]
+    with compose.session(), pytest.raises(ConfigCompositionException) as hydra:
+        compose.multirun_config(overrides)
+    with compose.reading_once(), pytest.raises(ConfigCompositionException) as planned:
+        compose.multirun_config(overrides)
+    assert str(planned.value) == str(hydra.value) and "In 'world/typo'" in str(planned.value)
+    assert "Key 'senor_range' not in 'WorldConfig'" in str(planned.value)
+
+
 def test_sweeps_planned_together_parse_each_file_once_and_again_when_it_changed(tmp_path, monkeypatch):
     """`make figures` plans its sweeps with one `compose.Parsed`: a file is parsed once for all of
     them, and Hydra's own configs merged once, unless its text changed meanwhile (here between two
