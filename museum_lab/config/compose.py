@@ -14,7 +14,8 @@ import threading
 from pathlib import Path
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, flag_override
+from omegaconf.errors import OmegaConfBaseException
 
 from .schema import MuseumConfig, register
 from .validate import to_schema
@@ -164,9 +165,6 @@ def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -
     `merge_with` call each side of that point: OmegaConf then re-parents the whole config once,
     not after each (a third of merging); should one fail, all are merged again one at a time, for
     Hydra's error, which names the config."""
-    from omegaconf import flag_override
-    from omegaconf.errors import OmegaConfBaseException
-
     own = next(k for k, d in enumerate([*defaults, None]) if d is None or not d.config_path.startswith("hydra/"))
     key = (_sources(repo),
            *((d.config_path, d.parent, d.package, d.is_self, d.primary, d.override_key,
@@ -193,8 +191,6 @@ def _compose_from_defaults(loader, merged: Dict[Tuple, bytes], defaults, repo) -
 def _merged_one_by_one(loader, repo, defaults) -> DictConfig:
     """Hydra's loop: each default's config merged in turn, and the one that fails named."""
     from hydra.errors import ConfigCompositionException
-    from omegaconf import flag_override
-    from omegaconf.errors import OmegaConfBaseException
 
     cfg = OmegaConf.create()
     with flag_override(cfg, "no_deepcopy_set_nodes", True):
@@ -209,8 +205,6 @@ def _merged_one_by_one(loader, repo, defaults) -> DictConfig:
 
 def _strip_defaults(cfg) -> None:
     """Hydra's (see `_compose_from_defaults`)."""
-    from omegaconf import flag_override
-
     if isinstance(cfg, DictConfig):
         if cfg._is_missing() or cfg._is_none():
             return

@@ -110,20 +110,26 @@ def test_sweep_jobs_are_composed_as_the_launcher_composes_them(case):
     composed_alike(SWEEPS[case])
 
 
-def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_path, monkeypatch):
-    """A defaults list may choose an option by the choices made so far (`- metrics: ${tracker}`):
-    Hydra's map of them, which planning builds only for a config with such a default, resolves it."""
+def _conf_copy(tmp_path, monkeypatch) -> Path:
+    """A copy of conf/ that compose reads instead, for a test to edit."""
     import shutil
-
-    from hydra._internal import defaults_list
 
     conf = tmp_path / "conf"
     shutil.copytree(compose.CONF_DIR, conf)
+    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
+    return conf
+
+
+def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_path, monkeypatch):
+    """A defaults list may choose an option by the choices made so far (`- metrics: ${tracker}`):
+    Hydra's map of them, which planning builds only for a config with such a default, resolves it."""
+    from hydra._internal import defaults_list
+
+    conf = _conf_copy(tmp_path, monkeypatch)
     for tracker, every in (("pure", 7), ("conditional", 9)):
         (conf / "metrics" / f"{tracker}.yaml").write_text(f"defaults:\n  - base_metrics\ntrajectory_every: {every}\n")
     primary = conf / "config.yaml"
     primary.write_text(primary.read_text().replace("  - metrics: default\n", "  - metrics: ${tracker}\n"))
-    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
     composed_alike(["tracker=pure,conditional"])
     built, build = [], defaults_list._create_interpolation_map
     monkeypatch.setattr(defaults_list, "_create_interpolation_map", lambda *a: built.append(1) or build(*a))
@@ -137,14 +143,10 @@ def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_pa
 
 def test_a_config_that_fails_to_merge_is_named_as_hydra_names_it(tmp_path, monkeypatch):
     """Planning merges a composition's configs in one call; the error is still Hydra's, naming the file."""
-    import shutil
-
     from hydra.errors import ConfigCompositionException
 
-    conf = tmp_path / "conf"
-    shutil.copytree(compose.CONF_DIR, conf)
+    conf = _conf_copy(tmp_path, monkeypatch)
     (conf / "world" / "typo.yaml").write_text("defaults:\n  - base_world\nsenor_range: 2.0\n")
-    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
     overrides = ["world=typo", "seed=1,2"]
     with compose.session(), pytest.raises(ConfigCompositionException) as hydra:
         compose.multirun_config(overrides)
@@ -158,14 +160,10 @@ def test_sweeps_planned_together_parse_each_file_once_and_again_when_it_changed(
     """`make figures` plans its sweeps with one `compose.Parsed`: a file is parsed once for all of
     them, and Hydra's own configs merged once, unless its text changed meanwhile (here between two
     sweeps: a group option's file and one of the files Hydra's own configs are merged from)."""
-    import shutil
-
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from omegaconf import OmegaConf
 
-    conf = tmp_path / "conf"
-    shutil.copytree(compose.CONF_DIR, conf)
-    monkeypatch.setattr(compose, "CONF_DIR", str(conf))
+    conf = _conf_copy(tmp_path, monkeypatch)
     parsed_files = []
     load = OmegaConf.load
     monkeypatch.setattr(OmegaConf, "load", lambda f: parsed_files.append(os.path.relpath(f.name, conf)) or load(f))
