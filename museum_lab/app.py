@@ -19,7 +19,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
 
 import hydra
 import yaml
@@ -33,7 +33,7 @@ from omegaconf.errors import OmegaConfBaseException
 from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.schema import MuseumConfig
-from .config.validate import ConfigError, check_launcher, to_schema, without_hydra
+from .config.validate import ConfigError, check_launcher, task_config, to_schema
 from .jobs import batch, forking, plans, records, run, tree
 
 OUTPUTS_DIR = str(records.outputs_root())
@@ -81,14 +81,14 @@ class Preflight(Callback):
 class SweepJob:
     overrides: List[str]
     composed: DictConfig  # as the launcher composes it, `hydra` node included
-    task: DictConfig  # without it, as the job's config.yaml holds it
+    task: Union[Dict[str, Any], DictConfig]  # without it, as the job's config.yaml holds it (`task_config`)
     config: MuseumConfig  # validated
     dir: Path
 
 
 def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
     """A composed job, validated (ConfigError otherwise)."""
-    task = without_hydra(cfg)
+    task = task_config(cfg)
     return SweepJob(overrides, cfg, task, to_schema(task), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir))
 
 
@@ -290,24 +290,22 @@ def _start(job: SweepJob, num: int) -> None:
     if cfg.hydra.output_subdir is not None:
         out = job.dir / str(cfg.hydra.output_subdir)
         out.mkdir(parents=True, exist_ok=True)
-        for name, node in (("config.yaml", job.task), ("hydra.yaml", {"hydra": cfg.hydra}),
-                           ("overrides.yaml", cfg.hydra.overrides.task)):
-            (out / name).write_text(_to_yaml(node), encoding="utf-8")
+        for name, node, under in (("config.yaml", job.task, None), ("hydra.yaml", cfg.hydra, "hydra"),
+                                  ("overrides.yaml", cfg.hydra.overrides.task, None)):
+            (out / name).write_text(_to_yaml(node, under), encoding="utf-8")
 
 
-def _to_yaml(node) -> str:
-    """`OmegaConf.to_yaml` (what Hydra's job files hold) of a config node, or of {"hydra": node}.
-    Dumped an entry at a time (the hydra node's: one level down), each entry's text remembered by
-    its content: a block mapping's text is its entries' texts one after another, and a sweep's jobs
-    differ in a few entries (~75 % of the dumping saved; tests/app/test_sweeps.py holds it to
-    OmegaConf's text)."""
-    if isinstance(node, dict):
-        (key, sub), = node.items()
-        entries = OmegaConf.to_container(sub, enum_to_str=True)
-        if not entries:
-            return _dumped({key: entries})
-        return f"{key}:\n" + "".join(_entry({key: {k: v}})[len(key) + 2:] for k, v in entries.items())
-    container = OmegaConf.to_container(node, enum_to_str=True)
+def _to_yaml(node, under: Optional[str] = None) -> str:
+    """`OmegaConf.to_yaml` (what Hydra's job files hold) of a config node or of its plain container
+    (`task_config`), or with `under` of {under: node}. Dumped an entry at a time (the hydra node's:
+    one level down), each entry's text remembered by its content: a block mapping's text is its
+    entries' texts one after another, and a sweep's jobs differ in a few entries (~75 % of the
+    dumping saved; tests/app/test_sweeps.py holds it to OmegaConf's text)."""
+    container = node if isinstance(node, (dict, list)) else OmegaConf.to_container(node, enum_to_str=True)
+    if under is not None:
+        if not container:
+            return _dumped({under: container})
+        return f"{under}:\n" + "".join(_entry({under: {k: v}})[len(under) + 2:] for k, v in container.items())
     if isinstance(container, dict) and container:
         return "".join(_entry({k: v}) for k, v in container.items())
     return _dumped(container)

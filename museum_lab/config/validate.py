@@ -13,9 +13,9 @@ import math
 import re
 import typing
 from dataclasses import fields, is_dataclass
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Union
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from .plugins import check as check_plugin
@@ -91,6 +91,26 @@ def without_hydra(cfg: DictConfig) -> DictConfig:
     """A composed config without its `hydra` node, as Hydra's copy-and-delete makes a job's config,
     without copying that node: interpolations into it fail, as in a job."""
     return OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
+
+
+def task_config(cfg: DictConfig) -> Union[Dict[str, Any], DictConfig]:
+    """What a job's config.yaml holds of a composed config: `without_hydra`'s, as a plain container
+    (enums by name, as `OmegaConf.to_yaml` writes them) when none of its values is an
+    interpolation, which is then the same read without copying the config (a fifth of the cost);
+    else `without_hydra`'s config itself, where an interpolation into the node fails as in a job."""
+    plain = {k: OmegaConf.to_container(v, enum_to_str=True) if isinstance(v, Container) else v
+             for k, v in cfg.items_ex(resolve=False, keys=[k for k in cfg.keys() if k != "hydra"])}
+    return without_hydra(cfg) if _interpolates(plain) else plain
+
+
+def _interpolates(value: Any) -> bool:
+    """Whether a plain container holds a value OmegaConf would resolve (`${...}`, escaped or not),
+    or anything but the plain values it unpacks to."""
+    if isinstance(value, dict):
+        return any(_interpolates(v) for v in value.values())
+    if isinstance(value, list):
+        return any(_interpolates(v) for v in value)
+    return "${" in value if isinstance(value, str) else not isinstance(value, (int, float, type(None)))
 
 
 def exact(d: Any, cls: type = MuseumConfig) -> Optional[Any]:

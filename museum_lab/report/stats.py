@@ -59,7 +59,8 @@ def contrast(tables: Sequence[pd.DataFrame], coefs: Sequence[float], column: str
     per-episode combination removes the episode-to-episode variance they share. Tables whose seeds
     differ cannot be paired: then the Welch interval of independent samples, and `method` says so.
     Episodes where any table's value is missing (e.g. no completed search) drop out of the pairs."""
-    series = [t.set_index(SEED)[column].astype(float) for t in tables]
+    # The column alone, indexed by seed: set_index would copy every column of the episode table.
+    series = [pd.Series(t[column].to_numpy(dtype=float), index=pd.Index(t[SEED])) for t in tables]
     seeds = [s.index for s in series]
     if all(s.is_unique for s in seeds) and all(set(s) == set(seeds[0]) for s in seeds):
         frame = pd.concat(series, axis=1, keys=range(len(series))).dropna()

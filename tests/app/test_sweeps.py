@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from museum_lab.config import compose
+from museum_lab.config.validate import task_config, without_hydra
 from museum_lab.jobs import records, run
 
 
@@ -215,14 +216,47 @@ def test_a_jobs_hydra_files_are_the_texts_hydra_writes(experiment):
     for _ in range(2):  # the second time from remembered entries
         for job in jobs:
             cfg = job.composed
-            assert app._to_yaml(job.task) == OmegaConf.to_yaml(job.task)
-            assert app._to_yaml({"hydra": cfg.hydra}) == OmegaConf.to_yaml(OmegaConf.masked_copy(cfg, "hydra"))
+            assert app._to_yaml(job.task) == OmegaConf.to_yaml(without_hydra(cfg))
+            assert app._to_yaml(cfg.hydra, "hydra") == OmegaConf.to_yaml(OmegaConf.masked_copy(cfg, "hydra"))
             assert app._to_yaml(cfg.hydra.overrides.task) == OmegaConf.to_yaml(cfg.hydra.overrides.task)
-    assert len({app._to_yaml({"hydra": j.composed.hydra}) for j in jobs}) == len(jobs)
+    assert all(isinstance(job.task, dict) for job in jobs)  # no interpolation: read without a copy
+    assert len({app._to_yaml(j.composed.hydra, "hydra") for j in jobs}) == len(jobs)
     assert app._ENTRIES
     for data in ({"a": {}}, {"a": []}, {"a": 1, "b": 1.0, "c": "1", "d": True, "e": None, "f": "x: y"}, {}, []):
         assert app._to_yaml(OmegaConf.create(data)) == OmegaConf.to_yaml(data)
-    assert app._to_yaml({"hydra": OmegaConf.create({})}) == OmegaConf.to_yaml({"hydra": {}})
+    assert app._to_yaml(OmegaConf.create({}), "hydra") == OmegaConf.to_yaml({"hydra": {}})
+
+def test_a_jobs_task_config_is_read_without_a_copy_only_when_nothing_in_it_interpolates():
+    """`task_config`: the plain container of `without_hydra`'s config; an interpolation (into the
+    hydra node, which must then fail as in a job; escaped; anywhere inside) keeps the config."""
+    from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import InterpolationKeyError
+
+    from museum_lab.config.validate import to_schema
+
+    with compose.session():
+        master = compose.multirun_config(["+experiment=tracking_algorithms"])
+        cfg = compose.Sweep(master).config(compose.sweep_job_overrides(master)[0])
+    plain = task_config(cfg)
+    assert plain == OmegaConf.to_container(without_hydra(cfg), enum_to_str=True)
+    assert list(plain) == [k for k in cfg if k != "hydra"]
+    assert to_schema(plain) == to_schema(without_hydra(cfg))
+    for key, value in (("name", "${hydra.job.name}"), ("name", "\\${x}"), ("world.size", "${world.grid}")):
+        changed = _with(cfg, key, value)
+        task = task_config(changed)
+        assert isinstance(task, DictConfig) and OmegaConf.to_yaml(task) == OmegaConf.to_yaml(without_hydra(changed))
+    with pytest.raises(InterpolationKeyError, match="hydra"):
+        OmegaConf.to_container(task_config(_with(cfg, "name", "${hydra.job.name}")), resolve=True)
+
+
+def _with(cfg, key, value):
+    from omegaconf import OmegaConf, open_dict
+
+    changed = cfg.copy()
+    with open_dict(changed):
+        OmegaConf.update(changed, key, value)
+    return changed
+
 
 def test_a_config_changed_after_composing_leaves_the_next_one_read_from_the_same_files_alone():
     from omegaconf import OmegaConf, open_dict
