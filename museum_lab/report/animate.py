@@ -24,7 +24,7 @@ import matplotlib
 import numpy as np
 from matplotlib import colors, font_manager
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import PatchCollection
+from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
@@ -68,11 +68,13 @@ def draw_arena(ax, c: MuseumConfig) -> None:
     ax.add_patch(Rectangle((0, 0), L, L, fill=False, lw=1.5, ec="black", zorder=3))
     if t.kind is TargetKind.doors:
         half = 0.3 * cell
+        segments = []
         for x, y in w.doors:
             on_vertical_wall = x < 1e-9 or abs(x - L) < 1e-9
             dx, dy = (0.0, half) if on_vertical_wall else (half, 0.0)
-            ax.plot([x - dx, x + dx], [y - dy, y + dy], color=DOOR_COLOUR, lw=5, solid_capstyle="butt",
-                    zorder=4)
+            segments.append([(x - dx, y - dy), (x + dx, y + dy)])
+        # One collection, not a line per door: the animation redraws the arena every frame.
+        ax.add_collection(LineCollection(segments, colors=DOOR_COLOUR, linewidths=5, capstyle="butt", zorder=4))
     if t.kind is TargetKind.doors or t.preference > 0:
         r0, r1, c0, c1 = t.preferred_area
         ax.add_patch(Rectangle((c0 * cell, r0 * cell), (c1 - c0 + 1) * cell, (r1 - r0 + 1) * cell,
@@ -128,7 +130,11 @@ class Scene:
         self.disc_alpha = 0.0 if tr.has_memory else 0.12
         self.discs = PatchCollection([Circle((0, 0), c.world.sensor_range) for _ in range(R)], zorder=5)
         ax.add_collection(self.discs)
-        self.trails = [ax.plot([], [], lw=1.0, alpha=0.8, zorder=6)[0] for _ in range(R)]
+        # One collection, drawn as the lines of one `plot` each would be (caps, joins), in one call.
+        self.trails = LineCollection([], linewidths=1.0, alpha=0.8, zorder=6,
+                                     capstyle=matplotlib.rcParams["lines.solid_capstyle"],
+                                     joinstyle=matplotlib.rcParams["lines.solid_joinstyle"])
+        ax.add_collection(self.trails)
         self.robots = ax.scatter(np.zeros(R), np.zeros(R), s=36, zorder=8, edgecolors="white", linewidths=0.5)
         self.inside = ax.scatter([], [], s=12, color="black", zorder=7)
         self.leaving = ax.scatter([], [], s=16, marker="x", color="0.4", zorder=7)
@@ -154,9 +160,8 @@ class Scene:
         self.robots.set_offsets(r[:, :2])
         self.robots.set_facecolors(mode_colours)
         k0 = max(0, k - self.trail)
-        for i, line in enumerate(self.trails):
-            line.set_data(tr.robots[k0:k + 1, i, 0], tr.robots[k0:k + 1, i, 1])
-            line.set_color(mode_colours[i])
+        self.trails.set_segments(list(tr.robots[k0:k + 1, :, :2].transpose(1, 0, 2)))
+        self.trails.set_color(mode_colours)
         present = t[:, 2] != Where.OUTSIDE
         self.inside.set_offsets(t[t[:, 2] == Where.INSIDE, :2].reshape(-1, 2))
         self.leaving.set_offsets(t[t[:, 2] == Where.EXITING, :2].reshape(-1, 2))
@@ -245,7 +250,8 @@ def save(tr: Trajectory, gif: Path, fps: int = 20, trail_s: float = 10.0, mp4: b
         scene.update(k)
         samples.append(scene.rgb())  # a frame of its own, not a view of the canvas
     h, w = samples[0].shape[:2]
-    palette = Image.fromarray(np.concatenate(samples + [_swatch(w)])).quantize(
+    # Every other row and column of them: a quarter of the median cut's work, no farther from the frames.
+    palette = Image.fromarray(np.ascontiguousarray(np.concatenate(samples + [_swatch(w)])[::2, ::2])).quantize(
         colors=255, method=Image.Quantize.MEDIANCUT)
     ffmpeg = shutil.which("ffmpeg") if mp4 else None
     movie = None

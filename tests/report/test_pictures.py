@@ -205,7 +205,7 @@ def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(co
 def test_each_frame_shows_its_memory_in_its_cells_and_its_step_in_the_title(compose_cfg):
     tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
     scene = animate.Scene(tr, trail_s=10.0)
-    for artist in (scene.discs, scene.robots, scene.inside, scene.leaving, *scene.trails):
+    for artist in (scene.discs, scene.robots, scene.inside, scene.leaving, scene.trails):
         artist.set_visible(False)  # nothing over the cells' centres
     c, g = tr.config, tr.config.world.grid
     cell = c.world.size / g
@@ -224,3 +224,21 @@ def test_each_frame_shows_its_memory_in_its_cells_and_its_step_in_the_title(comp
     assert len(titles) == 3 and f"step {19 * tr.every:,}" in scene.title
     bands = list(titles.values())
     assert not np.array_equal(bands[0], bands[2])
+
+
+def test_each_robots_trail_is_its_last_positions_in_the_colour_of_its_mode(compose_cfg):
+    from matplotlib import colors
+
+    from museum_lab.model.params import Mode
+
+    tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
+    scene = animate.Scene(tr, trail_s=5 * tr.config.world.dt * tr.every)
+    assert scene.trail == 5
+    for k in (0, 3, 19):
+        scene.update(k)
+        k0 = max(0, k - scene.trail)
+        segments = scene.trails.get_segments()
+        assert len(segments) == tr.robots.shape[1]
+        assert all(np.array_equal(s, tr.robots[k0:k + 1, i, :2]) for i, s in enumerate(segments))
+        mode = np.where(tr.robots[k, :, 2] == Mode.TRACK, animate.TRACK_COLOUR, animate.SEARCH_COLOUR)
+        assert np.array_equal(scene.trails.get_edgecolor(), colors.to_rgba_array(mode, alpha=0.8))
