@@ -42,6 +42,8 @@ from .trajectory import Trajectory
 SEARCH_COLOUR, TRACK_COLOUR = "#e66101", "#2166ac"
 DOOR_COLOUR, PREFERRED_COLOUR = "#8c510a", "#c51b7d"
 MEMORY_CMAP = "PRGn"  # G < 0: seen empty lately, G > 0: targets found there
+# The scene's solid colours, each held exactly by the GIF's palette (`_swatch`).
+KEY_COLOURS = (SEARCH_COLOUR, TRACK_COLOUR, "black", "white", DOOR_COLOUR, PREFERRED_COLOUR, "0.4", "0.6")
 
 
 
@@ -189,8 +191,7 @@ class Scene:
 
 def _swatch(width: int, band: int = 40) -> np.ndarray:
     """Bands of the scene's solid colours and a band of the memory colour ramp, `width` wide."""
-    keys = [SEARCH_COLOUR, TRACK_COLOUR, "black", "white", DOOR_COLOUR, PREFERRED_COLOUR, "0.4", "0.6"]
-    rows = [np.broadcast_to(colors.to_rgb(k), (band, width, 3)) for k in keys]
+    rows = [np.broadcast_to(colors.to_rgb(k), (band, width, 3)) for k in KEY_COLOURS]
     ramp = matplotlib.colormaps[MEMORY_CMAP](np.linspace(0, 1, width))[:, :3]
     rows.append(np.broadcast_to(ramp, (band, width, 3)))
     return (255 * np.concatenate(rows)).round().astype(np.uint8)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib import colors
 from omegaconf import OmegaConf
 from PIL import Image
 
@@ -42,6 +43,10 @@ def test_animate_cli_writes_a_small_gif(tmp_path, capsys):
     animate.main([*SEARCH[:3], "steps=400", "every=20", "--out", str(out), "--no-mp4"])
     with Image.open(out) as gif:
         assert gif.n_frames == 20 and gif.size == (480, 552)
+        palette = np.array(gif.getpalette()).reshape(-1, 3)
+    for colour in animate.KEY_COLOURS:  # small markers keep their colours
+        rgb = np.array([round(255 * v) for v in colors.to_rgb(colour)])
+        assert np.abs(palette - rgb).max(axis=1).min() <= 1, colour
     assert out.stat().st_size < 1_000_000
     assert "20 frames (every 20 of 400 steps)" in capsys.readouterr().out
 
@@ -227,8 +232,6 @@ def test_each_frame_shows_its_memory_in_its_cells_and_its_step_in_the_title(comp
 
 
 def test_each_robots_trail_is_its_last_positions_in_the_colour_of_its_mode(compose_cfg):
-    from matplotlib import colors
-
     from museum_lab.model.params import Mode
 
     tr = trajectory.simulate(to_schema(compose_cfg(*SEARCH[:3], "steps=400")), every=20)
