@@ -157,21 +157,30 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     # meanwhile, the plots as their tables are made, each in a process of its own: queued behind
     # another, the last plot ended alone, a core idle. The animation is drawn in two halves
     # (`animate.save`): whole, it was the stage's longest chain and ended alone, a core idle ~1 s.
+    # The pictures' jobs are picked and their episodes re-run once the first plot is being drawn:
+    # before, a core idled while this process waited for them (~0.5 s). The pool forks all its
+    # processes at its first task, so none is forked after the re-run's threads start.
     # Leaving the block waits for them, so nothing writes into the folder after build() has moved
     # or removed it.
-    animated = pics.animated_job(outputs, scale)
-    runs = pics.episodes(outputs, out, scale, animated)  # first: its threads are gone before the forks
+    pictures_drawn: List[Future] = []
+
+    def draw_pictures() -> None:
+        animated = pics.animated_job(outputs, scale)
+        runs = pics.episodes(outputs, out, scale, animated)
+        pictures_drawn.extend([pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
+                               pool.submit(pics.make_animation, runs.animation, out)])
+
     with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork")) as pool:
-        pictures_drawn = [pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
-                          pool.submit(pics.make_animation, runs.animation, out)]
-        res = _tables_and_plots(outputs, out, episodes, steps, pool)
+        res = _tables_and_plots(outputs, out, episodes, steps, pool, draw_pictures)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res
 
 
 def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
-                      pool: Optional[ProcessPoolExecutor] = None) -> Dict[str, object]:
-    """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md."""
+                      pool: Optional[ProcessPoolExecutor] = None,
+                      first_drawn: Callable[[], None] = lambda: None) -> Dict[str, object]:
+    """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md;
+    `first_drawn` is called once the first plot is being drawn (or none will be)."""
     # Each experiment's jobs read as its first figure's turn comes: the first plot starts before
     # the other experiments are read (a third of this process's work).
     aggs: Dict[str, aggregate.Aggregate] = {}
@@ -194,12 +203,15 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             t.to_csv(stem.with_suffix(".csv"), index=False)
             plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
             written += [[stem.with_suffix(".csv")], plot]
+            first_drawn, now = (lambda: None), first_drawn  # called once
+            now()
         diffs = f.differences(sel.table, t) if t is not None and f.differences else None  # as the plot is drawn
         if diffs is not None:
             diffs.to_csv(diffs_csv, index=False)
             written.append([diffs_csv])
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append([stem.with_suffix(".md")])
+    first_drawn()  # if no plot was drawn
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]

@@ -183,6 +183,31 @@ def test_the_figures_render_the_animation_in_processes_of_its_own_and_fail_with_
     assert {p.name: p.read_bytes() for p in (out / "figures").iterdir()} == before  # no copy left behind either
 
 
+def test_the_figures_stage_forks_with_one_thread_and_re_runs_the_pictures_episodes_as_a_plot_is_drawn(
+        tiny_outputs, tmp_path, monkeypatch):
+    import os
+    import threading
+
+    from museum_lab.report import figures
+
+    out = tmp_path / "outputs"
+    shutil.copytree(tiny_outputs, out)
+    events, fork, this = [], os.fork, os.getpid()
+
+    def recording_fork():
+        if os.getpid() == this:
+            events.append(("fork", threading.active_count()))
+        return fork()
+
+    monkeypatch.setattr(os, "fork", recording_fork)
+    episodes = pictures.episodes
+    monkeypatch.setattr(pictures, "episodes", lambda *a, **k: events.append(("episodes", None)) or episodes(*a, **k))
+    figures.build(out, 2, 500)
+    forks = [n for what, n in events if what == "fork"]
+    assert forks and set(forks) == {1}  # a copy of a process with another thread could inherit its locks held
+    assert events[0][0] == "fork" and ("episodes", None) in events  # the first plot is drawn meanwhile
+
+
 def test_the_gif_frames_drawn_in_two_processes_are_the_ones_one_process_draws(compose_cfg, tmp_path, monkeypatch):
     import os
 
