@@ -165,6 +165,8 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     pictures_drawn: List[Future] = []
 
     def draw_pictures() -> None:
+        if pictures_drawn:  # started at the first plot
+            return
         animated = pics.animated_job(outputs, scale)
         runs = pics.episodes(outputs, out, scale, animated)
         pictures_drawn.extend([pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
@@ -178,9 +180,9 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
 
 def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
                       pool: Optional[ProcessPoolExecutor] = None,
-                      first_drawn: Callable[[], None] = lambda: None) -> Dict[str, object]:
+                      drawing: Callable[[], None] = lambda: None) -> Dict[str, object]:
     """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md;
-    `first_drawn` is called once the first plot is being drawn (or none will be)."""
+    `drawing` is called as each plot is being drawn, and once more when all are."""
     # Each experiment's jobs read as its first figure's turn comes: the first plot starts before
     # the other experiments are read (a third of this process's work).
     aggs: Dict[str, aggregate.Aggregate] = {}
@@ -203,15 +205,14 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             t.to_csv(stem.with_suffix(".csv"), index=False)
             plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
             written += [[stem.with_suffix(".csv")], plot]
-            first_drawn, now = (lambda: None), first_drawn  # called once
-            now()
+            drawing()
         diffs = f.differences(sel.table, t) if t is not None and f.differences else None  # as the plot is drawn
         if diffs is not None:
             diffs.to_csv(diffs_csv, index=False)
             written.append([diffs_csv])
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append([stem.with_suffix(".md")])
-    first_drawn()  # if no plot was drawn
+    drawing()
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
