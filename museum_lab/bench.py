@@ -29,6 +29,7 @@ import json
 import math
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
@@ -245,6 +246,19 @@ def _compute(jobs: List[Dict[str, float]]) -> Dict[str, float]:
     return {"compute_s": sum(j["compute_s"] for j in jobs), "jobs_wall_s": sum(j["wall_s"] for j in jobs)}
 
 
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def cpu_account(wall_s: float, cpu_s: float, compute_s: float, workers: int, slack_s: float) -> Dict[str, float]:
+    """Where a command's core-seconds (workers x wall) went: the jobs' episodes (`compute_s`), the
+    rest of its CPU time (start-ups, planning, records, tables, drawing) and idle cores. Its goal,
+    wall <= 1.3 x compute / workers + slack, holds exactly when rest + idle <= `allowed_s`."""
+    return {"cpu_s": cpu_s, "rest_cpu_s": cpu_s - compute_s, "idle_core_s": workers * wall_s - cpu_s,
+            "allowed_s": 0.3 * compute_s + workers * slack_s}
+
+
 def bench_full() -> Dict[str, Any]:
     """`make figures` (`python -m museum_lab.reproduce`) at paper scale with a warm numba cache,
     twice into one temp outputs root: empty (its sweeps on one pool, then the figures) and with
@@ -262,23 +276,25 @@ def bench_full() -> Dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
         env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
 
-        def run(*args: str) -> Tuple[float, float]:
-            t0, w0 = time.perf_counter(), time.time()
+        def run(*args: str) -> Tuple[float, float, float]:
+            """Wall time, start time and CPU time of the command, every process it started
+            included (each waits for its own children: the fork server for its workers)."""
+            t0, w0, cpu0 = time.perf_counter(), time.time(), _children_cpu()
             subprocess.run([sys.executable, "-m", *args], env=env, cwd=tmp, check=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            return time.perf_counter() - t0, w0
+            return time.perf_counter() - t0, w0, _children_cpu() - cpu0
 
         sweeps = ["museum_lab.sweep", *(f"+experiment={e}" for e in experiments)]
         figures = ["museum_lab.figures", "--outputs", tmp]
         run("museum_lab.engine.warm")
-        wall, launched = run("museum_lab.reproduce")
+        wall, launched, cpu = run("museum_lab.reproduce")
         jobs = {e: _jobs(Path(tmp) / e) for e in experiments}
         every = [j for js in jobs.values() for j in js]
         compute = _compute(every)["compute_s"]
         first, last = min(j["start"] for j in every), max(j["end"] for j in every)
         out["warm"] = {
             "total_s": wall, "sweeps_s": last - launched, "figures_s": launched + wall - last,
-            "jobs": len(every), **_compute(every),
+            "jobs": len(every), **_compute(every), **cpu_account(wall, cpu, compute, workers, 3),
             "startup_s": first - launched, "span_s": last - first, "span_efficiency": compute / (workers * (last - first)),
             "job_overhead_s": (workers * (last - first) - compute) / len(every),
             "per_experiment": {e: {"jobs": len(js), **_compute(js)} for e, js in jobs.items()}}
@@ -289,9 +305,10 @@ def bench_full() -> Dict[str, Any]:
         out["warm"]["figures_no_pictures_s"] = run(*figures, "--no-pictures")[0]
     with tempfile.TemporaryDirectory(prefix="museum_lab_bench_outputs_") as tmp:
         env = dict(os.environ, MUSEUM_LAB_OUTPUTS=tmp)
-        wall = run("museum_lab", "+experiment=tracking_goodrange", "-m")[0]
-        out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall,
-                            **_compute(_jobs(Path(tmp) / "tracking_goodrange"))}
+        wall, _, cpu = run("museum_lab", "+experiment=tracking_goodrange", "-m")
+        one = _compute(_jobs(Path(tmp) / "tracking_goodrange"))
+        out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall, **one,
+                            **cpu_account(wall, cpu, one["compute_s"], workers, 2)}
     w = out["warm"]
     w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
     # issue 12's goals, as wall / allowed (met when <= 1); "_jobs_wall": against the jobs' wall
@@ -420,10 +437,14 @@ def table(res: Dict[str, Any]) -> str:
                   f"    sweeps: start-up {w['startup_s']:.1f} s to the first job handed out, span "
                   f"{w['span_s']:.1f} s (workers {100 * w['span_efficiency']:.0f} % in episodes), per-job "
                   f"overhead {w['job_overhead_s']:.2f} s",
+                  f"    CPU {w['cpu_s']:.1f} s = episodes {w['compute_s']:.1f} + the rest {w['rest_cpu_s']:.1f} "
+                  f"(start-ups, planning, records, tables, drawing); cores idle {w['idle_core_s']:.1f} s; "
+                  f"the goal allows rest + idle {w['allowed_s']:.1f} s (0.3 x episodes + {f['workers']} x 3 s)",
                   f"    planning alone (compose, validate, check every job; nothing to run): {f['planning_s']:.1f} s",
                   f"  nothing to do:    {u['total_s']:5.1f} s",
                   f"  one sweep ({o['experiment']}, python -m museum_lab ... -m): {o['wall_s']:.1f} s, "
-                  f"compute {o['compute_s']:.1f} s of CPU (the jobs' wall {o['jobs_wall_s']:.1f} s)"]
+                  f"compute {o['compute_s']:.1f} s of CPU (the jobs' wall {o['jobs_wall_s']:.1f} s); the rest "
+                  f"{o['rest_cpu_s']:.1f} s + idle {o['idle_core_s']:.1f} s against {o['allowed_s']:.1f} s allowed"]
         for e, x in w["per_experiment"].items():
             lines.append(f"    {e:20s} {x['jobs']:3d} jobs  compute {x['compute_s']:5.1f} s")
         lines.append(f"  the goals below against the jobs' wall time instead (their CPU time stretched by the "

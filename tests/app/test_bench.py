@@ -65,10 +65,12 @@ def test_table_renders_every_section():
            "full": {"experiments": ["search_memory"], "workers": 2, "planning_s": 1.5,
                     "warm": {"total_s": 14.0, "sweeps_s": 11.0, "figures_s": 3.0, "figures_no_pictures_s": 2.0,
                              "jobs": 18, "compute_s": 20.0, "jobs_wall_s": 21.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
+                             **bench.cpu_account(14.0, 26.5, 20.0, 2, 3),
                              "span_efficiency": 0.99, "job_overhead_s": 0.01,
                              "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
                     "unchanged": {"total_s": 2.0},
-                    "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0, "jobs_wall_s": 4.5},
+                    "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0, "jobs_wall_s": 4.5,
+                                  **bench.cpu_account(4.0, 6.0, 4.0, 2, 2)},
                     "goal_warm": 0.8, "goal_one_sweep": 0.9, "goal_warm_jobs_wall": 0.7,
                     "goal_one_sweep_jobs_wall": 0.85}}
     res["targets"] = bench.check_targets(res)
@@ -79,3 +81,17 @@ def test_table_renders_every_section():
     assert "in this process: entry 4.00 s, 20 callees 2.00 s" in text
     assert "met     make figures with nothing to do" in text
     assert "against the jobs' wall time instead" in text and "warm 0.70, one sweep 0.85" in text
+    assert ("CPU 26.5 s = episodes 20.0 + the rest 6.5 (start-ups, planning, records, tables, drawing); "
+            "cores idle 1.5 s; the goal allows rest + idle 12.0 s (0.3 x episodes + 2 x 3 s)") in text
+    assert "the rest 2.0 s + idle 2.0 s against 5.2 s allowed" in text
+
+
+def test_the_cpu_account_allows_what_the_goal_allows():
+    """rest + idle <= allowed exactly when wall <= 1.3 x compute / workers + slack (the goal)."""
+    cases = ((50.0, 95.0, 70.0, 2, 3), (48.5, 90.0, 70.0, 2, 3), (40.0, 75.0, 70.0, 2, 3),
+             (10.0, 18.0, 12.0, 2, 2), (6.0, 20.0, 16.0, 4, 2))  # over, at, under the goal ...
+    for wall, cpu, compute, workers, slack in cases:
+        a = bench.cpu_account(wall, cpu, compute, workers, slack)
+        assert a["rest_cpu_s"] + compute == cpu and a["idle_core_s"] + cpu == workers * wall
+        goal = wall / (1.3 * compute / workers + slack)
+        assert (a["rest_cpu_s"] + a["idle_core_s"] <= a["allowed_s"] + 1e-9) == (goal <= 1 + 1e-12)
