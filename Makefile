@@ -25,8 +25,12 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)  ## create/refresh .venv with the package installed editable
 
-test: $(STAMP)  ## default test suite (a few minutes on 2 cores)
-	$(BIN)/python -m pytest -q
+# The default suite on two pytest-xdist workers (1.7 x faster than one process on this 2-core
+# machine, measured); tests that share a file in conf/ stay on one worker (`--dist loadgroup`).
+TEST_WORKERS ?= 2
+
+test: $(STAMP)  ## default test suite (a few minutes on 2 cores; TEST_WORKERS=0 runs it in one process)
+	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadgroup)
 
 test-full: $(STAMP)  ## everything, including slow kill/resume and 1000-example property tests
 	$(BIN)/python -m pytest -q -m ''

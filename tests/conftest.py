@@ -137,7 +137,7 @@ def sweep_in_process(args: Sequence[str], outputs: Path) -> str:
 
 @pytest.fixture(scope="session", autouse=True)
 def _one_kernel_compile_for_all_workers(tmp_path_factory):
-    """Under pytest-xdist (`pytest -n 2`; `make test` runs one process): the first worker here
+    """Under pytest-xdist (`make test`: `pytest -n 2 --dist loadgroup`): the first worker here
     compiles the kernel into the numba cache (cold in a fresh clone) while the others wait, then
     load it, so neither the workers nor the CLIs they start compile it again alongside. Serially,
     the first test that needs it does."""
