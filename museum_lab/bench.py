@@ -246,6 +246,10 @@ def _compute(jobs: List[Dict[str, float]]) -> Dict[str, float]:
     return {"compute_s": sum(j["compute_s"] for j in jobs), "jobs_wall_s": sum(j["wall_s"] for j in jobs)}
 
 
+# Issue 12's goals: wall <= 1.3 x compute / workers + this slack, per command.
+GOAL_SLACK_S = {"warm": 3.0, "one_sweep": 2.0}
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -294,7 +298,7 @@ def bench_full() -> Dict[str, Any]:
         first, last = min(j["start"] for j in every), max(j["end"] for j in every)
         out["warm"] = {
             "total_s": wall, "sweeps_s": last - launched, "figures_s": launched + wall - last,
-            "jobs": len(every), **_compute(every), **cpu_account(wall, cpu, compute, workers, 3),
+            "jobs": len(every), **_compute(every), **cpu_account(wall, cpu, compute, workers, GOAL_SLACK_S["warm"]),
             "startup_s": first - launched, "span_s": last - first, "span_efficiency": compute / (workers * (last - first)),
             "job_overhead_s": (workers * (last - first) - compute) / len(every),
             "per_experiment": {e: {"jobs": len(js), **_compute(js)} for e, js in jobs.items()}}
@@ -308,13 +312,14 @@ def bench_full() -> Dict[str, Any]:
         wall, _, cpu = run("museum_lab", "+experiment=tracking_goodrange", "-m")
         one = _compute(_jobs(Path(tmp) / "tracking_goodrange"))
         out["one_sweep"] = {"experiment": "tracking_goodrange", "wall_s": wall, **one,
-                            **cpu_account(wall, cpu, one["compute_s"], workers, 2)}
+                            **cpu_account(wall, cpu, one["compute_s"], workers, GOAL_SLACK_S["one_sweep"])}
     w = out["warm"]
     w["efficiency"] = w["compute_s"] / (workers * w["total_s"])
     # issue 12's goals, as wall / allowed (met when <= 1); "_jobs_wall": against the jobs' wall
     # time, which the command's own CPU use stretches (the issue's words; the lenient reading)
     o = out["one_sweep"]
-    for key, wall, slack, measured in (("warm", w["total_s"], 3, w), ("one_sweep", o["wall_s"], 2, o)):
+    for key, wall, measured in (("warm", w["total_s"], w), ("one_sweep", o["wall_s"], o)):
+        slack = GOAL_SLACK_S[key]
         out[f"goal_{key}"] = wall / (1.3 * measured["compute_s"] / workers + slack)
         out[f"goal_{key}_jobs_wall"] = wall / (1.3 * measured["jobs_wall_s"] / workers + slack)
     return out
@@ -439,7 +444,7 @@ def table(res: Dict[str, Any]) -> str:
                   f"overhead {w['job_overhead_s']:.2f} s",
                   f"    CPU {w['cpu_s']:.1f} s = episodes {w['compute_s']:.1f} + the rest {w['rest_cpu_s']:.1f} "
                   f"(start-ups, planning, records, tables, drawing); cores idle {w['idle_core_s']:.1f} s; "
-                  f"the goal allows rest + idle {w['allowed_s']:.1f} s (0.3 x episodes + {f['workers']} x 3 s)",
+                  f"the goal allows rest + idle {w['allowed_s']:.1f} s (0.3 x episodes + {f['workers']} x {GOAL_SLACK_S['warm']:g} s)",
                   f"    planning alone (compose, validate, check every job; nothing to run): {f['planning_s']:.1f} s",
                   f"  nothing to do:    {u['total_s']:5.1f} s",
                   f"  one sweep ({o['experiment']}, python -m museum_lab ... -m): {o['wall_s']:.1f} s, "
