@@ -18,6 +18,7 @@ episode_offset: 0     # episodes [offset, offset + episodes); seeds depend on (s
 steps: 45000
 seed: 0
 force: false          # true = recompute even if complete results exist (also those of another config)
+reuse: same_code      # same_code = a job computed by other code is recomputed; any = kept (marked in the figures)
 dry_run: false        # true = validate and list the jobs (computed or skipped), run nothing
 progress: true        # progress bar over episodes on a terminal
 max_memory_gb: 4.0    # a job whose arrays would need more is refused before it starts
@@ -28,7 +29,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [experiment, force, dry_run, progress, max_memory_gb, name, hydra.launcher.n_jobs]
+        exclude_keys: [experiment, force, reuse, dry_run, progress, max_memory_gb, name, hydra.launcher.n_jobs]
   # ml_dirname: the job's overrides as its folder name, shortened past 255 bytes (museum_lab/jobs/tree.py)
   run:
     dir: ${ml_outputs:}/${name}/${ml_dirname:${hydra.job.override_dirname}}

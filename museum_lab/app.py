@@ -171,6 +171,8 @@ def _list_jobs(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.Museum
             what = "would be recomputed (force=true)"
         elif status.complete:
             what = "complete, would be skipped"
+        elif status.other_code:
+            what = f"{status.reason}, would be recomputed"
         elif records.has_results(job_dir):
             what = f"incomplete ({status.reason}), would be recomputed"
         else:

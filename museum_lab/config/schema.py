@@ -47,6 +47,11 @@ class Kinematics(IntEnum):
     differential = 1  # differential-wheel (Webots): turns towards F at a bounded rate, drives forward
 
 
+class Reuse(IntEnum):
+    same_code = 0  # a complete job counts only when this code computed it (jobs/identity.py)
+    any = 1  # whatever code computed it (the figures say so)
+
+
 class Legs(IntEnum):
     heading = 0  # a random heading kept for an exponential time (Poisson heading changes)
     waypoint = 1  # straight to a uniform random point of the arena
@@ -184,6 +189,7 @@ class MuseumConfig:
     steps: int = 45000
     seed: int = 0
     force: bool = False  # recompute even when complete results exist
+    reuse: Reuse = Reuse.same_code  # which complete results resume keeps: computed by this code, or any
     dry_run: bool = False  # validate and list the jobs the command would run; run none
     progress: bool = True  # progress bar over episodes on a terminal
     max_memory_gb: float = 4.0  # refuse a job whose arrays would take more (validate.memory_bytes)

@@ -98,7 +98,8 @@ def task_config(cfg: DictConfig) -> Union[Dict[str, Any], DictConfig]:
     (enums by name, as `OmegaConf.to_yaml` writes them) when none of its values is an
     interpolation, which is then the same read without copying the config (a fifth of the cost);
     else `without_hydra`'s config itself, where an interpolation into the node fails as in a job."""
-    plain = {k: OmegaConf.to_container(v, enum_to_str=True) if isinstance(v, Container) else v
+    plain = {k: OmegaConf.to_container(v, enum_to_str=True) if isinstance(v, Container)
+             else v.name if isinstance(v, enum.Enum) else v
              for k, v in cfg.items_ex(resolve=False, keys=[k for k in cfg.keys() if k != "hydra"])}
     return without_hydra(cfg) if _interpolates(plain) else plain
 

@@ -10,14 +10,14 @@ from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent.parent
 # The engine compiles the model and reads the config enums' codes: all of them key the cache.
-_SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "model").glob("*.py")) \
+SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "model").glob("*.py")) \
     + [_PACKAGE / "config" / "schema.py"]
 
 
 def cache_dir() -> str:
     """numba keys its cache on each file's timestamp only, so an edit to a model rule would load a
     stale engine. A directory named by the hash of every source the engine compiles cannot."""
-    digest = hashlib.sha256(b"".join(f.read_bytes() for f in _SOURCES)).hexdigest()[:16]
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in SOURCES)).hexdigest()[:16]
     root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(_PACKAGE / ".numba_cache")
     return os.path.join(root, digest)
 

@@ -87,7 +87,9 @@ def resume(job_dir: Path, c: MuseumConfig, label: str, mine: bool,
         if status.complete:
             print(f"{label}: complete, skipped{progress()}", flush=True)
             return Verdict(False, status.job.record["summary"])
-        if records.has_results(job_dir):
+        if status.other_code:
+            print(f"{label}: {status.reason}, recomputing", flush=True)
+        elif records.has_results(job_dir):
             print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
     records.clear_results(job_dir)
     return Verdict(True)

@@ -26,7 +26,6 @@ import os
 import platform
 import secrets
 import stat
-import subprocess
 import time
 import zipfile
 from pathlib import Path
@@ -35,8 +34,9 @@ from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optio
 import numpy as np
 import yaml
 
-from ..config.schema import MuseumConfig
+from ..config.schema import MuseumConfig, Reuse
 from ..config.validate import ConfigError, exact, memory_bytes, to_schema
+from . import identity
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -46,7 +46,7 @@ MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
 RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
 LOCK_FILE = ".lock"  # held by the process running the job
-_NOT_HASHED = ("force", "dry_run", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
+_NOT_HASHED = ("force", "reuse", "dry_run", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
 # Reading limits: a file under outputs/ is data anyone may have put there (a sparse 10 GB file
 # reads as zeros). The config and the summary do not grow with the job; the tables do (`_read_episodes`).
 CONFIG_MAX_BYTES, SUMMARY_MAX_BYTES = 16 << 20, 1 << 20
@@ -87,6 +87,12 @@ def config_hash(c: MuseumConfig) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def job_key(c: MuseumConfig) -> str:
+    """The config hash and the code fingerprint (jobs/identity.py) as one: what a job's kept
+    episodes are filed under, so that no code takes up another code's episodes."""
+    return hashlib.sha256(f"{config_hash(c)}:{identity.fingerprint(c)}".encode()).hexdigest()[:16]
+
+
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
     """Write via a temp file in the same directory, fsync, then rename over `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -104,17 +110,7 @@ def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
         raise
 
 
-@functools.lru_cache(maxsize=None)  # a process runs the code it loaded: one lookup serves all its jobs
-def _git_commit() -> Optional[str]:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5)
-        return out.stdout.strip() or None if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-@functools.lru_cache(maxsize=None)  # as the commit; each lookup scans the installed distributions
+@functools.lru_cache(maxsize=None)  # a process runs the code it loaded; each lookup scans the installed distributions
 def _installed(distribution: str) -> str:
     """The installed version, read without importing numba into a process that only writes records."""
     return importlib.metadata.version(distribution)
@@ -126,7 +122,8 @@ def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) ->
     return {
         "museum_lab": __version__,
         "model_version": MODEL_VERSION,
-        "git_commit": _git_commit(),
+        "code": identity.code(c),
+        **identity.git(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": _installed("numba"),
@@ -204,6 +201,10 @@ class NotComplete(Exception):
     """A job directory holds no result to trust; the message says why."""
 
 
+class OtherCode(NotComplete):
+    """A complete result of the config, computed by other code; the message says what differs."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Job:
     dir: Path
@@ -217,6 +218,7 @@ class Status:
     complete: bool
     reason: str = ""  # why not, when not
     job: Optional[Job] = None  # when complete
+    other_code: bool = False  # not complete only because other code computed it
 
 
 def check(job_dir: Path, c: Optional[MuseumConfig] = None) -> Status:
@@ -225,14 +227,14 @@ def check(job_dir: Path, c: Optional[MuseumConfig] = None) -> Status:
     try:
         return Status(True, job=read_job(job_dir, c))
     except NotComplete as e:
-        return Status(False, str(e))
+        return Status(False, str(e), other_code=isinstance(e, OtherCode))
 
 
 def says_complete(job_dir: Path, c: MuseumConfig) -> bool:
     """Whether the job's metrics.json says complete for `c`: a tenth of `check`'s cost (no table
     read), for a guess that `check` confirms later, as resume does under the job's lock."""
     try:
-        _read_record(Path(job_dir), c)
+        _read_record(Path(job_dir), c, c.reuse is Reuse.same_code)
         return True
     except NotComplete:
         return False
@@ -243,12 +245,15 @@ def read_job(job_dir: Path, c: Optional[MuseumConfig] = None) -> Job:
     NotComplete saying why not. Complete = metrics.json (written last) says complete for the hash
     of `c`, episodes.csv holds exactly the rows and values it summarises, arrays.npz is there.
 
-    `c` is the config the directory should hold: resume passes the command's; by default it is
-    the one stored in `.hydra/config.yaml`.
+    `c` is the config the directory should hold: resume passes the command's, and then the result
+    must also come from this code (jobs/identity.py) unless `c.reuse` is any; by default it is the
+    one stored in `.hydra/config.yaml`, computed by whatever code its record names (the report's
+    readers say which).
     """
     job_dir = Path(job_dir)
+    this_code = c is not None and c.reuse is Reuse.same_code
     c = _stored_config(job_dir) if c is None else c
-    record = _read_record(job_dir, c)
+    record = _read_record(job_dir, c, this_code)
     episodes = _read_episodes(job_dir, c, record)
     _check_arrays(job_dir, c)
     return Job(job_dir, c, record, episodes)
@@ -266,7 +271,7 @@ def _stored_config(job_dir: Path) -> MuseumConfig:
         raise NotComplete(f"foreign directory: .hydra/config.yaml is not a museum_lab config ({e})") from None
 
 
-def _read_record(job_dir: Path, c: MuseumConfig) -> Dict[str, Any]:
+def _read_record(job_dir: Path, c: MuseumConfig, this_code: bool) -> Dict[str, Any]:
     path = job_dir / SUMMARY_FILE
     if not path.exists():
         raise NotComplete(f"no {SUMMARY_FILE} (still running, killed or failed)")
@@ -285,6 +290,12 @@ def _read_record(job_dir: Path, c: MuseumConfig) -> Dict[str, Any]:
     if (not isinstance(summary, dict) or not all(isinstance(s, dict) for s in summary.values())
             or not isinstance(record.get("n_episodes"), int)):
         raise NotComplete(f"corrupted {SUMMARY_FILE} (no summary or n_episodes)")
+    if this_code:
+        provenance = record.get("provenance")
+        recorded = provenance.get("code") if isinstance(provenance, dict) else None
+        current = identity.code(c)
+        if not isinstance(recorded, dict) or recorded.get("fingerprint") != current["fingerprint"]:
+            raise OtherCode(f"computed by other code ({identity.changes(recorded, current)})")
     return record
 
 
@@ -365,7 +376,8 @@ def claim(job_dir: Path, c: MuseumConfig) -> None:
     `+experiment=` under the same `name=`, edited defaults, another search path): running would
     silently replace the other's results. Hydra rewrites `.hydra/` as a job starts, so the app
     asks this before any job starts. Results of the same config under an older MODEL_VERSION
-    are not protected: they are stale, and resume recomputes them."""
+    are not protected: they are stale, and resume recomputes them. Another config's results are,
+    whatever code computed them."""
     if c.force:
         return
     try:
@@ -373,7 +385,7 @@ def claim(job_dir: Path, c: MuseumConfig) -> None:
     except NotComplete:
         return  # no config there (a new job) or none of ours: no result of ours to lose
     theirs_hash, ours_hash = config_hash(theirs), config_hash(c)
-    if theirs_hash != ours_hash and check(job_dir, theirs).complete:
+    if theirs_hash != ours_hash and check(job_dir).complete:
         raise FolderTaken(f"{job_dir} holds the complete results of another config (config_hash {theirs_hash}, "
                           f"this command's is {ours_hash}); pass force=true to replace them, or another "
                           "name= to keep both")

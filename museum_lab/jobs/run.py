@@ -9,7 +9,7 @@ episodes run, pandas and scipy where tables are made, so a pool's workers never 
 the process assembling their tables never imports numba.
 
 A long job (expected to take LONG_JOB_S or more) says so before it starts and, given its job
-folder, keeps every finished episode there (`.episodes-<config hash>/<index>.npz`) until the job
+folder, keeps every finished episode there (`.episodes-<job key>/<index>.npz`, the key naming its config and code) until the job
 is written: a rerun after a kill takes them up and loses at most the episodes that were running.
 Run whole (`run`) or in pieces on a pool (`piece`), the same rule (`keeping`) decides.
 """
@@ -34,7 +34,7 @@ from . import records
 
 LONG_JOB_S = 60.0
 _PROBE_STEPS = 500  # of the first episode, timed to estimate a job's duration (by each of its pieces)
-_KEPT = ".episodes-"  # + config hash: a job folder's finished episodes, until the job is written
+_KEPT = ".episodes-"  # + records.job_key: a job folder's finished episodes, until the job is written
 _OUTPUTS = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")  # of kernel.run_episode
 
 if TYPE_CHECKING:
@@ -126,14 +126,21 @@ class Kept:
 
 def keeping(c: MuseumConfig, job_dir: Optional[Path], say: bool = True) -> Optional[Kept]:
     """How a job of `c` treats kept episodes in `job_dir` (None: no folder, nothing kept): taken up
-    unless c.force, its own kept if it is long. With `say`, a long job and a take-up are announced."""
+    unless c.force, its own kept if it is long; episodes kept for another config or by other code
+    are discarded. With `say`, a long job, a take-up and a discard are announced."""
     expected = _expected_s(c)
-    folder = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.config_hash(c)}"
+    folder = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.job_key(c)}"
     if expected >= LONG_JOB_S and say:
         print(f"[{c.name}] a long job: about {datetime.timedelta(seconds=round(expected))} for {c.episodes} episodes "
               f"of {c.steps:,} steps{f'; finished episodes are kept in {folder}' if folder else ''}", flush=True)
     if folder is None:
         return None
+    for other in Path(job_dir).glob(_KEPT + "*"):
+        if other != folder:
+            if say:
+                print(f"[{c.name}] discarding {other}: episodes kept by other code or for another config",
+                      flush=True)
+            shutil.rmtree(other, ignore_errors=True)
     take_up = not c.force and folder.is_dir()
     if take_up and say:
         indices = range(c.episode_offset, c.episode_offset + c.episodes)

@@ -22,10 +22,11 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple
 
 import pandas as pd
 
-from ..jobs import records, tree
+from ..jobs import identity, records, tree
 from ..jobs.tree import FIGURES_DIR  # noqa: F401  (the figures folder, named by the tables' readers as aggregate.FIGURES_DIR)
 
-JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit"]
+JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit", "git_dirty",
+               "code", "code_current"]
 
 
 class SkippedJobWarning(UserWarning):
@@ -69,8 +70,12 @@ def _tables(job: records.Job, outputs: Path) -> Tuple[Dict[str, Any], pd.DataFra
     rel = job.dir.relative_to(outputs)
     base = {"experiment": rel.parts[0], "job_dir": str(rel), "config_hash": record["config_hash"]}
     config = flatten(records.config_dict(job.config))
+    code = prov.get("code") if isinstance(prov.get("code"), dict) else {}
+    # code: the fingerprint of the code that computed the job; code_current: it is this code's
     row = {**base, "n_episodes": record["n_episodes"], "finished": prov.get("finished"),
-           "wall_s": prov.get("wall_s"), "git_commit": prov.get("git_commit"), **config}
+           "wall_s": prov.get("wall_s"), "git_commit": prov.get("git_commit"), "git_dirty": prov.get("git_dirty"),
+           "code": code.get("fingerprint"), "code_current": code.get("fingerprint") == identity.fingerprint(job.config),
+           **config}
     for m, s in record["summary"].items():
         row.update({f"{m}_mean": s.get("mean"), f"{m}_ci": s.get("ci"), f"{m}_n": s.get("n")})
     episodes = job.episodes.rename(columns={"seed": "episode_seed"})

@@ -39,7 +39,21 @@ class Selection:
         scale = "paper scale" if self.paper_scale else "quick run, NOT the paper's scale"
         found = (f"{len(self.jobs)} of {len(self.expected)} sweep jobs complete" if self.expected
                  else f"no complete jobs under outputs/{self.experiment}/")
-        return f"experiment `{self.experiment}`, episodes={self.episodes}, steps={self.steps} ({scale}); {found}"
+        return (f"experiment `{self.experiment}`, episodes={self.episodes}, steps={self.steps} ({scale}); {found}"
+                f"{self.code()}")
+
+    def code(self) -> str:
+        """Which code computed the jobs: said wherever the jobs are, loudly when not all by this code."""
+        if not len(self.jobs):
+            return ""
+        others = ~self.jobs["code_current"].astype(bool)
+        if not others.any():
+            return ", all computed by this code"
+        other = list(self.jobs.loc[others, "job_dir"])
+        named = ", ".join(f"`{d}`" for d in other[:3]) + (f" and {len(other) - 3} more" if len(other) > 3 else "")
+        return (f"; **{len(other)} of {len(self.jobs)} computed by other code** (kept with reuse=any, or not rerun "
+                f"since the code changed; {self.jobs['code'].nunique(dropna=False)} code fingerprints among the "
+                f"jobs): {named}")
 
 
 def experiment_scale(experiment: str) -> Tuple[int, int]:

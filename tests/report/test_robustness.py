@@ -133,7 +133,7 @@ def _selection(experiment: str, jobs: list, missing: list) -> Selection:
             for i, (_, columns, values) in enumerate(jobs) for e, seed in enumerate(SEEDS)]
     table = pd.DataFrame(rows)
     return Selection(experiment, EPISODES, STEPS, False, expected,
-                     pd.DataFrame({"config_hash": [f"h{i}" for i in range(len(jobs))]}), table)
+                     pd.DataFrame({"config_hash": [f"h{i}" for i in range(len(jobs))], "code_current": True}), table)
 
 
 def hand_built_selections() -> dict:

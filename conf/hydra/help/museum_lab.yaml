@@ -31,6 +31,8 @@ template: |
     +experiment=NAME   a paper sweep, one of the experiment options below (tune_goodrange searches
                        the good range with Optuna: pip install -e '.[tune]')
     force=true         recompute complete jobs (and replace another config's results in the folder)
+    reuse=any          keep complete jobs computed by other code (edited rules, other numba): the
+                       figures mark them; by default such a job is recomputed
     dry_run=true       validate every job and list which would be computed or skipped; nothing runs
     name=NAME          the first folder level under the outputs root (default: single)
     episodes=N steps=N seed=N       how much to simulate, and the seed episodes derive theirs from
