@@ -11,7 +11,7 @@ import numpy as np
 from ..config.schema import Memory
 from ..model.params import A, F, I, Where
 from .jit import leaf, stage
-from .rules import attraction, goal_pull, note_sensed, repulsion, weight
+from .rules import eq2_term, goal_pull, note_sensed, repulsion, tracking_drive, weight, within_good_range
 from .space import axis_cell, grid_cell
 
 
@@ -85,35 +85,26 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
 def attract(i, d, dx, dy, dmin, n_sensing, fp, ip, rob):
     """Add one sensed target to robot i's Eq. 2 sum and to what the conditional rule needs."""
     rob.nsensed[i] += 1
-    if d * d <= fp[F.GOOD2]:
+    if within_good_range(d, fp[F.GOOD2]):
         rob.good[i] = 1
     if d < rob.near_d[i]:
         rob.near_d[i], rob.near_dx[i], rob.near_dy[i] = d, dx, dy
     if d > 0.0:
         w = weight(d, dmin, n_sensing, ip[I.WEIGHTING], fp[F.RATIO])
-        a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
-        rob.ax[i] += w * a * dx / d
-        rob.ay[i] += w * a * dy / d
+        tx, ty = eq2_term(d, dx, dy, w, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
+        rob.ax[i] += tx
+        rob.ay[i] += ty
 
 
 @stage
 def drive_force(i, fp, ip, rob):
-    """Eq. 2 as summed in `sense`, or under the conditional rule with no target within good
-    range the nearest target alone (weight 1: what avoids "hesitation" between opposite
-    targets), or with nothing sensed the unit pull towards the search goal."""
-    fx, fy = 0.0, 0.0
+    """The tracking drive (model/rules.py) from what `sense` gathered, or with nothing sensed the
+    unit pull towards the search goal."""
     if rob.nsensed[i] > 0:
-        if ip[I.CONDITIONAL] == 1 and rob.good[i] == 0:
-            d = rob.near_d[i]
-            if d > 0.0:
-                a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
-                fx += 1.0 * a * rob.near_dx[i] / d
-                fy += 1.0 * a * rob.near_dy[i] / d
-        else:
-            fx, fy = rob.ax[i], rob.ay[i]
-    else:
-        fx, fy = goal_pull(rob.gx[i], rob.gy[i], rob.x[i], rob.y[i])
-    return fx, fy
+        return tracking_drive(ip[I.CONDITIONAL], rob.good[i] == 1, rob.ax[i], rob.ay[i], rob.near_d[i],
+                              rob.near_dx[i], rob.near_dy[i], fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR],
+                              fp[F.EDGE])
+    return goal_pull(rob.gx[i], rob.gy[i], rob.x[i], rob.y[i])
 
 
 @stage

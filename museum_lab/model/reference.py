@@ -21,7 +21,8 @@ from ..config.schema import Baseline, Memory, TieBreak
 from . import metrics, motion
 from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Where,
                      n_frames)
-from .rules import argmax_cell, attraction, eq1, goal_pull, local_score, memory_update, repulsion, weight
+from .rules import (argmax_cell, eq1, eq2_term, goal_pull, local_score, memory_update, repulsion, tracking_drive,
+                    weight, within_good_range)
 from .stream import MASK, u01
 
 
@@ -192,30 +193,23 @@ class Episode:
             self.next_select[i] = t + ip[I.RESELECT]
 
     def drive_force(self, i: int, sensed, count, dmin):
-        """Eq. 2 summed over the sensed targets; under the conditional rule with no target within
-        good range the nearest target alone (weight 1: what avoids "hesitation" between opposite
-        targets); with nothing sensed the unit pull towards the search goal."""
+        """The tracking drive (model/rules.py) from the Eq. 2 sum over the sensed targets (in target
+        order), whether one is within good range, and the nearest; with nothing sensed the unit
+        pull towards the search goal."""
         fp, ip = self.fp, self.ip
-        fx, fy = 0.0, 0.0
         mine = sensed[i]
-        if mine:
-            follow_nearest = ip[I.CONDITIONAL] == 1 and not any(d * d <= fp[F.GOOD2] for _, d, _, _ in mine)
-            use = mine
-            if follow_nearest:
-                near = mine[0]
-                for s in mine:
-                    if s[1] < near[1]:
-                        near = s
-                use = [near]
-            for j, d, dx, dy in use:
-                if d > 0.0:
-                    w = 1.0 if follow_nearest else self.weight(d, dmin[j], count[j], ip[I.WEIGHTING], fp[F.RATIO])
-                    a = attraction(d, fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
-                    fx += w * a * dx / d
-                    fy += w * a * dy / d
-        else:
-            fx, fy = goal_pull(self.gx[i], self.gy[i], self.rx[i], self.ry[i])
-        return fx, fy
+        if not mine:
+            return goal_pull(self.gx[i], self.gy[i], self.rx[i], self.ry[i])
+        shape = (fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
+        ax, ay = 0.0, 0.0
+        good = any(within_good_range(d, fp[F.GOOD2]) for _, d, _, _ in mine)
+        _, near_d, near_dx, near_dy = min(mine, key=lambda s: s[1])  # the first of the nearest
+        for j, d, dx, dy in mine:
+            if d > 0.0:
+                tx, ty = eq2_term(d, dx, dy, self.weight(d, dmin[j], count[j], ip[I.WEIGHTING], fp[F.RATIO]), *shape)
+                ax += tx
+                ay += ty
+        return tracking_drive(ip[I.CONDITIONAL], good, ax, ay, near_d, near_dx, near_dy, *shape)
 
     def robot_pairs(self, forces) -> None:
         """Add robot-robot repulsion (Fig. 1b) to each robot's force, partner by partner in index

@@ -1,5 +1,6 @@
-"""The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight, the memory
-update of Section 1.2.1, the selection score of 1.2.2, Eq. 1 and the argmax with its tie rule.
+"""The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight and term, the
+conditional rule of Section 1.3, the memory update of Section 1.2.1, the selection score of 1.2.2,
+Eq. 1 and the argmax with its tie rule.
 
 Plain Python on purpose: the reference model calls them directly and the engine compiles the very
 same source (engine/jit.py), so each rule of the paper is written down exactly once.
@@ -66,6 +67,32 @@ def weight(d: float, dmin: float, n_sensing: int, rule: int, ratio: float) -> fl
     if rule == Weighting.nearby and n_sensing >= 2:
         return ratio
     return 1.0
+
+
+def eq2_term(d: float, dx: float, dy: float, w: float, ro1: float, ro2: float, ro3: float, sensor: float,
+             edge: float):
+    """One sensed target's term of Eq. 2, at distance d > 0 and offset (dx, dy) from the robot:
+    w times Fig. 1a's attraction, along the unit vector towards the target."""
+    a = attraction(d, ro1, ro2, ro3, sensor, edge)
+    return w * a * dx / d, w * a * dy / d
+
+
+def within_good_range(d: float, good2: float) -> bool:
+    """The conditional rule's test of one sensed target (good2: the good range squared)."""
+    return d * d <= good2
+
+
+def tracking_drive(conditional: int, good: bool, ax: float, ay: float, near_d: float, near_dx: float,
+                   near_dy: float, ro1: float, ro2: float, ro3: float, sensor: float, edge: float):
+    """The drive of a robot sensing targets (Section 1.3): the Eq. 2 sum (ax, ay) over them; under
+    the conditional rule with none within good range (`good` false) the nearest one alone, at
+    weight 1 (what avoids "hesitation" between opposite targets)."""
+    if conditional == 1 and not good:
+        if near_d > 0.0:
+            fx, fy = eq2_term(near_d, near_dx, near_dy, 1.0, ro1, ro2, ro3, sensor, edge)
+            return 0.0 + fx, 0.0 + fy  # 0.0 + : the sum the stages always made (no -0.0)
+        return 0.0, 0.0
+    return ax, ay
 
 
 def memory_update(f1: float, f2: float, found: bool, add: float, sub: float, tau: float) -> float:
