@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
-from museum_lab import bench
+from museum_lab.bench import goals, kernel, reproduction
+from museum_lab.bench.table import table
 from museum_lab.report import paper
+
+
+def bench_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "museum_lab.bench", *args], capture_output=True, text=True,
+                          timeout=300)
 
 
 def _numbers(d):
@@ -22,9 +30,10 @@ def _numbers(d):
         yield d
 
 
-def test_quick_bench_emits_complete_json(capsys):
-    bench.main(["--quick", "--no-compile", "--json"])
-    res = json.loads(capsys.readouterr().out)
+def test_quick_bench_emits_complete_json():
+    done = bench_cli("--quick", "--no-compile", "--json")
+    assert done.returncode == 0, done.stderr
+    res = json.loads(done.stdout)
 
     assert set(res["models"]) == {"tracking", "search"}
     assert set(res["models"]["tracking"]) == set(paper.TRACKER_ORDER)
@@ -36,14 +45,14 @@ def test_quick_bench_emits_complete_json(capsys):
             assert row["reference"]["identical"] is True  # the kernel matched the reference's run
 
     sizes = {(r["robots"], r["targets"], r["layout"]) for r in res["scaling"]}
-    assert sizes == {(r, t, layout) for r, t in bench.SIZES for layout in ("density", "fixed")}
+    assert sizes == {(r, t, layout) for r, t in kernel.SIZES for layout in ("density", "fixed")}
     for r in res["scaling"]:
         assert r["grid_cells"] >= 1 and r["auto"]["robot_steps_per_s"] > 0
         if r["grid_cells"] > 1:  # a grid was chosen, so both forced variants were timed too
             assert "all_pairs" in r and "grid" in r
 
     labels = {t["target"] for t in res["targets"]}
-    assert {label for label, *_ in bench.TARGETS if label.startswith(("tracking", "search"))} <= labels
+    assert {label for label, *_ in goals.TARGETS if label.startswith(("tracking", "search"))} <= labels
     assert all(isinstance(t["met"], bool) for t in res["targets"])
     assert "compile" not in res and "full" not in res  # skipped by the flags
     assert all(isinstance(v, (bool, str)) or math.isfinite(v) for v in _numbers(res))
@@ -65,16 +74,16 @@ def test_table_renders_every_section():
            "full": {"experiments": ["search_memory"], "workers": 2, "planning_s": 1.5,
                     "warm": {"total_s": 14.0, "sweeps_s": 11.0, "figures_s": 3.0, "figures_no_pictures_s": 2.0,
                              "jobs": 18, "compute_s": 20.0, "jobs_wall_s": 21.0, "efficiency": 0.71, "startup_s": 0.8, "span_s": 10.1,
-                             **bench.cpu_account(14.0, 26.5, 20.0, 2, 3),
+                             **reproduction.cpu_account(14.0, 26.5, 20.0, 2, 3),
                              "span_efficiency": 0.99, "job_overhead_s": 0.01,
                              "per_experiment": {"search_memory": {"jobs": 18, "compute_s": 20.0}}},
                     "unchanged": {"total_s": 2.0},
                     "one_sweep": {"experiment": "tracking_goodrange", "wall_s": 4.0, "compute_s": 4.0, "jobs_wall_s": 4.5,
-                                  **bench.cpu_account(4.0, 6.0, 4.0, 2, 2)},
+                                  **reproduction.cpu_account(4.0, 6.0, 4.0, 2, 2)},
                     "goal_warm": 0.8, "goal_one_sweep": 0.9, "goal_warm_jobs_wall": 0.7,
                     "goal_one_sweep_jobs_wall": 0.85}}
-    res["targets"] = bench.check_targets(res)
-    text = bench.table(res)
+    res["targets"] = goals.check_targets(res)
+    text = table(res)
     for heading in ("Kernel vs reference", "Scaling", "Compile and load", "make figures at paper scale", "Targets"):
         assert heading in text
     assert "met     tracking kernel" in text and "NOT met cold compile" in text
@@ -91,7 +100,13 @@ def test_the_cpu_account_allows_what_the_goal_allows():
     cases = ((50.0, 95.0, 70.0, 2, 3), (48.5, 90.0, 70.0, 2, 3), (40.0, 75.0, 70.0, 2, 3),
              (10.0, 18.0, 12.0, 2, 2), (6.0, 20.0, 16.0, 4, 2))  # over, at, under the goal ...
     for wall, cpu, compute, workers, slack in cases:
-        a = bench.cpu_account(wall, cpu, compute, workers, slack)
+        a = reproduction.cpu_account(wall, cpu, compute, workers, slack)
         assert a["rest_cpu_s"] + compute == cpu and a["idle_core_s"] + cpu == workers * wall
         goal = wall / (1.3 * compute / workers + slack)
         assert (a["rest_cpu_s"] + a["idle_core_s"] <= a["allowed_s"] + 1e-9) == (goal <= 1 + 1e-12)
+
+
+def test_an_unknown_option_stops_before_measuring():
+    done = bench_cli("--quick", "--fulll")
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.splitlines()[-1] == "python -m museum_lab.bench: error: unrecognized arguments: --fulll"
