@@ -89,6 +89,8 @@ def test_table_renders_every_section():
     assert "met     tracking kernel" in text and "NOT met cold compile" in text
     assert "in this process: entry 4.00 s, 20 callees 2.00 s" in text
     assert "met     make figures with nothing to do" in text
+    assert "make figures warm / (1.3 x compute / workers + 3 s)" in text
+    assert "one sweep / (1.3 x compute / workers + 2 s)" in text
     assert "against the jobs' wall time instead" in text and "warm 0.70, one sweep 0.85" in text
     assert ("CPU 26.5 s = episodes 20.0 + the rest 6.5 (start-ups, planning, records, tables, drawing); "
             "cores idle 1.5 s; the goal allows rest + idle 12.0 s (0.3 x episodes + 2 x 3 s)") in text
