@@ -32,6 +32,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from .config import compose, schema
 from .config.compose import CONF_DIR
+from .config.plugins import PluginError
 from .config.schema import MuseumConfig
 from .config.validate import ConfigError, check_launcher, task_config, to_schema
 from .jobs import batch, forking, plans, records, run, tree
@@ -231,7 +232,12 @@ def main(cfg: DictConfig) -> float:
     """Returns the headline metric's mean: the objective value sweepers such as Optuna optimise
     (the full summary is in the job's metrics.json); NaN when another process runs the job."""
     batch.stop_with_the_command()
-    summary = execute(cfg)
+    try:
+        summary = execute(cfg)
+    except PluginError as e:
+        if HydraConfig.get().mode == RunMode.RUN:  # its one line, before Hydra's runner prints one of its own
+            _exit_if_user_error(e)
+        raise
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
@@ -248,6 +254,8 @@ def _user_error(e: BaseException) -> Optional[tuple]:
         return f"invalid config: {e}", 2
     if isinstance(e, records.FolderTaken):
         return str(e), 2
+    if isinstance(e, PluginError):  # at run time: validation compiled it
+        return f"{e}; the job was not written", 1
     if isinstance(e, OSError):  # a read-only or full disk, a folder that cannot be made...
         where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
         return f"{e.strerror or e}{f': {where}' if where else ''} (HYDRA_FULL_ERROR=1 shows the traceback)", 1

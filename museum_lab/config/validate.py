@@ -18,7 +18,7 @@ from typing import Any, Dict, List, Optional, Union
 from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
-from .plugins import check as check_plugin
+from .plugins import HOOKS, check as check_plugin
 from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 
 
@@ -258,11 +258,11 @@ def validate(c: MuseumConfig) -> None:
     _positive("search_policy.walk_turn_rate", s.walk_turn_rate)
     if s.impl is not None and s.memory is not Memory.local:
         _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
-    for key, spec in (("tracker.impl", tr.impl), ("search_policy.impl", s.impl)):
+    for hook, spec in zip(HOOKS, (tr.impl, s.impl)):
         if spec is not None:
-            err = check_plugin(spec)
+            err = check_plugin(spec, hook)
             if err:
-                _fail(key, err)
+                _fail(hook.key, err)
 
     unknown = sorted(set(m.record) - set(METRIC_NAMES))
     if unknown:

@@ -83,12 +83,13 @@ def run_episode(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
     """Same outputs as reference.run_episode: (metrics, visits, memory, traj_robots, traj_targets,
     traj_memory). `neighbours` forces the robot grid on (NEIGHBOURS_GRID, where the arena allows
     one) or off (NEIGHBOURS_ALL); the results are identical either way."""
-    simulate = simulate_episode
-    if any(p.plugins):
-        from .plugins import variant  # numba's plug-in compilation only when one is named
-
-        simulate = variant(tuple(p.plugins), (space, robots, memory, sys.modules[__name__]), "simulate_episode")
     state = new_state(p, seed, neighbours)
-    simulate(p.fp, p.ip, p.doors, p.obstacles, p.starts, *state)
+    args = (p.fp, p.ip, p.doors, p.obstacles, p.starts, *state)
+    if any(p.plugins):
+        from . import plugins  # numba's plug-in compilation only when one is named
+
+        plugins.run(tuple(p.plugins), (space, robots, memory, sys.modules[__name__]), "simulate_episode", args)
+    else:
+        simulate_episode(*args)
     out = state[-1]
     return out.metrics, out.visits, out.memory, out.traj_robots, out.traj_targets, out.traj_memory

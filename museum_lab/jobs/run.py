@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..config.plugins import PluginError
 from ..config.schema import METRIC_NAMES, MuseumConfig
 from ..model.params import episode_seed, pack
 from . import records
@@ -66,7 +67,7 @@ class Episodes:
     memory: np.ndarray
     trajectory: Dict[str, np.ndarray]  # of the first episode, when the config records one
     wall_s: float
-    cpu_s: float  # of this thread, which runs the kernel: not stretched by other processes on its core
+    cpu_s: float  # of this thread, which runs the kernel (or waits for a plug-in's): not stretched by other processes
 
 
 def t_quantile(p: float, df: float) -> float:
@@ -101,14 +102,23 @@ def _expected_s(c: MuseumConfig) -> float:
     too small to take long, for which the probe would cost more than 1 % of the job."""
     if c.steps * c.episodes < 100 * _PROBE_STEPS:
         return 0.0
-    from ..engine import kernel
-
-    seed, steps = episode_seed(c.seed, c.episode_offset), min(c.steps, _PROBE_STEPS)
-    kernel.run_episode(pack(replace(c, steps=1)), seed)
+    e, steps = c.episode_offset, min(c.steps, _PROBE_STEPS)
+    _episode(pack(replace(c, steps=1)), c, e)
     probe = pack(replace(c, steps=steps))
     t0 = time.perf_counter()
-    kernel.run_episode(probe, seed)
+    _episode(probe, c, e)
     return (time.perf_counter() - t0) / steps * c.steps * c.episodes
+
+
+def _episode(p, c: MuseumConfig, e: int) -> Tuple[np.ndarray, ...]:
+    """Episode `e` of config `c` packed in `p` (or a shorter run of it): the kernel's outputs; a
+    plug-in's failure says which episode."""
+    from ..engine import kernel
+
+    try:
+        return kernel.run_episode(p, episode_seed(c.seed, e))
+    except PluginError as err:
+        raise PluginError(f"episode {e}: {err}") from None
 
 
 def discard_kept(job_dir: Path) -> None:
@@ -153,17 +163,17 @@ def _taken_up(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
 def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[Kept] = None) -> Episodes:
     """Run episodes [first, first + count) of the validated config `c`, taking up and keeping
     finished ones as `kept` says."""
-    from ..engine import kernel
+    from ..engine.plugins import thread_time  # a plug-in's episodes run in threads of their own
 
     p = pack(c)
-    t0, cpu0 = time.perf_counter(), time.thread_time()
+    t0, cpu0 = time.perf_counter(), thread_time()
     seeds, metrics, visits, memory = [], [], [], []
     trajectory: Dict[str, np.ndarray] = {}
     for e in range(first, first + count):
         seed = episode_seed(c.seed, e)
         out = _taken_up(kept.folder, e) if kept is not None and kept.take_up else None
         if out is None:
-            out = kernel.run_episode(p, seed)
+            out = _episode(p, c, e)
             if kept is not None and kept.keep:
                 records._atomic_write(kept.folder / f"{e}.npz",
                                       lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
@@ -177,7 +187,7 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[K
         if bar is not None:
             bar.update()
     return Episodes(first, np.array(seeds, dtype=np.uint64), np.stack(metrics), np.stack(visits),
-                    np.stack(memory), trajectory, time.perf_counter() - t0, time.thread_time() - cpu0)
+                    np.stack(memory), trajectory, time.perf_counter() - t0, thread_time() - cpu0)
 
 
 def first_trajectories(configs: Sequence[MuseumConfig]) -> List[Dict[str, np.ndarray]]:

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..config import plugins
 from ..config.schema import METRIC_NAMES, Memory, MuseumConfig
 
 # Slots of the arrays the engine and the reference share (IntEnum members compile to constants).
@@ -59,7 +60,7 @@ TARGET_STREAM = 0x632BE59BD9B4E019
 # what an episode returns, engine and reference alike (kernel.run_episode, reference.run_episode)
 OUTPUT_NAMES = ("metrics", "visits", "memory", "traj_robots", "traj_targets", "traj_memory")
 
-HOOKS = ("weight", "local_score")  # rules a plug-in may replace, in KernelParams.plugins order
+HOOKS = tuple(hook.rule for hook in plugins.HOOKS)  # rules a plug-in may replace, in KernelParams.plugins order
 
 
 class KernelParams(NamedTuple):
