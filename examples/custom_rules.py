@@ -11,7 +11,7 @@
     impl: custom_rules:recency_score
 
 Run with this folder importable, e.g. `PYTHONPATH=examples python -m museum_lab tracker=proportional`.
-Signatures: museum_lab/plugins.py.
+Signatures: museum_lab/engine/plugins.py.
 """
 
 import numba
