@@ -96,14 +96,14 @@ def thread_time() -> float:
 def run(specs: tuple, modules: tuple, entry: str, args: tuple) -> None:
     """`variant(specs, modules, entry)(*args)` in a daemon thread while this thread waits (see
     above: Ctrl-C). A plug-in's exception leaves as a PluginError naming the plug-in."""
-    failed: List[Exception] = []
+    failed: List[BaseException] = []
     cpu_s: List[float] = []
     done = threading.Event()  # waited for, not the thread: an interrupted join marks a running thread stopped
 
     def episode() -> None:
         try:
             variant(specs, modules, entry)(*args)
-        except Exception as e:  # noqa: BLE001  handed to the waiting thread
+        except BaseException as e:  # noqa: BLE001  whatever it is, the waiting thread raises it
             failed.append(e)
         cpu_s.append(time.thread_time())
         done.set()
@@ -118,7 +118,7 @@ def run(specs: tuple, modules: tuple, entry: str, args: tuple) -> None:
     raise _named(failed[0], specs) from None  # the compiled stages raise nothing: the plug-in did
 
 
-def _named(error: Exception, specs: Sequence[str]) -> PluginError:
+def _named(error: BaseException, specs: Sequence[str]) -> PluginError:
     """A plug-in's exception as a PluginError naming the plug-in: the one whose function (else
     whose source file) the raise is in, as numba's traceback frame locates it; every named one if
     none is."""
@@ -133,4 +133,5 @@ def _named(error: Exception, specs: Sequence[str]) -> PluginError:
         named = [n for n in in_file if n[2].co_name == where.name] or in_file or named
     plugins = " or ".join(f"{hook.key}={spec}" for hook, spec, _ in named)
     at = f" ({Path(where.filename).name}, line {where.lineno})" if where is not None else ""
-    return PluginError(f"plug-in {plugins} raised {type(error).__name__}: {error}{at}")
+    said = " ".join(str(error).split())  # the one line of a command's error
+    return PluginError(f"plug-in {plugins} raised {type(error).__name__}: {said}{at}")

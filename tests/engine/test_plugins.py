@@ -79,6 +79,9 @@ RULES = textwrap.dedent("""
         while ratio == 0.125:  # forever
             d += 1.0
         return 1.0
+
+    def score(f1, f2, tau):
+        return f1 * f2 / tau
 """)
 
 
@@ -128,10 +131,12 @@ def test_on_the_cli_a_plugin_of_the_wrong_types_is_one_line_exit_2_and_nothing_w
 
 def test_a_plugin_raising_or_returning_nan_in_a_single_run_is_one_line_naming_it_and_the_episode(
         finish_cli, start_cli, tmp_path, user_rules):
-    """The job is not written (a nan weight used to give a complete job, its numbers quietly off)."""
+    """The job is not written (a nan weight used to give a complete job, its numbers quietly off).
+    Of two plug-ins from one module, the one raising is named."""
     out = tmp_path / "out"
     runs = {ratio: start_cli([f"name=r{ratio}", "tracker.impl=user_rules:misbehaving",
-                              f"tracker.reduction_ratio={ratio}", "episodes=2", "episode_offset=3", "steps=300"], out)
+                              f"tracker.reduction_ratio={ratio}", "search_policy=local",
+                              "search_policy.impl=user_rules:score", "episodes=2", "episode_offset=3", "steps=300"], out)
             for ratio in ("0.5", "0.25")}
     for ratio, problem in (("0.5", "raised ValueError: no weight for you (user_rules.py, line 22)"),
                            ("0.25", "returned nan")):
@@ -166,7 +171,7 @@ def test_the_waiting_thread_takes_ctrl_c_while_a_plugin_episode_runs(monkeypatch
     import numba
 
     @numba.njit(nogil=True)
-    def spin(n):  # a few seconds
+    def spin(n):  # a second or two
         x = 0.0
         for i in range(n):
             x = (x + i) % 7.0
@@ -178,7 +183,7 @@ def test_the_waiting_thread_takes_ctrl_c_while_a_plugin_episode_runs(monkeypatch
     threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            plugins.run(("", ""), (), "spin", (300_000_000,))
+            plugins.run(("", ""), (), "spin", (100_000_000,))
         assert any(t.name == "plug-in episode" and t.is_alive() for t in threading.enumerate())
     finally:
         signal.signal(signal.SIGINT, before)
