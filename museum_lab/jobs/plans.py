@@ -41,13 +41,17 @@ def inputs(overrides: Sequence[str], outputs: str) -> Optional[str]:
 
 def remember(overrides: Sequence[str], outputs: str, plan: Dict[str, Any]) -> None:
     """Store `plan` (JSON) for this command line, stamped with its inputs; nothing when they
-    cannot be known."""
+    cannot be known, or the file cannot be written (a folder in its place, say): a plan only
+    saves composing, so the sweep runs without it."""
     digest = inputs(overrides, outputs)
     if digest is None:
         return
     path = _file(outputs, overrides)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({**plan, "inputs": digest}))  # a torn file is no valid JSON: composed afresh
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({**plan, "inputs": digest}))  # a torn file is no valid JSON: composed afresh
+    except OSError:
+        pass
 
 
 def recall(overrides: Sequence[str], outputs: str) -> Optional[Dict[str, Any]]:

@@ -567,6 +567,22 @@ def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_pa
     assert "2 jobs validated\n" in capsys.readouterr().out and len(composed) == 2
 
 
+def test_a_folder_in_place_of_a_plan_file_is_ignored_like_a_damaged_plan(finish_cli, start_cli, tmp_path):
+    from museum_lab.jobs import plans
+
+    out = tmp_path / "outputs"
+    sweep = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.3", "-m"]
+    first = finish_cli(start_cli(sweep, out))
+    assert first.returncode == 0, first.stderr
+    (plan,) = (out / plans.PLANS_DIR).iterdir()
+    plan.unlink()
+    plan.mkdir()  # neither read (the sweep is composed) nor written (it runs without one)
+    again = finish_cli(start_cli(sweep, out))
+    assert again.returncode == 0 and again.stderr == "", again.stderr
+    assert "1 jobs validated\n" in again.stdout and "1 jobs, 0 computed, 1 skipped" in again.stdout, again.stdout
+    assert plan.is_dir() and list(plan.iterdir()) == []
+
+
 def test_a_remembered_plan_is_only_used_while_all_it_was_composed_from_is_unchanged(tmp_path, monkeypatch):
     import shutil
 
