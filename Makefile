@@ -58,6 +58,7 @@ clean-cache:  ## delete numba's on-disk caches (after edits or a killed compile)
 	find museum_lab examples -name '__pycache__' -type d -prune -exec rm -rf {} + 2>/dev/null || true
 	rm -rf museum_lab/.numba_cache
 	$(if $(MUSEUM_LAB_CACHE_DIR),find '$(MUSEUM_LAB_CACHE_DIR)' -type f -name '*.nb[ic]*' -delete)
+	$(if $(NUMBA_CACHE_DIR),find '$(NUMBA_CACHE_DIR)' -type f -name '*.nb[ic]*' -delete)
 
 clean-outputs:  ## delete all results (keeps outputs/README.md)
 	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} + 2>/dev/null || true

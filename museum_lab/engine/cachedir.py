@@ -16,9 +16,12 @@ _SOURCES = sorted((_PACKAGE / "engine").glob("*.py")) + sorted((_PACKAGE / "mode
 
 def cache_dir() -> str:
     """numba keys its cache on each file's timestamp only, so an edit to a model rule would load a
-    stale engine. A directory named by the hash of every source the engine compiles cannot."""
+    stale engine. A directory named by the hash of every source the engine compiles cannot. Its
+    root: $MUSEUM_LAB_CACHE_DIR, else numba's own $NUMBA_CACHE_DIR (numba's setting of it is
+    replaced by this directory), else the package's `.numba_cache`."""
     digest = hashlib.sha256(b"".join(f.read_bytes() for f in _SOURCES)).hexdigest()[:16]
-    root = os.environ.get("MUSEUM_LAB_CACHE_DIR") or str(_PACKAGE / ".numba_cache")
+    root = (os.environ.get("MUSEUM_LAB_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
+            or str(_PACKAGE / ".numba_cache"))
     return os.path.join(root, digest)
 
 

@@ -164,6 +164,18 @@ def test_the_kernel_entry_point_is_guarded():
 
 
 # -- the real kernel, through MUSEUM_LAB_CACHE_DIR ------------------------------------------------
+@pytest.mark.parametrize("given", [["NUMBA_CACHE_DIR"], ["MUSEUM_LAB_CACHE_DIR"],
+                                   ["NUMBA_CACHE_DIR", "MUSEUM_LAB_CACHE_DIR"]])
+def test_the_engine_caches_in_the_root_given_by_either_variable_under_its_sources_hash(tmp_path, given):
+    """numba reads NUMBA_CACHE_DIR itself, and the engine's own setting replaced it unsaid."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "MUSEUM_LAB_CACHE_DIR")}
+    env.update({name: str(tmp_path / name) for name in given})
+    said = subprocess.run([sys.executable, "-c", "from museum_lab.engine.jit import numba; print(numba.config.CACHE_DIR)"],
+                          env=env, capture_output=True, text=True, timeout=120, check=True).stdout.strip()
+    assert Path(said).parent == tmp_path / given[-1]  # MUSEUM_LAB_CACHE_DIR, when set, wins
+    assert Path(said).name == Path(numba.config.CACHE_DIR).name  # the same sources, the same hash
+
+
 EPISODE = ("from museum_lab.engine import kernel; from museum_lab.model.params import pack; "
            "from museum_lab.config.schema import MuseumConfig; "
            "print(''.join(a.tobytes().hex() for a in kernel.run_episode(pack(MuseumConfig(steps=500)), 11)))")
@@ -197,23 +209,26 @@ def test_kernel_with_a_truncated_cache_warns_recompiles_and_gives_the_same_numbe
 
 
 @pytest.mark.slow
-def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(finish_cli, start_cli, tmp_path, monkeypatch):
+@pytest.mark.parametrize("variable", ["MUSEUM_LAB_CACHE_DIR", "NUMBA_CACHE_DIR"])
+def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(finish_cli, start_cli, tmp_path, monkeypatch,
+                                                                           variable):
     package = Path(kernel.__file__).resolve().parent.parent
     before = set(package.rglob("*.nb[ic]"))
     warm()
     runs = {}
     for label, cache_root in (("cached", None), ("uncached", tmp_path / "not_a_dir" / "cache")):
-        if cache_root is None:
-            monkeypatch.delenv("MUSEUM_LAB_CACHE_DIR", raising=False)
-        else:
+        for name in ("MUSEUM_LAB_CACHE_DIR", "NUMBA_CACHE_DIR"):
+            monkeypatch.delenv(name, raising=False)
+        if cache_root is not None:
             (tmp_path / "not_a_dir").write_text("")
-            monkeypatch.setenv("MUSEUM_LAB_CACHE_DIR", str(cache_root))
+            monkeypatch.setenv(variable, str(cache_root))
         runs[label] = (start_cli(["episodes=2", "steps=300"], tmp_path / label), tmp_path / label)
     out = {}
     for label, (proc, outputs) in runs.items():
         done = finish_cli(proc)
         assert done.returncode == 0, done.stderr
         assert done.stderr.count(UNWRITABLE) == (label == "uncached"), done.stderr
+        assert (f"{UNWRITABLE} in {tmp_path / 'not_a_dir' / 'cache'}" in done.stderr) == (label == "uncached")
         out[label] = next(outputs.rglob("episodes.csv")).read_text()
     assert out["uncached"] == out["cached"]
     assert set(package.rglob("*.nb[ic]")) <= before | set(Path(numba.config.CACHE_DIR).rglob("*.nb[ic]"))
