@@ -12,6 +12,7 @@ which tests search and tracking apart: both together in the door world.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import filecmp
 import multiprocessing
 import os
@@ -106,20 +107,41 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
 def staged(figures: Path) -> Iterator[Path]:
     """A copy of the figures folder to build into, moved in once the block ends without an error
     (`_commit`); the copy is removed either way."""
-    stage, copied = _stage(figures)
-    try:
-        yield stage
-        _commit(stage, figures, copied)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    with _building(figures):
+        stage, copied = _stage(figures)
+        try:
+            yield stage
+            _commit(stage, figures, copied)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+
+
+_STAGE_PREFIX, _BUILD_LOCK = ".build-", ".build.lock"
+
+
+@contextlib.contextmanager
+def _building(figures: Path) -> Iterator[None]:
+    """Held by every build while its copy is in `figures` (a shared flock: builds may run at once,
+    and the lock dies with its process, kill -9 too). Taken alone first when no other build holds
+    it: then every copy there is a killed build's, and is removed."""
+    figures.mkdir(parents=True, exist_ok=True)
+    with open(figures / _BUILD_LOCK, "a") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pass  # another build runs: its copy stays, and a killed one's waits for a run alone
+        else:
+            for left in figures.glob(f"{_STAGE_PREFIX}*"):
+                shutil.rmtree(left, ignore_errors=True)
+        fcntl.flock(lock, fcntl.LOCK_SH)
+        yield
 
 
 def _stage(figures: Path) -> Tuple[Path, Set[Path]]:
     """A private copy of `figures`, inside it (a dot folder, so the moves are renames on one file
     system): copies, not links, as some writers overwrite files in place. Copied with their
     times, which tell the pictures whether a GIF is older than its results."""
-    figures.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".build-", dir=figures))
+    stage = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=figures))
     shutil.copytree(figures, stage, dirs_exist_ok=True,
                     ignore=lambda _, names: [n for n in names if n.startswith(".")])  # other builds' copies
     return stage, _files(stage)

@@ -305,6 +305,32 @@ def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny
     assert (fig / "fig5.csv").read_bytes() != before["fig5.csv"]
 
 
+def test_a_killed_builds_staging_copy_is_removed_by_the_next_build_unless_another_build_runs(tmp_path):
+    import fcntl
+
+    from museum_lab.jobs import tree
+
+    out, fig = tmp_path / "outputs", tmp_path / "outputs" / aggregate.FIGURES_DIR
+    left = fig / ".build-k1ll3d" / "fig3.png"  # what kill -9 of a build leaves
+
+    def build_with_one_left() -> None:
+        left.parent.mkdir(parents=True, exist_ok=True)
+        left.write_bytes(b"half drawn")
+        (fig / tree.STAMP_FILE).unlink(missing_ok=True)  # so that the figures are built again
+        done = subprocess.run([sys.executable, "-m", "museum_lab.figures", "--outputs", str(out), "--no-pictures"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0 and "wrote " in done.stdout, done.stderr
+
+    fig.mkdir(parents=True)
+    with open(fig / ".build.lock", "a") as running:  # another build, as it holds the lock
+        fcntl.flock(running, fcntl.LOCK_SH)
+        build_with_one_left()
+        assert left.exists(), "another build's copy was removed while it may still run"
+    build_with_one_left()
+    assert not left.parent.exists() and not list(fig.glob(".build-*"))
+    assert (fig / "claims.md").is_file()
+
+
 @pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate", "museum_lab.robustness"])
 def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, command):
     typo = tmp_path / "outptus"
