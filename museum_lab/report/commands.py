@@ -87,7 +87,10 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
 
         try:
             res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
-        except OSError as e:  # a full or read-only disk: build() left the previous figures as they were
+        except OSError as e:  # build() left the previous figures as they were
+            if e.filename is not None and not _inside(Path(e.filename), made.folder):  # a job's file, say
+                ap.exit(1, f"{ap.prog}: cannot read {e.filename} ({e.strerror or e}); none of the figures was "
+                        "changed\n")
             ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
         return res, built.summary(res, made.folder)
 

@@ -5,8 +5,10 @@ went, and where robots drove. `make_pictures` writes one set per experiment foun
 from __future__ import annotations
 
 import argparse
+import os
+import warnings
 from pathlib import Path
-from typing import List, NamedTuple, Optional, Sequence
+from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
@@ -41,11 +43,18 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 def memory_vs_visits(job_dir: Path, path: Path) -> Path:
     """Final team memory G against the true visit frequency, both averaged over the job's episodes."""
-    job_dir = Path(job_dir)
+    return _memory_picture(*_memory_arrays(Path(job_dir)), path)
+
+
+def _memory_arrays(job_dir: Path) -> Tuple[MuseumConfig, np.ndarray, np.ndarray]:
+    """The job's config and its episodes' final memory G and visits."""
     c = records.read_config(job_dir)
-    g = c.world.grid
     with np.load(job_dir / records.ARRAYS_FILE, allow_pickle=False) as a:
-        memory, visits = a["memory"].astype(float), a["visits"].astype(float)
+        return c, a["memory"].astype(float), a["visits"].astype(float)
+
+
+def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, path: Path) -> Path:
+    g = c.world.grid
     share = visits / np.maximum(visits.sum(axis=1, keepdims=True), 1.0)
     mean_g, mean_share = memory.mean(axis=0), share.mean(axis=0)
     rho = spearman(mean_g, mean_share) if np.ptp(mean_g) > 0 else float("nan")
@@ -110,21 +119,74 @@ def _headline(job: records.Job) -> str:
 
 
 def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
-    """True when `picture` is missing or older than any of the jobs' results."""
-    if not picture.exists():
+    """True when `picture` is missing or older than any of the jobs' results (or they are gone:
+    then reading them says so, `_read`)."""
+    try:
+        made = picture.stat().st_mtime
+        return any((Path(j) / records.SUMMARY_FILE).stat().st_mtime > made for j in job_dirs)
+    except OSError:
         return True
-    made = picture.stat().st_mtime
-    return any((Path(j) / records.SUMMARY_FILE).stat().st_mtime > made for j in job_dirs)
 
 
-def animated_job(outputs_dir: Path, select: str = "") -> Optional[Path]:
+class JobChangedWarning(UserWarning):
+    """A job the pictures were drawn from was removed or rewritten while they read it (a sweep
+    running meanwhile), and what it shows was not drawn; the message names it."""
+
+
+def _identity(job_dir: Path) -> Tuple[Optional[Tuple[int, int, int]], ...]:
+    """What a rerun of the job changes: its config (rewritten as it starts) and each result file
+    (removed first, then written anew), by inode, size and time; None for a missing one."""
+    marks = []
+    for name in (".hydra/config.yaml", *records.RESULT_FILES):
+        try:
+            st = os.stat(Path(job_dir) / name)
+            marks.append((st.st_ino, st.st_size, st.st_mtime_ns))
+        except OSError:
+            marks.append(None)
+    return tuple(marks)
+
+
+Asked = Tuple[records.Job, Optional[int]]  # a job picked as complete, and its trajectory's sampling
+
+
+def _read(asked: Sequence[Asked], read: Callable[[Sequence[Asked]], list]) -> Tuple[List[Asked], list]:
+    """`read(asked)`, a value per job read from its files, for the jobs still as they were picked.
+    One no longer complete for its config, or with a file changed while read (a sweep rewriting
+    it: what was read may be another run's, or gone), is left out with a JobChangedWarning naming
+    it, and the rest read again if the read failed; a failure with no job changed is raised.
+    Returns the jobs kept and their values."""
+    asked = list(asked)
+    while asked:
+        before = [_identity(job.dir) for job, _ in asked]
+        gone = {i for i, (job, _) in enumerate(asked) if not records.says_complete(job.dir, job.config)}
+        failure, values = None, None
+        if not gone:
+            try:
+                values = read(asked)
+            except Exception as e:  # a race, if a job changed meanwhile
+                failure = e
+        gone |= {i for i, ((job, _), mark) in enumerate(zip(asked, before)) if _identity(job.dir) != mark}
+        if not gone:
+            if failure is not None:
+                raise failure
+            return asked, values
+        for i in sorted(gone):
+            warnings.warn(f"not drawn from {asked[i][0].dir}: it was removed or rewritten while the pictures read "
+                          "it (a sweep running meanwhile?); the next build draws it", JobChangedWarning, stacklevel=2)
+        if values is not None:
+            return [a for i, a in enumerate(asked) if i not in gone], [v for i, v in enumerate(values) if i not in gone]
+        asked = [a for i, a in enumerate(asked) if i not in gone]
+    return [], []
+
+
+def animated_job(outputs_dir: Path, select: str = "") -> Optional[records.Job]:
     """The job the pictures show search by: shared memory at the highest preference."""
     shared = [j for j in tree.complete_jobs(Path(outputs_dir) / "search_memory", select)
               if j.config.search_policy.memory is Memory.shared and j.config.search_policy.communication]
     if not shared:
         return None
     top = max(j.config.targets.preference for j in shared)
-    return next(j.dir for j in shared if j.config.targets.preference == top)
+    return next(j for j in shared if j.config.targets.preference == top)
 
 
 # The figures' animation shows the stored episode at half its frames and half the frame rate: the
@@ -140,19 +202,22 @@ class Episodes(NamedTuple):
     titles: List[str]  # the paths' panel titles
 
 
-def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path]) -> Episodes:
+def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[records.Job]) -> Episodes:
     """What the animation (of `animated_job`, only when its results changed: it dominates a warm
     `make figures`) and the tracking paths (each tracker's fullest run) draw, the episodes to re-run
     run together where the kernel is loaded (`trajectory.from_jobs`)."""
     by_tracker = {}
     for job in tree.complete_jobs(Path(outputs_dir) / "tracking_algorithms", select):  # most work first
-        name = job.config.tracker.name
-        by_tracker.setdefault(name, (job.dir, f"{name}: {_headline(job)}"))
-    paths = [by_tracker[k] for k in sorted(by_tracker)]
-    animate_it = animated is not None and _stale(_gif(figures_dir), [animated])
-    runs = trajectory.from_jobs([(animated, None)] * animate_it + [(job_dir, PATH_EVERY) for job_dir, _ in paths])
-    shown = trajectory.thinned(runs.pop(0), ANIMATION_FRAMES) if animate_it else None
-    return Episodes(shown, runs, [title for _, title in paths])
+        by_tracker.setdefault(job.config.tracker.name, job)
+    paths = [(by_tracker[k], PATH_EVERY) for k in sorted(by_tracker)]
+    animate_it = animated is not None and _stale(_gif(figures_dir), [animated.dir])
+    asked, runs = _read([(animated, None)] * animate_it + paths,
+                        lambda asked: trajectory.from_jobs([(job.dir, every) for job, every in asked]))
+    shown = None
+    if asked and asked[0][0] is animated:
+        asked.pop(0)
+        shown = trajectory.thinned(runs.pop(0), ANIMATION_FRAMES)
+    return Episodes(shown, runs, [f"{job.config.tracker.name}: {_headline(job)}" for job, _ in asked])
 
 
 def _gif(figures_dir: Path) -> Path:
@@ -165,14 +230,15 @@ def make_animation(tr: Optional[trajectory.Trajectory], figures_dir: Path, split
     return [] if tr is None else animate.save(tr, _gif(figures_dir), ANIMATION_FPS, split=split)
 
 
-def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[Path],
+def make_stills(outputs_dir: Path, figures_dir: Path, select: str, animated: Optional[records.Job],
                 runs: Episodes) -> List[Path]:
     """The pictures but the animation (see make_pictures); `animated` is `animated_job`, `runs`
     its `episodes`. Returns the files written."""
     outputs_dir, figures_dir = Path(outputs_dir), Path(figures_dir)
     written: List[Path] = []
-    if animated is not None:
-        written.append(memory_vs_visits(animated, figures_dir / "search_memory_memory_vs_visits.png"))
+    arrays = _read([(animated, None)], lambda asked: [_memory_arrays(animated.dir)])[1] if animated else []
+    for c, memory, visits in arrays:
+        written.append(_memory_picture(c, memory, visits, figures_dir / "search_memory_memory_vs_visits.png"))
     if runs.paths:
         written.append(trajectories(runs.paths, figures_dir / "tracking_algorithms_paths.png", runs.titles))
     from . import tune
@@ -187,9 +253,9 @@ def make_pictures(outputs_dir: Path, figures_dir: Path, select: str = "") -> Lis
     tree.complete_jobs): search_memory -> animation + memory-vs-visits of shared memory at the
     highest preference; tracking_algorithms -> paths under each tracker; tune_goodrange -> P
     against the good range. Returns the files written."""
-    job_dir = animated_job(outputs_dir, select)
-    runs = episodes(outputs_dir, figures_dir, select, job_dir)
-    return make_animation(runs.animation, figures_dir) + make_stills(outputs_dir, figures_dir, select, job_dir, runs)
+    job = animated_job(outputs_dir, select)
+    runs = episodes(outputs_dir, figures_dir, select, job)
+    return make_animation(runs.animation, figures_dir) + make_stills(outputs_dir, figures_dir, select, job, runs)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> None:

@@ -270,3 +270,68 @@ def test_each_robots_trail_is_its_last_positions_in_the_colour_of_its_mode(compo
         assert all(np.array_equal(s, tr.robots[k0:k + 1, i, :2]) for i, s in enumerate(segments))
         mode = np.where(tr.robots[k, :, 2] == Mode.TRACK, animate.TRACK_COLOUR, animate.SEARCH_COLOUR)
         assert np.array_equal(scene.trails.get_edgecolor(), colors.to_rgba_array(mode, alpha=0.8))
+
+
+def _cleared(job: Path) -> None:
+    """What a rerun (`force=true`) does first: its results removed, the summary first."""
+    records.clear_results(job)
+
+
+def _rewritten(job: Path) -> None:
+    """A rerun's summary written anew (the same bytes, another file)."""
+    summary = job / records.SUMMARY_FILE
+    summary.with_name("tmp").write_bytes(summary.read_bytes())
+    summary.with_name("tmp").replace(summary)
+
+
+@pytest.mark.parametrize("moment, change", [("picked", _cleared), ("read", _cleared), ("read", _rewritten)],
+                         ids=["cleared-once-picked", "cleared-as-read", "rewritten-as-read"])
+def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_built(
+        tiny_outputs, tmp_path, monkeypatch, capsys, moment, change):
+    """`python -m museum_lab.figures` while a sweep reruns a job the pictures draw: once it ended
+    `cannot write the figures (No such file or directory: .../metrics.json)`, exit 1."""
+    from museum_lab.report import commands
+
+    out = tmp_path / "outputs"
+    shutil.copytree(tiny_outputs, out)
+    animated = next((out / "search_memory").glob("*preference=0.5*"))
+    if moment == "picked":
+        pick = pictures.animated_job
+        monkeypatch.setattr(pictures, "animated_job", lambda *a: [job := pick(*a), change(job.dir)][0])
+    else:
+        from_jobs = trajectory.from_jobs
+
+        def changing(asked):
+            if change is _cleared:
+                change(animated)
+                return from_jobs(asked)
+            runs = from_jobs(asked)
+            change(animated)
+            return runs
+
+        monkeypatch.setattr(trajectory, "from_jobs", changing)
+    with pytest.warns(pictures.JobChangedWarning, match=f"not drawn from {animated}: it was removed or rewritten"):
+        assert commands.figures(["--outputs", str(out), "--episodes", "2", "--steps", "500"]) == 0
+    assert "wrote " in capsys.readouterr().out
+    figures = out / "figures"
+    assert not (figures / "search_memory_episode.gif").exists()
+    assert (figures / "tracking_algorithms_paths.png").is_file() and (figures / "claims.md").is_file()
+    assert (figures / "search_memory_memory_vs_visits.png").is_file() == (change is _rewritten)
+
+
+def test_a_job_file_that_cannot_be_read_is_not_said_to_be_a_write_failure(tiny_outputs, tmp_path, monkeypatch, capsys):
+    from museum_lab.report import commands
+
+    out = tmp_path / "outputs"
+    shutil.copytree(tiny_outputs, out)
+    study = out / tune.NAME / "optuna.db"
+
+    def unreadable(*args):
+        raise PermissionError(13, "Permission denied", str(study))
+
+    monkeypatch.setattr(tune, "trials", unreadable)
+    with pytest.raises(SystemExit) as stop:
+        commands.figures(["--outputs", str(out), "--episodes", "2", "--steps", "500"])
+    assert stop.value.code == 1
+    assert capsys.readouterr().err == (f"python -m museum_lab.figures: cannot read {study} (Permission denied); "
+                                       "none of the figures was changed\n")
