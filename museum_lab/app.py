@@ -51,11 +51,13 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _makeable(Path(config.hydra.run.dir))
         job = _or_exit(lambda: _claimed(Path(config.hydra.run.dir), to_schema(config)))
         _dry_run(config, [job])
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
+        _makeable(Path(config.hydra.sweep.dir))
         _dry_run(config, _or_exit(lambda: self._check_sweep(config)))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
         _or_exit(lambda: Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True))
@@ -145,6 +147,17 @@ def _or_exit(check):
     except Exception as e:
         _exit_if_user_error(e)
         raise
+
+
+def _makeable(folder: Path) -> None:
+    """Exit (1) when something that is no folder stands where `folder` or one above it would be
+    (MUSEUM_LAB_OUTPUTS naming a file, say): the run could not make it, so a dry run says so as
+    well, and both before anything is composed."""
+    for above in (folder, *folder.parents):
+        if os.path.isdir(above):
+            return
+        if os.path.lexists(above):
+            _exit(f"cannot make {folder}: {above} is not a folder", 1)
 
 
 def _claimed(job_dir: Path, c: schema.MuseumConfig) -> Tuple[Path, schema.MuseumConfig]:
@@ -343,6 +356,7 @@ def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
     basic sweeper writes it, and the plan remembered for the next run of the same command line.
     A dry run lists the jobs instead and plans none: nothing is written, nothing remembered."""
     jobs: List[SweepJob] = []
+    _makeable(Path(master.hydra.sweep.dir))
     _or_exit(lambda: jobs.extend(_checked(master)))
     if master.dry_run:
         _list_jobs(master, [(j.dir, j.config) for j in jobs])

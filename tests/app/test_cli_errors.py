@@ -75,6 +75,27 @@ def test_an_outputs_folder_that_cannot_be_written_is_one_line_naming_it(tmp_path
     assert list(out.iterdir()) == []
 
 
+@pytest.mark.parametrize("mode", [[], ["-m"], ["hydra/launcher=basic", "-m"]], ids=["run", "sweep", "hydra-sweep"])
+def test_an_outputs_root_that_is_a_file_is_one_line_in_a_dry_run_as_in_the_real_run(tmp_path, mode):
+    """A dry run said `would be computed`, the real run failed `Not a directory` after planning."""
+    root = tmp_path / "outputs"
+    root.write_text("not a folder")
+    env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(root))
+    runs = [subprocess.Popen([sys.executable, "-m", "museum_lab", *TINY, *dry, *mode], env=env, cwd=tmp_path,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for dry in (["dry_run=true"], [])]
+    said = []
+    for proc in runs:
+        out, err = proc.communicate(timeout=180)
+        done = subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+        assert done.returncode == 1 and done.stdout == "", done
+        said.append(one_line(done))
+    job = root / ("single/episodes=1,steps=10" if not mode else "single")
+    assert said[0] == said[1], said
+    assert said[0].startswith(f"museum_lab: cannot make {job}") and said[0].endswith(f": {root} is not a folder")
+    assert root.read_text() == "not a folder"
+
+
 def as_in_a_terminal() -> None:
     """A foreground command's SIGINT disposition, whatever this suite inherited: a suite started in
     the background by a shell (`make test &`) has SIGINT ignored, and its processes with it."""
