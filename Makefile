@@ -6,9 +6,11 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= dev
 
-# `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs).
+# `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs);
+# FORCE=1 recomputes every job (replacing another config's results in its folder).
 EPISODES ?=
 STEPS    ?=
+FORCE    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
 ROBUSTNESS  := robustness_search robustness_tracking
 
@@ -45,10 +47,10 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 # museum_lab +experiment=E $(SMALL) -m` would run it (same job folders and files), then `python -m
 # museum_lab.figures`, in one process: one start-up and one pool instead of one per sweep and figures.
 figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming), then Fig. 3-6 and claims.md in outputs/figures
-	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
+	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(FORCE),--force)
 
 robustness: $(STAMP)  ## the claims under each interpretation (resuming): outputs/figures/robustness.{csv,md,png}
-	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL)
+	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL) $(if $(FORCE),force=true)
 	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)

@@ -139,13 +139,13 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
     return batch.summary_text(computed, skipped, running, failed, time.time() - t0)
 
 
-def _or_exit(check):
+def _or_exit(check, taken: Optional[str] = None):
     """Run the check and return what it returns; a user error leaves as one line on stderr and an
-    exit code != 0 (raised in a callback, Hydra would only warn and go on)."""
+    exit code != 0 (raised in a callback, Hydra would only warn and go on). `taken`: see `_user_error`."""
     try:
         return check()
     except Exception as e:
-        _exit_if_user_error(e)
+        _exit_if_user_error(e, taken)
         raise
 
 
@@ -248,8 +248,10 @@ def main(cfg: DictConfig) -> float:
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
-def _user_error(e: BaseException) -> Optional[tuple]:
-    """(one line, exit code) for an error the user can fix or an interruption, None for a bug."""
+def _user_error(e: BaseException, taken: Optional[str] = None) -> Optional[tuple]:
+    """(one line, exit code) for an error the user can fix or an interruption, None for a bug.
+    `taken`: what replaces another config's results in a folder, said as the command line takes it,
+    when it is not the override force=true that records.FolderTaken advises (`reproduce`)."""
     if isinstance(e, KeyboardInterrupt):
         return "interrupted; complete jobs are kept, the same command resumes the rest", 130
     if isinstance(e, yaml.MarkedYAMLError) and e.problem_mark is not None:
@@ -260,15 +262,15 @@ def _user_error(e: BaseException) -> Optional[tuple]:
     if isinstance(e, ConfigError):
         return f"invalid config: {e}", 2
     if isinstance(e, records.FolderTaken):
-        return str(e), 2
+        return (str(e) if taken is None else f"{str(e).rsplit('; ', 1)[0]}; {taken}"), 2  # its advice follows "; "
     if isinstance(e, OSError):  # a read-only or full disk, a folder that cannot be made...
         where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
         return f"{e.strerror or e}{f': {where}' if where else ''} (HYDRA_FULL_ERROR=1 shows the traceback)", 1
     return None
 
 
-def _exit_if_user_error(e: BaseException) -> None:
-    said = _user_error(e)
+def _exit_if_user_error(e: BaseException, taken: Optional[str] = None) -> None:
+    said = _user_error(e, taken)
     if said is not None:
         _exit(*said)
 
@@ -351,13 +353,14 @@ class _Plan:
     jobs: List[batch.Job]
 
 
-def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
+def _planned(overrides: Sequence[str], master: DictConfig, taken: Optional[str] = None) -> _Plan:
     """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
     basic sweeper writes it, and the plan remembered for the next run of the same command line.
-    A dry run lists the jobs instead and plans none: nothing is written, nothing remembered."""
+    A dry run lists the jobs instead and plans none: nothing is written, nothing remembered.
+    `taken`: see `_user_error`."""
     jobs: List[SweepJob] = []
     _makeable(Path(master.hydra.sweep.dir))
-    _or_exit(lambda: jobs.extend(_checked(master)))
+    _or_exit(lambda: jobs.extend(_checked(master)), taken)
     if master.dry_run:
         _list_jobs(master, [(j.dir, j.config) for j in jobs])
         return _Plan(master.name, master.hydra.launcher.n_jobs, [])
@@ -527,11 +530,11 @@ def cli() -> int:
 
 
 def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False,
-                keep_server: bool = False) -> int:
+                keep_server: bool = False, taken: Optional[str] = None) -> int:
     """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
     sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool
     (`meanwhile`: see `batch.Pool.wait`; `exiting`: see `guarded`; `keep_server`: see
-    `batch.Pool.close`)."""
+    `batch.Pool.close`; `taken`: see `_user_error`)."""
     if any(a.startswith("-") for a in argv):
         _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
@@ -551,7 +554,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 if not on_pool(master):
                     _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
                           f"`python -m museum_lab {' '.join(overrides)} -m`")
-                plan = _planned(overrides, master)
+                plan = _planned(overrides, master, taken)
             yield plan
 
     return guarded(lambda: run_sweeps(plans(), meanwhile, keep_server), exiting)

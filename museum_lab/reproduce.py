@@ -1,5 +1,5 @@
-"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--no-pictures]`: what `make figures`
-runs. The sweeps of every experiment a figure is made from, on one pool (resuming), then the
+"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--force] [--no-pictures]`: what
+`make figures` runs. The sweeps of every experiment a figure is made from, on one pool (resuming), then the
 figures, in one process. That is `python -m museum_lab.sweep +experiment=... [episodes=N steps=N]`
 followed by `python -m museum_lab.figures [--episodes N --steps N]`, the same files, but one
 interpreter start instead of two, and the figures' libraries are imported while the workers run
@@ -20,15 +20,18 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m museum_lab.reproduce", description=__doc__.split("\n\n")[0])
     commands.scale_options(ap, "run and draw")
+    ap.add_argument("--force", action="store_true", help="recompute every job, replacing the results of another "
+                    "config in its folder (say, after an edit of a conf/ default): force=true for each sweep")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     args = ap.parse_args(argv)
     given = commands.scale(ap, args)
-    overrides = [f"{key}={value}" for key, value in given.items()]
+    overrides = [f"{key}={value}" for key, value in given.items()] + ["force=true"] * args.force
     figure_args = [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
     try:
         code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
                            meanwhile=commands.load_figure_libraries, exiting=exiting,
-                           keep_server=not args.no_pictures)  # the pictures re-run episodes there
+                           keep_server=not args.no_pictures,  # the pictures re-run episodes there
+                           taken="pass --force to replace them (make figures FORCE=1)")
         if code:
             return code
         # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)

@@ -100,6 +100,43 @@ def test_make_figures_runs_it():
     assert "-m museum_lab.reproduce" in recipe and "museum_lab.sweep" not in recipe, recipe
 
 
+def test_a_folder_holding_another_configs_results_is_refused_with_advice_it_takes_and_replaced_with_force(
+        tmp_path, monkeypatch, capsys, InlineExecutor):
+    """After an edit of a conf/ default `make figures` advised `pass force=true`, which it does not take."""
+    import yaml
+
+    from museum_lab import app
+    from museum_lab.config import compose
+    from museum_lab.jobs import batch, records, run
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))
+    overrides = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.3"]
+    job = tmp_path / "tracking_goodrange" / "episodes=2,steps=300,tracker.good_range=0.3"
+    other = compose.load([*overrides, "world.robots=4"])  # as an older default
+    res = run.run(other)
+    records.write_job(job, other, res.episodes, res.summary, res.arrays, res.wall_s)
+    (job / ".hydra").mkdir()
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump(records.config_dict(other)))
+
+    with pytest.raises(SystemExit) as stop:
+        reproduce.main([*QUICK, "--no-pictures"])
+    assert stop.value.code == 2
+    said = capsys.readouterr().err.splitlines()
+    assert len(said) == 1 and said[0].startswith(f"museum_lab: {job} holds the complete results of another config")
+    assert said[0].endswith("; pass --force to replace them (make figures FORCE=1)") and "force=true" not in said[0]
+    assert records.check(job).job.config == other
+
+    assert reproduce.main([*QUICK, "--no-pictures", "--force"]) == 0
+    assert "5 jobs, 5 computed, 0 skipped" in capsys.readouterr().out
+    assert records.check(job).job.record["config_hash"] == records.config_hash(compose.load(overrides))
+    make = subprocess.run(["make", "-n", "figures", "FORCE=1"], cwd=Path(__file__).resolve().parents[2],
+                          capture_output=True, text=True, check=True).stdout
+    assert "-m museum_lab.reproduce --force" in " ".join(make.split())
+
+
 @pytest.mark.parametrize("entry", ["museum_lab.reproduce", "museum_lab.sweep"])
 def test_its_module_and_the_sweeps_import_no_library_when_run_again_in_a_pool_worker(entry):
     """Every pool worker runs the command's main module again (multiprocessing's `__mp_main__`),
