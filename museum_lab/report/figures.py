@@ -253,7 +253,7 @@ def summary(res: Dict[str, object], folder: Path) -> str:
         if sel.missing:
             parts.append(f"missing: {', '.join(sel.missing)}")
         parts.append(markdown(t.drop(columns="jobs")) if t is not None else
-                     f"NO DATA: run `python -m museum_lab +experiment={f.experiment} -m` first; figure not drawn.")
+                     f"NO DATA: run `{sel.command()}` first; figure not drawn.")
     parts.append("\n" + "\n".join(res["verdicts"]))
     parts.append(f"\nwrote {len(res['written'])} files to {folder}")
     return "\n".join(parts)

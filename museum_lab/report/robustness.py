@@ -138,7 +138,7 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
         rows = rmap[rmap["family"] == name]
         lines += ["", f"## {name.capitalize()} (`{fam.experiment}`)", ""]
         if not len(rows):
-            lines.append(f"No complete jobs: run `python -m museum_lab +experiment={fam.experiment} -m` first.")
+            lines.append(f"No complete jobs: run `{sels[name].command()}` first.")
             continue
         t = pd.DataFrame({"interpretation": rows["interpretation"],
                           **{f"claim {c}": [_cell_text(r, c, ": ") for _, r in rows.iterrows()] for c in fam.claims}})

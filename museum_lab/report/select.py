@@ -35,6 +35,10 @@ class Selection:
         have = set(self.jobs["config_hash"]) if len(self.jobs) else set()
         return [label for h, label in self.expected.items() if h not in have]
 
+    def command(self) -> str:
+        """The sweep that runs this selection's jobs, at its scale."""
+        return f"python -m museum_lab +experiment={self.experiment} episodes={self.episodes} steps={self.steps} -m"
+
     def source(self) -> str:
         scale = "paper scale" if self.paper_scale else "quick run, NOT the paper's scale"
         found = (f"{len(self.jobs)} of {len(self.expected)} sweep jobs complete" if self.expected

@@ -139,9 +139,7 @@ def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame
     if sel.missing:
         parts.append(f"Missing jobs (not in this table): {', '.join(sel.missing)}.")
     if t is None:
-        parts += ["", f"**No complete jobs: this figure was not drawn.** Run "
-                      f"`python -m museum_lab +experiment={sel.experiment} episodes={sel.episodes} "
-                      f"steps={sel.steps} -m` first."]
+        parts += ["", f"**No complete jobs: this figure was not drawn.** Run `{sel.command()}` first."]
         return "\n".join(parts) + "\n"
     parts += ["", markdown(t.drop(columns="jobs"))]
     if diffs is not None:

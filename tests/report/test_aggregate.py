@@ -331,6 +331,21 @@ def test_a_killed_builds_staging_copy_is_removed_by_the_next_build_unless_anothe
     assert (fig / "claims.md").is_file()
 
 
+def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_path, capsys):
+    """It named the paper-scale sweep, which does not make a quick run's figure."""
+    assert commands.figures(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300", "--no-pictures"]) == 0
+    said = capsys.readouterr().out
+    for experiment in EXPERIMENTS:
+        run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
+        assert f"NO DATA: run {run} first" in said
+        page = (tmp_path / aggregate.FIGURES_DIR / f"{FIGURES[EXPERIMENTS.index(experiment)].key}.md").read_text()
+        assert f"Run {run} first." in page
+    assert commands.robustness(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300"]) == 0
+    page = (tmp_path / aggregate.FIGURES_DIR / "robustness.md").read_text()
+    for experiment in ("robustness_search", "robustness_tracking"):
+        assert f"No complete jobs: run `python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m` first." in page
+
+
 @pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate", "museum_lab.robustness"])
 def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, command):
     typo = tmp_path / "outptus"
