@@ -5,6 +5,7 @@ went, and where robots drove. `make_pictures` writes one set per experiment foun
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import warnings
 from pathlib import Path
@@ -151,14 +152,14 @@ Asked = Tuple[records.Job, Optional[int]]  # a job picked as complete, and its t
 
 def _read(asked: Sequence[Asked], read: Callable[[Sequence[Asked]], list]) -> Tuple[List[Asked], list]:
     """`read(asked)`, a value per job read from its files, for the jobs still as they were picked.
-    One no longer complete for its config, or with a file changed while read (a sweep rewriting
-    it: what was read may be another run's, or gone), is left out with a JobChangedWarning naming
-    it, and the rest read again if the read failed; a failure with no job changed is raised.
-    Returns the jobs kept and their values."""
+    One that no longer holds the results it was picked with, or with a file changed while read (a
+    sweep rewriting it: what was read may be another run's, or gone), is left out with a
+    JobChangedWarning naming it, and the rest read again if the read failed; a failure with no
+    job changed is raised. Returns the jobs kept and their values."""
     asked = list(asked)
     while asked:
         before = [_identity(job.dir) for job, _ in asked]
-        gone = {i for i, (job, _) in enumerate(asked) if not records.says_complete(job.dir, job.config)}
+        gone = {i for i, (job, _) in enumerate(asked) if not _as_picked(job)}
         failure, values = None, None
         if not gone:
             try:
@@ -177,6 +178,12 @@ def _read(asked: Sequence[Asked], read: Callable[[Sequence[Asked]], list]) -> Tu
             return [a for i, a in enumerate(asked) if i not in gone], [v for i, v in enumerate(values) if i not in gone]
         asked = [a for i, a in enumerate(asked) if i not in gone]
     return [], []
+
+
+def _as_picked(job: records.Job) -> bool:
+    """The job still holds the results it was picked with, by the verdict that picked it."""
+    status = records.check(job.dir)
+    return status.complete and json.dumps(status.job.record) == json.dumps(job.record)  # NaN != NaN
 
 
 def animated_job(outputs_dir: Path, select: str = "") -> Optional[records.Job]:

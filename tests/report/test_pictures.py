@@ -5,6 +5,7 @@ tiny job directories; the tune report finds the best trial within one setting.""
 from __future__ import annotations
 
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -123,7 +124,9 @@ def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monk
     monkeypatch.setattr(trajectory, "from_jobs", lambda asked: animated.extend(Path(d).name for d, _ in asked)
                         or from_jobs(asked))
     monkeypatch.setattr(pictures, "ANIMATION_FRAMES", 10)
-    written = pictures.make_pictures(tiny_outputs, tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pictures.JobChangedWarning)  # none changed: every picture is drawn
+        written = pictures.make_pictures(tiny_outputs, tmp_path)
     names = sorted(p.name for p in written if p.suffix != ".mp4")
     assert names == ["search_memory_episode.gif", "search_memory_memory_vs_visits.png",
                      "tracking_algorithms_paths.png", "tune_goodrange.png"]
