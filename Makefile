@@ -46,10 +46,10 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 # museum_lab.reproduce: the sweeps of the figures' experiments on one pool of workers, each as `python -m
 # museum_lab +experiment=E $(SMALL) -m` would run it (same job folders and files), then `python -m
 # museum_lab.figures`, in one process: one start-up and one pool instead of one per sweep and figures.
-figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming), then Fig. 3-6 and claims.md in outputs/figures
+figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming; FORCE=1 recomputes), then Fig. 3-6 and claims.md in outputs/figures
 	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(FORCE),--force)
 
-robustness: $(STAMP)  ## the claims under each interpretation (resuming): outputs/figures/robustness.{csv,md,png}
+robustness: $(STAMP)  ## the claims under each interpretation (resuming; FORCE=1 recomputes): outputs/figures/robustness.{csv,md,png}
 	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL) $(if $(FORCE),force=true)
 	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
