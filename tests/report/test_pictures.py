@@ -275,11 +275,6 @@ def test_each_robots_trail_is_its_last_positions_in_the_colour_of_its_mode(compo
         assert np.array_equal(scene.trails.get_edgecolor(), colors.to_rgba_array(mode, alpha=0.8))
 
 
-def _cleared(job: Path) -> None:
-    """What a rerun (`force=true`) does first: its results removed, the summary first."""
-    records.clear_results(job)
-
-
 def _rewritten(job: Path) -> None:
     """A rerun's summary written anew (the same bytes, another file)."""
     summary = job / records.SUMMARY_FILE
@@ -287,7 +282,9 @@ def _rewritten(job: Path) -> None:
     summary.with_name("tmp").replace(summary)
 
 
-@pytest.mark.parametrize("moment, change", [("picked", _cleared), ("read", _cleared), ("read", _rewritten)],
+# What a rerun (force=true) does first: records.clear_results, the summary first.
+@pytest.mark.parametrize("moment, change", [("picked", records.clear_results), ("read", records.clear_results),
+                                            ("read", _rewritten)],
                          ids=["cleared-once-picked", "cleared-as-read", "rewritten-as-read"])
 def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_built(
         tiny_outputs, tmp_path, monkeypatch, capsys, moment, change):
@@ -305,7 +302,7 @@ def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_
         from_jobs = trajectory.from_jobs
 
         def changing(asked):
-            if change is _cleared:
+            if change is records.clear_results:
                 change(animated)
                 return from_jobs(asked)
             runs = from_jobs(asked)
@@ -318,7 +315,7 @@ def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_
     said = {(w.category.__name__, str(w.message).split(":")[0]) for w in caught}
     assert ("JobChangedWarning", f"not drawn from {animated}") in said, said
     # Cleared before the tables were read, the job is not in them either.
-    assert (("SkippedJobWarning", f"skipped {animated.relative_to(out)}") in said) == (change is _cleared), said
+    assert (("SkippedJobWarning", f"skipped {animated.relative_to(out)}") in said) == (change is records.clear_results), said
     assert "wrote " in capsys.readouterr().out
     figures = out / "figures"
     assert not (figures / "search_memory_episode.gif").exists()
