@@ -170,8 +170,9 @@ def test_the_engine_caches_in_the_root_given_by_either_variable_under_its_source
     """numba reads NUMBA_CACHE_DIR itself, and the engine's own setting replaced it unsaid."""
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "MUSEUM_LAB_CACHE_DIR")}
     env.update({name: str(tmp_path / name) for name in given})
-    said = subprocess.run([sys.executable, "-c", "from museum_lab.engine.jit import numba; print(numba.config.CACHE_DIR)"],
-                          env=env, capture_output=True, text=True, timeout=120, check=True).stdout.strip()
+    code = "from museum_lab.engine.jit import numba; print(numba.config.CACHE_DIR)"
+    said = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120,
+                          check=True).stdout.strip()
     assert Path(said).parent == tmp_path / given[-1]  # MUSEUM_LAB_CACHE_DIR, when set, wins
     assert Path(said).name == Path(numba.config.CACHE_DIR).name  # the same sources, the same hash
 
@@ -210,8 +211,8 @@ def test_kernel_with_a_truncated_cache_warns_recompiles_and_gives_the_same_numbe
 
 @pytest.mark.slow
 @pytest.mark.parametrize("variable", ["MUSEUM_LAB_CACHE_DIR", "NUMBA_CACHE_DIR"])
-def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(finish_cli, start_cli, tmp_path, monkeypatch,
-                                                                           variable):
+def test_cli_with_an_unwritable_cache_warns_once_and_gives_the_same_numbers(finish_cli, start_cli, tmp_path,
+                                                                           monkeypatch, variable):
     package = Path(kernel.__file__).resolve().parent.parent
     before = set(package.rglob("*.nb[ic]"))
     warm()

@@ -343,7 +343,8 @@ def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_pa
     assert commands.robustness(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300"]) == 0
     page = (tmp_path / aggregate.FIGURES_DIR / "robustness.md").read_text()
     for experiment in ("robustness_search", "robustness_tracking"):
-        assert f"No complete jobs: run `python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m` first." in page
+        run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
+        assert f"No complete jobs: run {run} first." in page
 
 
 @pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate", "museum_lab.robustness"])

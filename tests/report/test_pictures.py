@@ -315,7 +315,8 @@ def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_
     said = {(w.category.__name__, str(w.message).split(":")[0]) for w in caught}
     assert ("JobChangedWarning", f"not drawn from {animated}") in said, said
     # Cleared before the tables were read, the job is not in them either.
-    assert (("SkippedJobWarning", f"skipped {animated.relative_to(out)}") in said) == (change is records.clear_results), said
+    skipped = ("SkippedJobWarning", f"skipped {animated.relative_to(out)}")
+    assert (skipped in said) == (change is records.clear_results), said
     assert "wrote " in capsys.readouterr().out
     figures = out / "figures"
     assert not (figures / "search_memory_episode.gif").exists()
