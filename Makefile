@@ -6,9 +6,11 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS ?= dev
 
-# `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs).
+# `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs);
+# FORCE=1 recomputes every job (replacing another config's results in its folder).
 EPISODES ?=
 STEPS    ?=
+FORCE    ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
 ROBUSTNESS  := robustness_search robustness_tracking
 
@@ -44,11 +46,11 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 # museum_lab.reproduce: the sweeps of the figures' experiments on one pool of workers, each as `python -m
 # museum_lab +experiment=E $(SMALL) -m` would run it (same job folders and files), then `python -m
 # museum_lab.figures`, in one process: one start-up and one pool instead of one per sweep and figures.
-figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming), then Fig. 3-6 and claims.md in outputs/figures
-	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
+figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming; FORCE=1 recomputes), then Fig. 3-6 and claims.md in outputs/figures
+	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(FORCE),--force)
 
-robustness: $(STAMP)  ## the claims under each interpretation (resuming): outputs/figures/robustness.{csv,md,png}
-	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL)
+robustness: $(STAMP)  ## the claims under each interpretation (resuming; FORCE=1 recomputes): outputs/figures/robustness.{csv,md,png}
+	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL) $(if $(FORCE),force=true)
 	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS))
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)
@@ -58,6 +60,7 @@ clean-cache:  ## delete numba's on-disk caches (after edits or a killed compile)
 	find museum_lab examples -name '__pycache__' -type d -prune -exec rm -rf {} + 2>/dev/null || true
 	rm -rf museum_lab/.numba_cache
 	$(if $(MUSEUM_LAB_CACHE_DIR),find '$(MUSEUM_LAB_CACHE_DIR)' -type f -name '*.nb[ic]*' -delete)
+	$(if $(NUMBA_CACHE_DIR),find '$(NUMBA_CACHE_DIR)' -type f -name '*.nb[ic]*' -delete)
 
 clean-outputs:  ## delete all results (keeps outputs/README.md)
 	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} + 2>/dev/null || true

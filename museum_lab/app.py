@@ -52,11 +52,13 @@ class Preflight(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _makeable(Path(config.hydra.run.dir))
         job = _or_exit(lambda: _claimed(Path(config.hydra.run.dir), to_schema(config)))
         _dry_run(config, [job])
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self._t0 = time.time()
+        _makeable(Path(config.hydra.sweep.dir))
         _dry_run(config, _or_exit(lambda: self._check_sweep(config)))
         # Launchers create it only when launching; the Optuna sweeper opens its sqlite study here first.
         _or_exit(lambda: Path(config.hydra.sweep.dir).mkdir(parents=True, exist_ok=True))
@@ -138,14 +140,25 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
     return batch.summary_text(computed, skipped, running, failed, time.time() - t0)
 
 
-def _or_exit(check):
+def _or_exit(check, taken: Optional[str] = None):
     """Run the check and return what it returns; a user error leaves as one line on stderr and an
-    exit code != 0 (raised in a callback, Hydra would only warn and go on)."""
+    exit code != 0 (raised in a callback, Hydra would only warn and go on). `taken`: see `_user_error`."""
     try:
         return check()
     except Exception as e:
-        _exit_if_user_error(e)
+        _exit_if_user_error(e, taken)
         raise
+
+
+def _makeable(folder: Path) -> None:
+    """Exit (1) when something that is no folder stands where `folder` or one above it would be
+    (MUSEUM_LAB_OUTPUTS naming a file, say): the run could not make it, so a dry run says so as
+    well, and both before anything is composed."""
+    for above in (folder, *folder.parents):
+        if os.path.isdir(above):
+            return
+        if os.path.lexists(above):
+            _exit(f"cannot make {folder}: {above} is not a folder", 1)
 
 
 def _claimed(job_dir: Path, c: schema.MuseumConfig) -> Tuple[Path, schema.MuseumConfig]:
@@ -243,8 +256,10 @@ def main(cfg: DictConfig) -> float:
     return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
 
 
-def _user_error(e: BaseException) -> Optional[tuple]:
-    """(one line, exit code) for an error the user can fix or an interruption, None for a bug."""
+def _user_error(e: BaseException, taken: Optional[str] = None) -> Optional[tuple]:
+    """(one line, exit code) for an error the user can fix or an interruption, None for a bug.
+    `taken`: what replaces another config's results in a folder, said as the command line takes it,
+    when it is not the override force=true that records.FolderTaken advises (`reproduce`)."""
     if isinstance(e, KeyboardInterrupt):
         return "interrupted; complete jobs are kept, the same command resumes the rest", 130
     if isinstance(e, yaml.MarkedYAMLError) and e.problem_mark is not None:
@@ -255,7 +270,7 @@ def _user_error(e: BaseException) -> Optional[tuple]:
     if isinstance(e, ConfigError):
         return f"invalid config: {e}", 2
     if isinstance(e, records.FolderTaken):
-        return str(e), 2
+        return (str(e) if taken is None else f"{e.what}; {taken}"), 2
     if isinstance(e, PluginError):  # at run time: validation compiled it
         return f"{e}; the job was not written", 1
     if isinstance(e, OSError):  # a read-only or full disk, a folder that cannot be made...
@@ -264,8 +279,8 @@ def _user_error(e: BaseException) -> Optional[tuple]:
     return None
 
 
-def _exit_if_user_error(e: BaseException) -> None:
-    said = _user_error(e)
+def _exit_if_user_error(e: BaseException, taken: Optional[str] = None) -> None:
+    said = _user_error(e, taken)
     if said is not None:
         _exit(*said)
 
@@ -348,12 +363,14 @@ class _Plan:
     jobs: List[batch.Job]
 
 
-def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
+def _planned(overrides: Sequence[str], master: DictConfig, taken: Optional[str] = None) -> _Plan:
     """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
     basic sweeper writes it, and the plan remembered for the next run of the same command line.
-    A dry run lists the jobs instead and plans none: nothing is written, nothing remembered."""
+    A dry run lists the jobs instead and plans none: nothing is written, nothing remembered.
+    `taken`: see `_user_error`."""
     jobs: List[SweepJob] = []
-    _or_exit(lambda: jobs.extend(_checked(master)))
+    _makeable(Path(master.hydra.sweep.dir))
+    _or_exit(lambda: jobs.extend(_checked(master)), taken)
     if master.dry_run:
         _list_jobs(master, [(j.dir, j.config) for j in jobs])
         return _Plan(master.name, master.hydra.launcher.n_jobs, [])
@@ -523,11 +540,11 @@ def cli() -> int:
 
 
 def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = None, exiting: bool = False,
-                keep_server: bool = False) -> int:
+                keep_server: bool = False, taken: Optional[str] = None) -> int:
     """`python -m museum_lab.sweep +experiment=A +experiment=B ... [overrides]`: each experiment's
     sweep, as `python -m museum_lab +experiment=A [overrides] -m` runs it, all on one pool
     (`meanwhile`: see `batch.Pool.wait`; `exiting`: see `guarded`; `keep_server`: see
-    `batch.Pool.close`)."""
+    `batch.Pool.close`; `taken`: see `_user_error`)."""
     if any(a.startswith("-") for a in argv):
         _exit("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
@@ -547,7 +564,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 if not on_pool(master):
                     _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
                           f"`python -m museum_lab {' '.join(overrides)} -m`")
-                plan = _planned(overrides, master)
+                plan = _planned(overrides, master, taken)
             yield plan
 
     return guarded(lambda: run_sweeps(plans(), meanwhile, keep_server), exiting)

@@ -367,7 +367,14 @@ def _check_arrays(job_dir: Path, c: MuseumConfig) -> None:
 
 
 class FolderTaken(Exception):
-    """Running would replace another config's complete results; the message names the folder."""
+    """Running would replace another config's complete results: `what` names the folder, the
+    message adds the advice of a command line that takes overrides."""
+
+    ADVICE = "pass force=true to replace them, or another name= to keep both"
+
+    def __init__(self, what: str) -> None:
+        super().__init__(f"{what}; {self.ADVICE}")
+        self.what = what
 
 
 def claim(job_dir: Path, c: MuseumConfig) -> None:
@@ -387,8 +394,7 @@ def claim(job_dir: Path, c: MuseumConfig) -> None:
     theirs_hash, ours_hash = config_hash(theirs), config_hash(c)
     if theirs_hash != ours_hash and check(job_dir).complete:
         raise FolderTaken(f"{job_dir} holds the complete results of another config (config_hash {theirs_hash}, "
-                          f"this command's is {ours_hash}); pass force=true to replace them, or another "
-                          "name= to keep both")
+                          f"this command's is {ours_hash})")
 
 
 @contextlib.contextmanager

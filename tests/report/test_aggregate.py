@@ -305,6 +305,48 @@ def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny
     assert (fig / "fig5.csv").read_bytes() != before["fig5.csv"]
 
 
+def test_a_killed_builds_staging_copy_is_removed_by_the_next_build_unless_another_build_runs(tmp_path):
+    import fcntl
+
+    from museum_lab.jobs import tree
+
+    out, fig = tmp_path / "outputs", tmp_path / "outputs" / aggregate.FIGURES_DIR
+    left = fig / ".build-k1ll3d" / "fig3.png"  # what kill -9 of a build leaves
+
+    def build_with_one_left() -> None:
+        left.parent.mkdir(parents=True, exist_ok=True)
+        left.write_bytes(b"half drawn")
+        (fig / tree.STAMP_FILE).unlink(missing_ok=True)  # so that the figures are built again
+        done = subprocess.run([sys.executable, "-m", "museum_lab.figures", "--outputs", str(out), "--no-pictures"],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0 and "wrote " in done.stdout, done.stderr
+
+    fig.mkdir(parents=True)
+    with open(fig / ".build.lock", "a") as running:  # another build, as it holds the lock
+        fcntl.flock(running, fcntl.LOCK_SH)
+        build_with_one_left()
+        assert left.exists(), "another build's copy was removed while it may still run"
+    build_with_one_left()
+    assert not left.parent.exists() and not list(fig.glob(".build-*"))
+    assert (fig / "claims.md").is_file()
+
+
+def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_path, capsys):
+    """It named the paper-scale sweep, which does not make a quick run's figure."""
+    assert commands.figures(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300", "--no-pictures"]) == 0
+    said = capsys.readouterr().out
+    for experiment in EXPERIMENTS:
+        run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
+        assert f"NO DATA: run {run} first" in said
+        page = (tmp_path / aggregate.FIGURES_DIR / f"{FIGURES[EXPERIMENTS.index(experiment)].key}.md").read_text()
+        assert f"Run {run} first." in page
+    assert commands.robustness(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300"]) == 0
+    page = (tmp_path / aggregate.FIGURES_DIR / "robustness.md").read_text()
+    for experiment in ("robustness_search", "robustness_tracking"):
+        run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
+        assert f"No complete jobs: run {run} first." in page
+
+
 @pytest.mark.parametrize("command", ["museum_lab.figures", "museum_lab.aggregate", "museum_lab.robustness"])
 def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, command):
     typo = tmp_path / "outptus"
