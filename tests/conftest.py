@@ -75,14 +75,14 @@ def episode_metrics(p: params.KernelParams, episodes: int, seed: int = 0) -> np.
     return np.stack([kernel.run_episode(p, params.episode_seed(seed, e))[0] for e in range(episodes)])
 
 
-def start_cli(args: Sequence[str], outputs: Path, **popen) -> subprocess.Popen:
-    """`python -m museum_lab <args>` with the outputs root in `outputs`, started in `outputs`
-    so nothing can land in the repository. Started, not waited for: the CLI tests run several
-    interpreters at once. `popen`: more Popen arguments (start_new_session=True for a process
-    group a test can signal as a terminal would)."""
+def start_cli(args: Sequence[str], outputs: Path, module: str = "museum_lab", **popen) -> subprocess.Popen:
+    """`python -m museum_lab <args>` (or another `module`: museum_lab.reproduce, ...) with the
+    outputs root in `outputs`, started in `outputs` so nothing can land in the repository.
+    Started, not waited for: the CLI tests run several interpreters at once. `popen`: more Popen
+    arguments (start_new_session=True for a process group a test can signal as a terminal would)."""
     outputs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, MUSEUM_LAB_OUTPUTS=str(outputs))
-    return subprocess.Popen([sys.executable, "-m", "museum_lab", *args], cwd=outputs, env=env,
+    return subprocess.Popen([sys.executable, "-m", module, *args], cwd=outputs, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import ctypes
 import datetime
 import os
 import signal
@@ -34,30 +33,18 @@ from . import forking, records, run
 
 PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
 COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by the command line, inherited by the launcher's worker processes
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def stop_with_the_command(command: Optional[int] = None) -> None:
-    """In a worker process the command started (joblib's loky workers, submitit_local, this pool's
-    fork server; this pool's workers, which name their parent, the server, `command`): ask Linux
-    to kill it when the command dies. A plain `kill
-    <pid>` of the command would otherwise leave the workers running, and writing jobs, on their
-    own. SIGKILL, as if killed with it: the results written so far stay and a job half done never
-    looks complete (metrics.json is last). Without `command`, the process named by COMMAND_PID, and
-    only in its children: not the command itself (basic launcher), nor a process another one
-    started (SLURM, Ray). A pool's worker whose parent is gone already ends at once."""
-    named = command is not None
-    if not named:
-        command = os.environ.get(COMMAND_PID)
-    if command is None or not sys.platform.startswith("linux"):
-        return
-    if os.getppid() != int(command):
-        if named:  # it died while this worker was starting
-            os._exit(1)
-        return
-    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != int(command):  # it died before the request took effect
-        os._exit(1)
+def stop_with_the_command() -> None:
+    """In a worker process of a launcher the command line started (joblib's loky workers,
+    submitit_local): die with the command (`forking.die_with`), named by COMMAND_PID, and only in
+    its children: not the command itself (basic launcher), nor a process another one started
+    (SLURM, Ray). A plain `kill <pid>` of the command would otherwise leave them running, and
+    writing jobs, on their own. (This pool's workers and their server die with the command by
+    their own parents: `Pool._pool`, jobs/server.py.)"""
+    command = os.environ.get(COMMAND_PID)
+    if command is not None and os.getppid() == int(command):
+        forking.die_with(int(command))
 
 
 def progress(i: int, n: int, elapsed_s: float) -> str:
@@ -238,11 +225,11 @@ class Pool:
 
     @staticmethod
     def _pool(workers: int):
-        # Its workers die with the fork server, and the server with this process, however it ends
-        # (stop_with_the_command; the server's own call is in jobs/server.py). Named, not found
-        # in the worker: a server killed just after a fork would leave it orphaned, and working.
+        # The server started here, in this thread (the main one): it dies with the thread that
+        # started it, its workers with it, named, not found in the worker: one forked just
+        # before the server was killed would otherwise work on, orphaned.
         context, server = forking.server()
-        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=stop_with_the_command,
+        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=forking.die_with,
                                                       initargs=(server,))
 
     def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:

@@ -1,15 +1,34 @@
 """The fork server the pool's workers are forked from (multiprocessing's forkserver, preloading
-`jobs/server.py`): started, stopped, and Ctrl-C kept from the processes it starts. The standard
-library only, so that `python -m museum_lab ... -m` can start it before its own imports (~0.5 s)."""
+`jobs/server.py`): started, stopped, and Ctrl-C kept from the processes it starts; and how a
+process a command starts dies with it (`die_with`). The standard library only, so that `python -m
+museum_lab ... -m` can start the server before its own imports (~0.5 s)."""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from typing import Iterator
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with(parent: int) -> None:
+    """In a process `parent` started: ask Linux to SIGKILL this one when `parent` ends, however
+    it ends (a plain `kill`, SIGKILL, a hangup); end at once if it has ended already. Linux
+    signals the death of the thread that started this process: start it from `parent`'s main
+    thread. SIGKILL, as if killed with it: the results written so far stay and a job half done
+    never looks complete (metrics.json is last). Elsewhere than on Linux: nothing."""
+    if not sys.platform.startswith("linux"):
+        return
+    if os.getppid() == parent:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # gone before the request took effect: none would come
+        os._exit(1)
 
 
 @contextlib.contextmanager

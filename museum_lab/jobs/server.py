@@ -3,9 +3,10 @@ before it forks any worker: every worker starts with the job code imported and t
 from the numba cache."""
 
 import importlib.util
+import os
 import sys
 
-from . import batch, run  # noqa: F401  (run: what a worker's pieces call)
+from . import batch, forking, run  # noqa: F401  (batch, run: what a worker runs)
 
 _BLAS = "scipy.linalg.cython_blas"
 
@@ -32,7 +33,11 @@ def _load() -> None:
         arraymath._HAVE_BLAS = importlib.util.find_spec("scipy") is not None
 
 
-batch.stop_with_the_command()  # the server dies with the command (a command already gone: its pipe ends it)
+# The server dies with the process that started it (the command), whatever the environment says.
+# Its workers hold the server's "alive" pipe open, so without this they and it would outlive the
+# command, each waiting for the other. A command gone already: the pipe's end stops the server,
+# which has forked none yet.
+forking.die_with(os.getppid())
 try:
     _load()
 except Exception:  # noqa: BLE001  a worker meets it again at its first piece and reports it with that job

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import shutil
 import subprocess
 import time
@@ -34,7 +35,7 @@ from PIL import Image, ImageDraw, ImageFont
 from ..config import compose
 from ..config.schema import MuseumConfig, TargetKind
 from ..config.validate import ConfigError
-from ..jobs import records
+from ..jobs import forking, records
 from ..model.params import Mode, Where
 from . import trajectory
 from .trajectory import Trajectory
@@ -211,8 +212,10 @@ def _in_two(scene: Scene, palette: Image.Image, n: int) -> List[Image.Image]:
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
     half = n // 2
+    first = os.getpid()
 
     def second_half() -> None:
+        forking.die_with(first)  # it would wait forever to hand its frames over to a killed first half
         try:
             send.send([_frame(scene, palette, k)[1] for k in range(half, n)])
         except BaseException as e:  # said to the first half, which raises it

@@ -23,6 +23,7 @@ from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tu
 
 import pandas as pd
 
+from ..jobs import forking
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
@@ -172,7 +173,9 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
         pictures_drawn.extend([pool.submit(pics.make_stills, outputs, out, scale, animated, runs),
                                pool.submit(pics.make_animation, runs.animation, out)])
 
-    with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork")) as pool:
+    # Each process dies with this one, however it ends (a `kill` of the command mid-drawing).
+    with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork"),
+                             initializer=forking.die_with, initargs=(os.getpid(),)) as pool:
         res = _tables_and_plots(outputs, out, episodes, steps, pool, draw_pictures)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res

@@ -873,8 +873,8 @@ def test_a_fork_server_started_early_is_stopped_when_the_sweep_last_found_every_
 def test_a_worker_whose_fork_server_died_before_its_start_ends_at_once():
     """Named, not looked up: a worker forked just before the server was killed has init as its
     parent by the time it starts, and would otherwise take the queued pieces, orphaned."""
-    done = subprocess.run([sys.executable, "-c", "from museum_lab.jobs import batch; "
-                                                 "batch.stop_with_the_command(1); print('working')"],
+    done = subprocess.run([sys.executable, "-c", "from museum_lab.jobs import forking; "
+                                                 "forking.die_with(1); print('working')"],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 1 and "working" not in done.stdout
 
