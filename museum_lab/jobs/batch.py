@@ -12,19 +12,23 @@ are all complete starts none.
 The workers are forked from a fork server (multiprocessing's forkserver) that has the kernel
 loaded from the numba cache (`jobs/server.py`): one interpreter start, import and cache load
 (~1 s of CPU) for all of them, not one each, and `forking.prestart` starts it while the command
-still starts and composes its sweep, on the core that doing so leaves free.
+still starts and composes its sweep, on the core that doing so leaves free. A worker that dies
+(say, by the OOM killer) costs the job whose piece it ran, no other (`Workers`).
 """
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import contextlib
 import datetime
 import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
+from multiprocessing import connection
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
 
@@ -156,6 +160,157 @@ def elsewhere(fn: Callable, *args):
             forking.stop_server()
 
 
+class WorkerDied(Exception):
+    """The worker process running a call ended before it answered: killed (the OOM killer's
+    SIGKILL) or crashed."""
+
+    def __init__(self, exitcode: Optional[int]):
+        if exitcode is not None and exitcode < 0:
+            number = -exitcode
+            why = "out of memory?" if number == signal.SIGKILL else signal.strsignal(number) or "unknown"
+            super().__init__(f"worker killed by signal {number} ({why})")
+        else:
+            super().__init__(f"worker exited with code {exitcode}")
+
+
+def _work(conn, server: int) -> None:
+    """A worker: calls from `conn`, one at a time, each answered (ok, result or exception)."""
+    forking.die_with(server)  # a server gone already: its queued calls are the command's to report
+    while True:
+        try:
+            fn, args = conn.recv()
+        except EOFError:  # the command closed its end
+            return
+        try:
+            answer = (True, fn(*args))
+        except Exception as e:  # noqa: BLE001  the caller's to report, with its job
+            answer = (False, e)
+        try:
+            conn.send(answer)
+        except Exception as e:  # noqa: BLE001  it does not pickle: said as what it is
+            conn.send((False, RuntimeError(f"an answer that cannot be sent back: {e!r}")))
+
+
+class Workers(concurrent.futures.Executor):
+    """Up to `n` worker processes forked from the fork server, each running one call at a time:
+    `submit` returns a Future, as concurrent.futures' ProcessPoolExecutor does. Unlike it, a worker
+    that dies fails only the call it ran (`WorkerDied`, naming the signal), and the next call
+    that needs a worker starts another: one worker's death costs one job's piece, not the pool. A
+    thread hands the calls out and takes the answers (started at the first call)."""
+
+    def __init__(self, n: int) -> None:
+        self._n = n
+        self._lock = threading.Lock()
+        self._todo: collections.deque = collections.deque()  # (future, fn, args) not handed out yet
+        self._workers: Dict = {}  # connection -> (process, its call's future or None when idle)
+        self._wake_r, self._wake_w = connection.Pipe(duplex=False)
+        self._thread: Optional[threading.Thread] = None
+        self._closed = False
+
+    def submit(self, fn: Callable, *args) -> concurrent.futures.Future:
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the workers are shut down")
+            self._todo.append((future, fn, args))
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._serve, name="museum_lab-workers", daemon=True)
+                self._thread.start()
+        self._wake_w.send_bytes(b"")
+        return future
+
+    def pids(self) -> List[int]:
+        with self._lock:
+            return [process.pid for process, _ in self._workers.values()]
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """Kill the workers (they hold nothing a kill could lose; a graceful end takes ~0.5 s of
+        numba's teardown); calls not handed out yet are cancelled."""
+        with self._lock:
+            self._closed = True
+            for future, _, _ in self._todo:
+                future.cancel()
+            self._todo.clear()
+        self._wake_w.send_bytes(b"")
+        if self._thread is not None:
+            self._thread.join()
+        for conn, (process, _) in self._workers.items():
+            process.kill()
+            process.join()
+            conn.close()
+        self._workers.clear()
+
+    def _serve(self) -> None:
+        while True:
+            with self._lock:
+                if self._closed:
+                    return
+                self._hand_out()
+                waiting = [self._wake_r, *self._workers]
+            for ready in connection.wait(waiting):
+                if ready is self._wake_r:
+                    ready.recv_bytes()
+                else:
+                    self._answered(ready)
+
+    def _answered(self, conn) -> None:
+        process, future = self._workers[conn]
+        try:
+            ok, value = conn.recv()
+        except (EOFError, OSError):  # it died
+            process.join()
+            conn.close()
+            with self._lock:
+                del self._workers[conn]
+            if future is not None:
+                future.set_exception(WorkerDied(process.exitcode))
+            return
+        except Exception as e:  # noqa: BLE001  an answer that does not unpickle here (all of it was read)
+            ok, value = False, e
+        with self._lock:
+            self._workers[conn] = (process, None)
+        if ok:
+            future.set_result(value)
+        else:
+            future.set_exception(value)
+
+    def _hand_out(self) -> None:
+        """Each call waiting to an idle worker, starting workers up to `n` (under the lock)."""
+        while self._todo:
+            idle = next((conn for conn, (_, running) in self._workers.items() if running is None), None)
+            if idle is None and len(self._workers) >= self._n:
+                return
+            future, fn, args = self._todo.popleft()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                if idle is None:
+                    idle = self._start()
+            except Exception as e:  # noqa: BLE001  no worker could start (the fork server): the call's error
+                future.set_exception(e)
+                continue
+            process = self._workers[idle][0]
+            self._workers[idle] = (process, future)
+            try:
+                idle.send((fn, args))
+            except OSError:  # it died meanwhile: its end of the pipe says so next
+                pass
+            except Exception as e:  # noqa: BLE001  the call does not pickle (nothing was sent)
+                self._workers[idle] = (process, None)
+                future.set_exception(e)
+
+    def _start(self):
+        """A new idle worker. The server is the one running now: `Pool._pool` started it, from
+        this process's main thread (it dies with the thread that started it)."""
+        context, server = forking.server()
+        ours, theirs = context.Pipe()
+        process = context.Process(target=_work, args=(theirs, server), daemon=True)
+        process.start()
+        theirs.close()
+        self._workers[ours] = (process, None)
+        return ours
+
+
 class Pool:
     def __init__(self) -> None:
         self._executor = None
@@ -213,24 +368,20 @@ class Pool:
 
     def close(self, keep_server: bool = False) -> None:
         """Stop the workers, if any started, and the fork server unless `keep_server` (for what
-        this process does next: `elsewhere`). They are killed: ending them gracefully takes ~0.5 s
-        (numba's teardown), and they hold nothing that a kill could lose."""
+        this process does next: `elsewhere`). They are killed (`Workers.shutdown`)."""
         for executor in filter(None, [*self._retired, self._executor]):
-            # Python 3.11 has no public call to kill an executor's workers (3.14: terminate_workers).
-            for process in list(getattr(executor, "_processes", {}).values()):
-                process.kill()
             executor.shutdown(wait=True, cancel_futures=True)
         if not keep_server:
             forking.stop_server()
 
     @staticmethod
-    def _pool(workers: int):
-        # The server started here, in this thread (the main one): it dies with the thread that
-        # started it, its workers with it, named, not found in the worker: one forked just
-        # before the server was killed would otherwise work on, orphaned.
-        context, server = forking.server()
-        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=forking.die_with,
-                                                      initargs=(server,))
+    def _pool(workers: int) -> Workers:
+        # The server is started here, in the caller's (main) thread: Linux kills it when the
+        # thread that started it ends. Its workers die with it (`_work`), which they name rather
+        # than look up: one forked just before the server was killed would find init as its
+        # parent and work on, orphaned.
+        forking.server()
+        return Workers(workers)
 
     def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:
         if running.failed:
@@ -238,7 +389,8 @@ class Pool:
         error = future.exception()
         if error is not None:
             running.failed = True
-            print(f"{running.job.label}: failed: {type(error).__name__}: {error}", file=sys.stderr, flush=True)
+            said = error if isinstance(error, WorkerDied) else f"{type(error).__name__}: {error}"
+            print(f"{running.job.label}: failed: {said}", file=sys.stderr, flush=True)
             for other, owner in self._futures.items():
                 if owner is running:
                     other.cancel()

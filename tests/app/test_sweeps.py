@@ -901,7 +901,7 @@ def test_a_sweep_asking_for_another_number_of_workers_gets_its_own_and_the_last_
             pool.add(plan.name, plan.jobs, plan.n_jobs)
         assert [n for n, _ in made] == [1, 2]  # the first kept for both sweeps of its size
         assert pool.wait()
-        workers = [p.pid for _, e in made for p in e._processes.values()]
+        workers = [pid for _, e in made for pid in e.pids()]
     finally:
         pool.close()
     assert all(records.check(job.dir).complete for plan in plans for job in plan.jobs)

@@ -125,3 +125,47 @@ def test_make_robustness_stopped_leaves_none_of_its_processes(start_cli, tmp_pat
                      module="museum_lab.sweep")
     _stopped(proc, how, tmp_path)
     assert proc.returncode == -how
+
+
+# -- a worker's death --------------------------------------------------------------------------------
+def test_a_worker_killed_mid_job_costs_that_job_alone_and_is_replaced(start_cli, finish_cli, tmp_path):
+    """As the OOM killer would: SIGKILL of one pool worker fails the job whose piece it ran,
+    saying why, and leaves it incomplete; a new worker takes the rest, and every other job
+    finishes complete; the exit code says a job failed."""
+    proc = start_cli(["-m", "+experiment=tracking_goodrange", "episodes=4", "steps=600000"], tmp_path)
+    _workers_running(proc, timeout=120)
+    victim = next(p for p, depth in _descendants(proc.pid) if depth == 2)
+    os.kill(victim, signal.SIGKILL)
+    done = finish_cli(proc)
+    failed = re.findall(r"^\[tracking_goodrange\] (\S+): failed: (.*)$", done.stderr, re.M)
+    assert len(failed) == 1 and failed[0][1] == "worker killed by signal 9 (out of memory?)", done.stderr
+    assert "BrokenProcessPool" not in done.stderr
+    assert "sweep done: 5 jobs, 4 computed, 0 skipped, 1 incomplete" in done.stdout
+    assert done.returncode == 1
+    jobs = {d.name: d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir()}
+    assert len(jobs) == 5
+    assert not (jobs[failed[0][0]] / records.SUMMARY_FILE).exists()
+    assert all(records.check(d).complete for name, d in jobs.items() if name != failed[0][0])
+
+
+def _crash(how: int) -> None:
+    os.kill(os.getpid(), how)
+
+
+def test_a_dead_workers_call_fails_with_its_cause_and_the_next_call_gets_a_new_worker():
+    from museum_lab.jobs import forking
+
+    workers = batch.Pool._pool(1)
+    try:
+        first = workers.submit(os.getpid).result(timeout=60)
+        for how, said in ((signal.SIGKILL, "worker killed by signal 9 (out of memory?)"),
+                          (signal.SIGSEGV, "worker killed by signal 11 (Segmentation fault)")):
+            with pytest.raises(batch.WorkerDied, match=re.escape(said)):
+                workers.submit(_crash, how).result(timeout=60)
+        assert workers.submit(os.getpid).result(timeout=60) not in (first, os.getpid())
+        with pytest.raises(ZeroDivisionError):  # an error is the call's, not a death
+            workers.submit(divmod, 1, 0).result(timeout=60)
+        assert workers.pids() == [workers.submit(os.getpid).result(timeout=60)]
+    finally:
+        workers.shutdown()
+        forking.stop_server()
