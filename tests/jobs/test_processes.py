@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -49,12 +50,12 @@ def _alive(pids) -> List[int]:
     return [p for p in pids if p in table and table[p][0] != "Z"]
 
 
-def _workers_running(proc, timeout: float = 120) -> List[int]:
-    """Once the command has two processes of its own working for it (the pool's workers,
-    children of its fork server) and they are into their pieces: every process under it."""
+def _workers_running(proc, timeout: float = 120, depth: int = 2, n: int = 2) -> List[int]:
+    """Once the command has `n` processes `depth` generations under it (by default the pool's
+    workers, children of its fork server) and they are into their work: every process under it."""
     deadline = time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:
-        if len([p for p, depth in _descendants(proc.pid) if depth >= 2]) >= 2:
+        if len([p for p, d in _descendants(proc.pid) if d == depth]) >= n:
             break
         time.sleep(0.05)
     time.sleep(0.5)
@@ -66,10 +67,11 @@ def _files(root: Path) -> Dict[str, int]:
     return {str(p): p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file()}
 
 
-def _stopped(proc, how: signal.Signals, outputs: Path) -> None:
-    """Signal the command alone, as `kill -<how> <pid>` does: it and every process it started are
-    gone within 2 s, nothing is written after, and a job with a metrics.json is complete."""
-    started = _workers_running(proc)
+def _stopped(proc, how: signal.Signals, outputs: Path, **running) -> None:
+    """Signal the command alone, as `kill -<how> <pid>` does, once `_workers_running(**running)`:
+    it and every process it started are gone within 2 s, nothing is written after, and a job
+    with a metrics.json is complete."""
+    started = _workers_running(proc, **running)
     assert len(started) >= 4, started  # the resource tracker, the fork server, two workers at least
     proc.send_signal(how)
     t0 = time.monotonic()
@@ -105,8 +107,9 @@ def test_a_hangup_or_sigkill_of_a_sweep_leaves_none_of_its_processes(start_cli, 
 
 @pytest.mark.slow
 def test_ctrl_c_of_a_sweep_alone_leaves_none_of_its_processes(start_cli, tmp_path):
+    # Python's own Ctrl-C handler, as in a terminal: a suite started in the background has SIGINT ignored
     proc = start_cli(["-m", "+experiment=tracking_goodrange", *LONG], tmp_path,
-                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler))
+                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     _stopped(proc, signal.SIGINT, tmp_path)
     assert proc.returncode == 130
 
@@ -116,6 +119,19 @@ def test_make_figures_stopped_leaves_none_of_its_processes(start_cli, tmp_path, 
     proc = start_cli(["--episodes", "2", "--steps", "2000000"], tmp_path, module="museum_lab.reproduce")
     _stopped(proc, how, tmp_path)
     assert proc.returncode == -how
+
+
+@pytest.mark.slow
+def test_make_figures_stopped_while_drawing_leaves_none_of_its_processes(start_cli, finish_cli, tmp_path):
+    """The figures' processes (forked from the command) and the animation's (forked from one of
+    them), once the sweeps are done."""
+    quick = ["--episodes", "2", "--steps", "3000"]
+    assert finish_cli(start_cli(quick, tmp_path, module="museum_lab.reproduce")).returncode == 0
+    shutil.rmtree(tmp_path / "figures")
+    proc = start_cli(quick, tmp_path, module="museum_lab.reproduce")
+    # The tracker, the fork server kept for the pictures, six of the figures' processes.
+    _stopped(proc, signal.SIGTERM, tmp_path, depth=1, n=8)
+    assert proc.returncode == -signal.SIGTERM
 
 
 @pytest.mark.slow
