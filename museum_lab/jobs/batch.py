@@ -176,19 +176,21 @@ class WorkerDied(Exception):
 def _work(conn, server: int) -> None:
     """A worker: calls from `conn`, one at a time, each answered (ok, result or exception)."""
     forking.die_with(server)  # a server gone already: its queued calls are the command's to report
-    while True:
-        try:
+    try:
+        while True:
             fn, args = conn.recv()
-        except EOFError:  # the command closed its end
-            return
-        try:
-            answer = (True, fn(*args))
-        except Exception as e:  # noqa: BLE001  the caller's to report, with its job
-            answer = (False, e)
-        try:
-            conn.send(answer)
-        except Exception as e:  # noqa: BLE001  it does not pickle: said as what it is
-            conn.send((False, RuntimeError(f"an answer that cannot be sent back: {e!r}")))
+            try:
+                answer = (True, fn(*args))
+            except Exception as e:  # noqa: BLE001  the caller's to report, with its job
+                answer = (False, e)
+            try:
+                conn.send(answer)
+            except OSError:  # the command is gone: below
+                raise
+            except Exception as e:  # noqa: BLE001  it does not pickle: said as what it is
+                conn.send((False, RuntimeError(f"an answer that cannot be sent back: {e!r}")))
+    except (EOFError, OSError):  # the command closed its end, or died (before its death kills this one)
+        return
 
 
 class Workers(concurrent.futures.Executor):

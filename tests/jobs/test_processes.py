@@ -88,7 +88,8 @@ def _stopped(proc, how: signal.Signals, outputs: Path, **running) -> None:
     finally:
         for pid in _alive(started):  # a failing run must not leave them computing
             os.kill(pid, signal.SIGKILL)
-    proc.communicate(timeout=30)
+    err = proc.communicate(timeout=30)[1]
+    assert "Traceback" not in err, err  # nor did any say anything on its way out
 
 
 def test_sigterm_to_a_sweep_leaves_none_of_its_processes(start_cli, tmp_path):
@@ -168,6 +169,19 @@ def _crash(how: int) -> None:
     os.kill(os.getpid(), how)
 
 
+def _unpicklable():
+    return lambda: None
+
+
+class _Odd(Exception):
+    def __init__(self, a, b):  # pickled with its args (a,) only: it does not unpickle
+        super().__init__(a)
+
+
+def _odd():
+    raise _Odd(1, 2)
+
+
 def test_a_dead_workers_call_fails_with_its_cause_and_the_next_call_gets_a_new_worker():
     from museum_lab.jobs import forking
 
@@ -181,6 +195,10 @@ def test_a_dead_workers_call_fails_with_its_cause_and_the_next_call_gets_a_new_w
         assert workers.submit(os.getpid).result(timeout=60) not in (first, os.getpid())
         with pytest.raises(ZeroDivisionError):  # an error is the call's, not a death
             workers.submit(divmod, 1, 0).result(timeout=60)
+        with pytest.raises(RuntimeError, match="an answer that cannot be sent back"):
+            workers.submit(_unpicklable).result(timeout=60)
+        with pytest.raises(TypeError):  # an answer that cannot be read here
+            workers.submit(_odd).result(timeout=60)
         assert workers.pids() == [workers.submit(os.getpid).result(timeout=60)]
     finally:
         workers.shutdown()
