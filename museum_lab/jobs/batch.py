@@ -229,6 +229,8 @@ class Workers(concurrent.futures.Executor):
         """Kill the workers (they hold nothing a kill could lose; a graceful end takes ~0.5 s of
         numba's teardown); calls not handed out yet are cancelled."""
         with self._lock:
+            if self._closed:
+                return
             self._closed = True
             for future, _, _ in self._todo:
                 future.cancel()
@@ -241,6 +243,8 @@ class Workers(concurrent.futures.Executor):
             process.join()
             conn.close()
         self._workers.clear()
+        self._wake_r.close()
+        self._wake_w.close()
 
     def _serve(self) -> None:
         while True:

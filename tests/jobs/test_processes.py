@@ -199,7 +199,12 @@ def test_a_dead_workers_call_fails_with_its_cause_and_the_next_call_gets_a_new_w
             workers.submit(_unpicklable).result(timeout=60)
         with pytest.raises(TypeError):  # an answer that cannot be read here
             workers.submit(_odd).result(timeout=60)
-        assert workers.pids() == [workers.submit(os.getpid).result(timeout=60)]
+        (last,) = workers.pids()
+        assert workers.submit(os.getpid).result(timeout=60) == last
     finally:
         workers.shutdown()
         forking.stop_server()
+    workers.shutdown()  # again: nothing left to do
+    assert workers.pids() == [] and not _alive([last])
+    with pytest.raises(RuntimeError, match="shut down"):
+        workers.submit(os.getpid)
