@@ -149,7 +149,7 @@ def test_a_worker_killed_mid_job_costs_that_job_alone_and_is_replaced(start_cli,
     """As the OOM killer would: SIGKILL of one pool worker fails the job whose piece it ran,
     saying why, and leaves it incomplete; a new worker takes the rest, and every other job
     finishes complete; the exit code says a job failed."""
-    proc = start_cli(["-m", "+experiment=tracking_goodrange", "episodes=4", "steps=600000"], tmp_path)
+    proc = start_cli(["-m", "+experiment=tracking_goodrange", "episodes=4", "steps=1500000"], tmp_path)
     _workers_running(proc, timeout=120)
     victim = next(p for p, depth in _descendants(proc.pid) if depth == 2)
     os.kill(victim, signal.SIGKILL)
