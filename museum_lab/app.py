@@ -458,8 +458,8 @@ def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
 def guarded(command: Callable[[], Optional[int]], exiting: bool = False) -> int:
     """Run a command line: every user error and Ctrl-C leaves as one line on stderr and an exit
     code != 0; tracebacks are for bugs, or for everything with HYDRA_FULL_ERROR=1. A launcher's
-    worker processes (joblib's, submitit_local's) learn its pid, to die with it (the pool's and its
-    fork server die with their parents, started when they may be). `exiting`: the
+    worker processes (joblib's, submitit_local's) learn its pid, to die with it (the pool's workers
+    and their fork server die with their parents, whenever they were started). `exiting`: the
     process ends with the command (a command line's own process), so once interrupted it ignores
     SIGINT from then on; otherwise (tests, a notebook) Ctrl-C works again after it returns."""
     before = {k: os.environ.get(k) for k in ("HYDRA_FULL_ERROR", batch.COMMAND_PID)}

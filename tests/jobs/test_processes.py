@@ -20,7 +20,10 @@ from museum_lab.jobs import batch, records
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="lists processes through /proc")
 
 LONG = ["episodes=3", "steps=2000000"]  # jobs still running seconds after the workers start
-NAME = lambda how: how.name  # noqa: E731  a test's id
+
+
+def _name(how: signal.Signals) -> str:
+    return how.name  # a test's id
 
 
 def _processes() -> Dict[int, Tuple[str, int]]:
@@ -99,7 +102,7 @@ def test_sigterm_to_a_sweep_leaves_none_of_its_processes(start_cli, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("how", [signal.SIGHUP, signal.SIGKILL], ids=NAME)
+@pytest.mark.parametrize("how", [signal.SIGHUP, signal.SIGKILL], ids=_name)
 def test_a_hangup_or_sigkill_of_a_sweep_leaves_none_of_its_processes(start_cli, tmp_path, how):
     proc = start_cli(["-m", "+experiment=tracking_goodrange", *LONG], tmp_path)
     _stopped(proc, how, tmp_path)
@@ -115,7 +118,7 @@ def test_ctrl_c_of_a_sweep_alone_leaves_none_of_its_processes(start_cli, tmp_pat
     assert proc.returncode == 130
 
 
-@pytest.mark.parametrize("how", [signal.SIGTERM, pytest.param(signal.SIGHUP, marks=pytest.mark.slow)], ids=NAME)
+@pytest.mark.parametrize("how", [signal.SIGTERM, pytest.param(signal.SIGHUP, marks=pytest.mark.slow)], ids=_name)
 def test_make_figures_stopped_leaves_none_of_its_processes(start_cli, tmp_path, how):
     proc = start_cli(["--episodes", "2", "--steps", "2000000"], tmp_path, module="museum_lab.reproduce")
     _stopped(proc, how, tmp_path)
@@ -136,7 +139,7 @@ def test_make_figures_stopped_while_drawing_leaves_none_of_its_processes(start_c
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=NAME)
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=_name)
 def test_make_robustness_stopped_leaves_none_of_its_processes(start_cli, tmp_path, how):
     proc = start_cli(["+experiment=robustness_search", "+experiment=robustness_tracking", *LONG], tmp_path,
                      module="museum_lab.sweep")
