@@ -889,8 +889,8 @@ def test_a_fork_server_started_early_is_stopped_when_the_sweep_last_found_every_
 def test_a_worker_whose_fork_server_died_before_its_start_ends_at_once():
     """Named, not looked up: a worker forked just before the server was killed has init as its
     parent by the time it starts, and would otherwise take the queued pieces, orphaned."""
-    done = subprocess.run([sys.executable, "-c", "from museum_lab.jobs import batch; "
-                                                 "batch.stop_with_the_command(1); print('working')"],
+    done = subprocess.run([sys.executable, "-c", "from museum_lab.jobs import forking; "
+                                                 "forking.die_with(1); print('working')"],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 1 and "working" not in done.stdout
 
@@ -917,7 +917,7 @@ def test_a_sweep_asking_for_another_number_of_workers_gets_its_own_and_the_last_
             pool.add(plan.name, plan.jobs, plan.n_jobs)
         assert [n for n, _ in made] == [1, 2]  # the first kept for both sweeps of its size
         assert pool.wait()
-        workers = [p.pid for _, e in made for p in e._processes.values()]
+        workers = [pid for _, e in made for pid in e.pids()]
     finally:
         pool.close()
     assert all(records.check(job.dir).complete for plan in plans for job in plan.jobs)
