@@ -9,6 +9,7 @@ it (`_start`); every other command line is Hydra's app as before."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import math
@@ -19,7 +20,8 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import (Any, Callable, ContextManager, Dict, Iterable, Iterator, List, Optional, Sequence,
+                    Tuple, Union)
 
 import hydra
 import yaml
@@ -74,7 +76,7 @@ class Preflight(Callback):
             check_launcher(config.hydra.launcher)
             to_schema(config)  # other sweepers choose values as they go
             return None
-        return [(job.dir, job.config) for job in _checked(config)]  # checks the launcher too
+        return list(_listed(_checked(config).jobs))  # checks the launcher too
 
 
 @dataclass
@@ -92,29 +94,60 @@ def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
     return SweepJob(overrides, cfg, task, to_schema(task), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir))
 
 
-def sweep_jobs(master: DictConfig) -> List[SweepJob]:
-    """Every job of a basic sweep, composed and validated; a ConfigError names the failing job."""
-    sweep = compose.Sweep(master)
+def sweep_jobs(sweep: compose.Sweep) -> Iterator[SweepJob]:
+    """Every job of a basic sweep, composed and validated, one at a time; a ConfigError names the
+    failing job."""
     sweep.prepare()
-    out = []
     with compose.session():
         for overrides in sweep.jobs:
-            try:
-                out.append(_sweep_job(overrides, sweep.config(overrides)))
-            except (ConfigError, ConfigCompositionException) as e:
-                # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
-                raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
-    return out
+            yield _composed(sweep, overrides)
 
 
-def _checked(master: DictConfig) -> List[SweepJob]:
-    """A basic sweep's jobs, every one validated and allowed into its folder, before any runs."""
+def _composed(sweep: compose.Sweep, overrides: List[str]) -> SweepJob:
+    """One job of the sweep, composed and validated (a ConfigError names it)."""
+    try:
+        return _sweep_job(overrides, sweep.config(overrides))
+    except (ConfigError, ConfigCompositionException) as e:
+        # Hydra's sweeper would fail on this job too, but only after writing multirun.yaml.
+        raise ConfigError(f"{compose.error_message(e)}  [sweep job: {' '.join(overrides)}]") from None
+
+
+KEEP_COMPOSED = 200  # jobs of a sweep kept composed from planning to their start (a job's ~0.2 MB)
+PLANNING_EVERY_S = 3.0  # between the lines saying how far planning a long sweep has come
+
+
+@dataclass
+class _Checked:
+    """A basic sweep's jobs, every one validated and allowed into its folder: their records (as a
+    plan remembers them), the first KEEP_COMPOSED composed, and the sweep that composes the others
+    again as they start (a job's composed config is kept only as long as it is needed)."""
+    sweep: compose.Sweep
+    jobs: plans.Jobs
+    kept: Dict[int, SweepJob]
+
+
+def _checked(master: DictConfig) -> _Checked:
+    """A basic sweep's jobs, every one validated and allowed into its folder, before any runs; a
+    line on stderr every PLANNING_EVERY_S says how far it has come."""
     check_launcher(master.hydra.launcher)
-    jobs = sweep_jobs(master)
-    for job in jobs:
+    checked = _Checked(compose.Sweep(master), plans.Jobs(), {})
+    total, say_at = len(checked.sweep.jobs), time.monotonic() + PLANNING_EVERY_S
+    for num, job in enumerate(sweep_jobs(checked.sweep)):
         records.claim(job.dir, job.config)
-    print(f"[{master.name}] {len(jobs)} jobs validated", flush=True)
-    return jobs
+        checked.jobs.append({"dir": str(job.dir), "overrides": job.overrides, "config": records.config_dict(job.config),
+                             "label": _label(job.config, job.composed.hydra.job.override_dirname)})
+        if num < KEEP_COMPOSED and not master.dry_run:
+            checked.kept[num] = job
+        if time.monotonic() >= say_at:
+            print(f"[{master.name}] planning: {num + 1:,} of {total:,} jobs", file=sys.stderr, flush=True)
+            say_at = time.monotonic() + PLANNING_EVERY_S
+    print(f"[{master.name}] {len(checked.jobs)} jobs validated", flush=True)
+    return checked
+
+
+def _listed(jobs: Iterable[dict]) -> Iterator[Tuple[Path, MuseumConfig]]:
+    """The (folder, config) of each of a plan's jobs."""
+    return ((Path(j["dir"]), records.config_from_dict(j["config"])) for j in jobs)
 
 
 def sweep_summary(sweep_dir: Path, t0: float) -> str:
@@ -152,7 +185,7 @@ def _claimed(job_dir: Path, c: schema.MuseumConfig) -> Tuple[Path, schema.Museum
     return job_dir, c
 
 
-def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumConfig]]]) -> None:
+def _dry_run(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, schema.MuseumConfig]]]) -> None:
     """With dry_run=true, list what each validated job would do (as `execute` decides) and exit
     before Hydra makes a single folder."""
     if not config.dry_run:
@@ -161,10 +194,10 @@ def _dry_run(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumCo
     raise SystemExit(0)
 
 
-def _list_jobs(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.MuseumConfig]]]) -> None:
+def _list_jobs(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, schema.MuseumConfig]]]) -> None:
     """What each validated job would do, as `execute` and the pool decide: the dry run's listing."""
-    todo = 0
-    for job_dir, c in jobs or []:
+    todo = n = 0
+    for n, (job_dir, c) in enumerate(jobs or [], 1):
         status = records.check(job_dir, c)
         todo += c.force or not status.complete
         if c.force:
@@ -180,7 +213,7 @@ def _list_jobs(config: DictConfig, jobs: Optional[List[Tuple[Path, schema.Museum
         print(f"[{config.name}] dry run: the config is valid; this sweeper chooses its jobs as it runs, so "
               "none is listed. Nothing was run.", flush=True)
     else:
-        print(f"[{config.name}] dry run: {len(jobs)} jobs, {todo} to compute, {len(jobs) - todo} to skip. "
+        print(f"[{config.name}] dry run: {n} jobs, {todo} to compute, {n - todo} to skip. "
               "Nothing was run.", flush=True)
 
 
@@ -335,78 +368,104 @@ class _Plan:
     """What the pool needs of one sweep."""
     name: str
     n_jobs: Any  # hydra.launcher.n_jobs
-    jobs: List[batch.Job]
+    jobs: Iterable[batch.Job]  # sized
+
+
+class _Launched:
+    """A sweep's jobs for the pool, each made from its record in the plan (`plans.Jobs`) as the pool
+    comes to it: only the jobs running are held whole. `start(num, record)`: the job's start;
+    `session`: what composing one as it starts needs, held while the pool takes the jobs."""
+
+    def __init__(self, jobs: Sequence[dict], start: Callable[[int, dict], Callable[[], None]],
+                 session: Callable[[], ContextManager] = contextlib.nullcontext) -> None:
+        self._jobs, self._start, self._session = jobs, start, session
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+    def __iter__(self) -> Iterator[batch.Job]:
+        with self._session():
+            for num, j in enumerate(self._jobs):
+                yield batch.Job(Path(j["dir"]), records.config_from_dict(j["config"]), j["label"], self._start(num, j))
 
 
 def _planned(overrides: Sequence[str], master: DictConfig) -> _Plan:
     """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
     basic sweeper writes it, and the plan remembered for the next run of the same command line.
     A dry run lists the jobs instead and plans none: nothing is written, nothing remembered."""
-    jobs: List[SweepJob] = []
-    _or_exit(lambda: jobs.extend(_checked(master)))
+    checked = _or_exit(lambda: _checked(master))
     if master.dry_run:
-        _list_jobs(master, [(j.dir, j.config) for j in jobs])
+        _list_jobs(master, _listed(checked.jobs))
         return _Plan(master.name, master.hydra.launcher.n_jobs, [])
     sweep_dir = Path(master.hydra.sweep.dir)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(master, sweep_dir / "multirun.yaml")
-    _remember(overrides, master, jobs)
+    _remember(overrides, master, checked.jobs)
+
+    def start(num: int, job: dict) -> Callable[[], None]:
+        if num in checked.kept:
+            return functools.partial(_start, checked.kept[num], num)
+        return functools.partial(_start_composed, checked.sweep, job["overrides"], num)
+
+    every_kept = len(checked.kept) == len(checked.jobs)
     return _Plan(master.name, master.hydra.launcher.n_jobs,
-                 [batch.Job(j.dir, j.config, _label(j.config, j.composed.hydra.job.override_dirname),
-                            functools.partial(_start, j, num)) for num, j in enumerate(jobs)])
+                 _Launched(checked.jobs, start, contextlib.nullcontext if every_kept else compose.session))
+
+
+def _start_composed(sweep: compose.Sweep, overrides: List[str], num: int) -> None:
+    """Start a job of the sweep composed anew (it was not kept composed since planning)."""
+    _start(_composed(sweep, overrides), num)
 
 
 # -- remembered plans (jobs/plans.py): a sweep whose jobs are all complete and whose inputs are
 # unchanged needs no Hydra composition (0.1-0.2 s per group combination) to be skipped.
-def _remember(overrides: Sequence[str], master: DictConfig, jobs: Sequence[SweepJob]) -> None:
-    plans.remember(overrides, OUTPUTS_DIR, {
-        "name": master.name, "n_jobs": master.hydra.launcher.n_jobs,
-        "jobs": [{"dir": str(j.dir), "overrides": j.overrides, "config": records.config_dict(j.config),
-                  "label": _label(j.config, j.composed.hydra.job.override_dirname)} for j in jobs]})
+def _remember(overrides: Sequence[str], master: DictConfig, jobs: plans.Jobs) -> None:
+    plans.remember(overrides, OUTPUTS_DIR, {"name": master.name, "n_jobs": master.hydra.launcher.n_jobs, "jobs": jobs},
+                   list(master.hydra.searchpath))
 
 
-def _complete_jobs(plan: Optional[dict]) -> Optional[List[Tuple[Path, MuseumConfig, dict]]]:
-    """A remembered plan's jobs (folder, config, as remembered) if every one says it is complete
-    for its config, else None."""
+def _all_complete(plan: Optional[dict]) -> bool:
+    """Whether every job of a remembered plan says it is complete for its config (each job's
+    resume checks it in full; one found incomplete then is composed as it starts)."""
     try:
-        jobs = [(Path(j["dir"]), records.config_from_dict(j["config"]), j) for j in plan["jobs"]]
+        for j in plan["jobs"]:
+            c = records.config_from_dict(j["config"])
+            # (a dry run is never remembered: it composes, to list its jobs as planned)
+            if (not isinstance(j["label"], str) or not isinstance(j["overrides"], list) or c.force or c.dry_run
+                    or not records.says_complete(Path(j["dir"]), c)):
+                return False
+        return True
     except (ValueError, KeyError, TypeError):  # None, or a plan edited by hand
-        return None
-    # Each job's resume checks it in full; one found incomplete then is composed as it starts.
-    if not all(not c.force and not c.dry_run and records.says_complete(d, c) for d, c, _ in jobs):
-        return None  # (a dry run is never remembered: it composes, to list its jobs as planned)
-    return jobs
+        return False
 
 
 def _recalled(overrides: Sequence[str]) -> Optional[_Plan]:
     """The remembered plan of this command line if its inputs are unchanged and every job says it
     is complete for its config (then nothing will run and nothing needs composing); else None."""
     plan = plans.recall(overrides, OUTPUTS_DIR)
-    jobs = _complete_jobs(plan)
-    if jobs is None or not {"name", "n_jobs"} <= plan.keys():
+    if not _all_complete(plan) or not {"name", "n_jobs"} <= plan.keys():
         return None
     name, n_jobs = plan["name"], plan["n_jobs"]
-    print(f"[{name}] {len(jobs)} jobs validated (unchanged since they ran)", flush=True)
-    return _Plan(name, n_jobs, [batch.Job(d, c, j["label"], functools.partial(
-        _start_anew, overrides, j["overrides"], num)) for num, (d, c, j) in enumerate(jobs)])
+    print(f"[{name}] {len(plan['jobs'])} jobs validated (unchanged since they ran)", flush=True)
+    return _Plan(name, n_jobs, _Launched(plan["jobs"], lambda num, j: functools.partial(
+        _start_anew, overrides, j["overrides"], num)))
 
 
 def _prestart(overrides: Sequence[str]) -> None:
     """Have the pool's fork server start while this sweep is composed (`python -m museum_lab`
     starts it before its imports), unless the sweep last composed to jobs that are all complete
     (say, after a code edit: most likely nothing runs): then none runs meanwhile."""
-    if _complete_jobs(plans.last(overrides, OUTPUTS_DIR)) is None:
-        forking.prestart()
-    else:
+    if _all_complete(plans.last(overrides, OUTPUTS_DIR)):
         forking.stop_server()
+    else:
+        forking.prestart()
 
 
 def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     """A recalled job found incomplete when it came to run (changed within the last moments):
     compose it after all, and start it as a planned one."""
     with compose.reading_once():
-        cfg = compose.Sweep(compose.multirun_config(overrides)).config(job)
-    _start(_sweep_job(job, cfg), num)
+        _start_composed(compose.Sweep(compose.multirun_config(overrides)), job, num)
 
 
 def run_sweeps(plans: Iterable[_Plan], meanwhile: Optional[Callable[[], None]] = None,

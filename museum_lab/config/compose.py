@@ -22,6 +22,7 @@ from .validate import to_schema
 
 # Absolute, so the app works from any working directory and outside `__main__`.
 CONF_DIR = str(Path(__file__).resolve().parent.parent.parent / "conf")
+_PARSED_MAX = 10_000  # overrides a sweep keeps parsed (Sweep._parse)
 
 
 @contextlib.contextmanager
@@ -275,10 +276,13 @@ class Sweep:
     are applied to a copy with the function Hydra itself applies them with after composing."""
 
     def __init__(self, master: DictConfig) -> None:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
         self.master = master
         self.jobs = sweep_job_overrides(master)
         self._composed: Dict[Tuple[str, ...], bytes] = {}  # kept (`_keep`)
-        self._parsed: Dict[Tuple[str, ...], tuple] = {}
+        self._parser = OverridesParser.create()
+        self._parsed: Dict[str, tuple] = {}  # see _parse
 
     def prepare(self) -> None:
         """Compose the sweep's group combinations before its jobs are asked for, every other one in
@@ -320,18 +324,25 @@ class Sweep:
                 receive.close()
             self._composed.update((c, kept) for c, kept in ours if kept is not None)
 
+    def _parse(self, line: str) -> tuple:
+        """An override parsed, and whether it chooses a config group; kept for the sweep's other
+        jobs, up to a bound: each job of a sweep over a value has an override of its own."""
+        from hydra.core.global_hydra import GlobalHydra
+
+        if line not in self._parsed:
+            if len(self._parsed) >= _PARSED_MAX:
+                self._parsed.clear()
+            (override,) = self._parser.parse_overrides([line])
+            repository = GlobalHydra.instance().config_loader().repository
+            # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
+            group = repository.group_exists(override.key_or_group) and not isinstance(override.value(), dict)
+            self._parsed[line] = override, group
+        return self._parsed[line]
+
     def _split(self, job: Sequence[str]) -> tuple:
         """The job's overrides parsed, which of them choose a config group, and those choices."""
-        from hydra.core.global_hydra import GlobalHydra
-        from hydra.core.override_parser.overrides_parser import OverridesParser
-
-        if tuple(job) not in self._parsed:
-            repository = GlobalHydra.instance().config_loader().repository
-            parsed = OverridesParser.create().parse_overrides(list(job))
-            # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
-            group = [repository.group_exists(o.key_or_group) and not isinstance(o.value(), dict) for o in parsed]
-            self._parsed[tuple(job)] = parsed, group, tuple(o.input_line for o, g in zip(parsed, group) if g)
-        return self._parsed[tuple(job)]
+        parsed = [self._parse(line) for line in job]
+        return [o for o, _ in parsed], [g for _, g in parsed], tuple(o.input_line for o, g in parsed if g)
 
     def _compose(self, choices: Tuple[str, ...]) -> bytes:
         """The combination of group choices composed as the launcher composes it, kept (`_keep`)."""
@@ -349,7 +360,6 @@ class Sweep:
     def config(self, job: Sequence[str]) -> DictConfig:
         from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
         from hydra.core.global_hydra import GlobalHydra
-        from hydra.core.override_parser.overrides_parser import OverridesParser
 
         with session():
             loader = GlobalHydra.instance().config_loader()
@@ -360,7 +370,7 @@ class Sweep:
                 self._composed[choices] = self._compose(choices)
             cfg = _copy(self._composed[choices])
             ConfigLoaderImpl._apply_overrides_to_config([o for o, g in zip(parsed, group) if not g], cfg)
-            every = OverridesParser.create().parse_overrides([*self.master.hydra.overrides.hydra, *job])
+            every = [self._parse(line)[0] for line in [*self.master.hydra.overrides.hydra, *job]]
             task = [o for o in every if not o.is_hydra_override()]
             cfg.hydra.overrides.hydra = [o.input_line for o in every if o.is_hydra_override()]
             cfg.hydra.overrides.task = [o.input_line for o in task]

@@ -109,7 +109,22 @@ ROBUSTNESS_STAMP = ".robustness-inputs.json"  # its own stamp (Made), beside the
 def sources() -> List[Path]:
     """conf/ and the package's Python sources: what makes every config and every result."""
     package = Path(__file__).resolve().parent.parent
-    return sorted(p for p in Path(CONF_DIR).rglob("*") if p.is_file()) + sorted(package.rglob("*.py"))
+    return files_under(CONF_DIR) + sorted(package.rglob("*.py"))
+
+
+def files_under(top: str) -> List[Path]:
+    """Every file under `top`, sorted, through links to folders as Hydra reads them (a group folder
+    may be one; `Path.rglob` does not enter it before Python 3.13); a folder reached again (a link
+    back up) is not walked twice."""
+    seen, found = set(), []
+    for dirpath, dirnames, filenames in os.walk(top, followlinks=True):
+        real = os.path.realpath(dirpath)
+        if real in seen:
+            dirnames[:] = []
+            continue
+        seen.add(real)
+        found += [Path(dirpath, f) for f in filenames if os.path.isfile(os.path.join(dirpath, f))]
+    return sorted(found)
 
 
 def digest(files: Sequence[Path], *extra: Any) -> str:

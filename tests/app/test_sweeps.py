@@ -211,7 +211,7 @@ def test_a_jobs_hydra_files_are_the_texts_hydra_writes(experiment):
     from museum_lab import app
 
     with compose.reading_once():
-        jobs = app.sweep_jobs(compose.multirun_config([f"+experiment={experiment}"]))
+        jobs = list(app.sweep_jobs(compose.Sweep(compose.multirun_config([f"+experiment={experiment}"]))))
     app._ENTRIES.clear()
     for _ in range(2):  # the second time from remembered entries
         for job in jobs:
