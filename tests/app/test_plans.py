@@ -101,3 +101,20 @@ def test_planning_twenty_thousand_jobs_stays_within_bounds_and_says_how_far_it_h
     assert done.returncode == 0 and "dry run: 20000 jobs, 20000 to compute" in done.stdout
     assert "planning: " in done.stderr and " of 20,000 jobs" in done.stderr
     assert rss_kb < 400_000, rss_kb  # ~210 KB a job before: 4 GB
+
+
+def test_jobs_not_kept_composed_from_planning_are_composed_again_as_they_start_to_the_same_files(
+        tmp_path, monkeypatch, InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    trees = []
+    for keep in (app.KEEP_COMPOSED, 1):
+        out = tmp_path / f"keep_{keep}"
+        monkeypatch.setattr(app, "OUTPUTS_DIR", str(out))
+        monkeypatch.setattr(app, "KEEP_COMPOSED", keep)
+        assert app.sweeps_main(["+experiment=tracking_goodrange", *TINY]) == 0
+        trees.append({str(p.relative_to(out)): p.read_bytes().replace(str(out).encode(), b"ROOT")
+                      for p in sorted(out.rglob(".hydra/*"))})
+    assert len(trees[0]) == 5 * 3 and trees[0] == trees[1]
