@@ -17,6 +17,7 @@ still starts and composes its sweep, on the core that doing so leaves free.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import contextlib
 import ctypes
@@ -27,12 +28,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence
+from typing import Callable, Deque, Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
 from ..config.schema import MuseumConfig
 from . import forking, records, run
 
 PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
+RUNNING_MAX = 256  # jobs submitted at once (each holds its lock and config); a larger sweep's wait their turn
 COMMAND_PID = "MUSEUM_LAB_COMMAND_PID"  # set by the command line, inherited by the launcher's worker processes
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
@@ -175,41 +177,55 @@ class Pool:
         self._workers = 0
         self._retired: list = []  # executors of another size, running the pieces they have until `close`
         self._futures: Dict[concurrent.futures.Future, _Running] = {}
+        self._waiting: Deque[Tuple[_Sweep, Iterator[Job], int]] = collections.deque()  # jobs not taken yet
+        self._running = 0  # jobs submitted and not yet recorded or failed
         self.failed = 0
 
-    def add(self, name: str, jobs: Sequence[Job], n_jobs: int) -> None:
-        """Take each job's lock, decide whether it runs (`resume`) and submit the pieces of those
-        that do, without waiting for any; `wait` collects them. `n_jobs` counts workers as joblib
-        does (-1: one per CPU)."""
-        sweep = _Sweep(name, time.time(), len(jobs))
-        for job in jobs:
-            lock = contextlib.ExitStack()
-            verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)),
-                             sweep.progress)
-            if not verdict.run:
-                lock.close()
-                self._finish(sweep, "skipped" if verdict.summary is not None else "running")
-                continue
-            from joblib import effective_n_jobs  # here: a sweep with nothing to run never imports joblib
+    def add(self, name: str, jobs: Iterable[Job], n_jobs: int) -> None:
+        """Queue a sweep's jobs (sized: `len(jobs)` is the sweep's), taken one at a time in order (`_take`): each job's lock taken, whether
+        it runs decided (`resume`) and the pieces of those that do submitted, without waiting for
+        any, up to RUNNING_MAX jobs submitted at once; `wait` collects them and takes the rest as
+        they finish. `n_jobs` counts workers as joblib does (-1: one per CPU)."""
+        self._waiting.append((_Sweep(name, time.time(), len(jobs)), iter(jobs), n_jobs))
+        self._take()
 
-            job.start()
-            c = job.config
-            workers = effective_n_jobs(n_jobs)
-            counts = pieces(c.episodes, workers)
-            running = _Running(job, sweep, lock, len(counts))
+    def _take(self) -> None:
+        while self._waiting and self._running < RUNNING_MAX:
+            sweep, jobs, n_jobs = self._waiting[0]
+            job = next(jobs, None)
+            if job is None:
+                self._waiting.popleft()
+            else:
+                self._launch(sweep, job, n_jobs)
+
+    def _launch(self, sweep: _Sweep, job: Job, n_jobs: int) -> None:
+        lock = contextlib.ExitStack()
+        verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)), sweep.progress)
+        if not verdict.run:
+            lock.close()
+            self._finish(sweep, "skipped" if verdict.summary is not None else "running")
+            return
+        from joblib import effective_n_jobs  # here: a sweep with nothing to run never imports joblib
+
+        job.start()
+        c = job.config
+        workers = effective_n_jobs(n_jobs)
+        counts = pieces(c.episodes, workers)
+        running = _Running(job, sweep, lock, len(counts))
+        if self._executor is None:
+            _compile_first()
+        with forking.ctrl_c_for_this_process_only():
+            if self._executor is not None and self._workers != workers:
+                # Not shut down: that drops its handles on its workers, which `close` kills.
+                self._retired.append(self._executor)
+                self._executor = None
             if self._executor is None:
-                _compile_first()
-            with forking.ctrl_c_for_this_process_only():
-                if self._executor is not None and self._workers != workers:
-                    # Not shut down: that drops its handles on its workers, which `close` kills.
-                    self._retired.append(self._executor)
-                    self._executor = None
-                if self._executor is None:
-                    self._executor, self._workers = self._pool(workers), workers
-                first = c.episode_offset
-                for count in counts:
-                    self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
-                    first += count
+                self._executor, self._workers = self._pool(workers), workers
+            first = c.episode_offset
+            for count in counts:
+                self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
+                first += count
+        self._running += 1
 
     def wait(self, meanwhile: Optional[Callable[[], None]] = None) -> bool:
         """Record every job as its last piece comes in; True when none failed. `meanwhile` runs
@@ -222,6 +238,7 @@ class Pool:
             finished, _ = concurrent.futures.wait(self._futures, return_when=concurrent.futures.FIRST_COMPLETED)
             for future in finished:
                 self._collect(self._futures.pop(future), future)
+            self._take()
         return not self.failed
 
     def close(self, keep_server: bool = False) -> None:
@@ -256,6 +273,7 @@ class Pool:
                 if owner is running:
                     other.cancel()
             self.failed += 1
+            self._running -= 1
             running.lock.close()
             self._finish(running.sweep, "failed")
             return
@@ -264,6 +282,7 @@ class Pool:
             return
         res = run.assemble(running.job.config, running.done)
         record(running.job.dir, res, running.job.label, res.wall_s, running.sweep.progress())
+        self._running -= 1
         running.lock.close()
         self._finish(running.sweep, "computed")
 

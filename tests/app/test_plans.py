@@ -118,3 +118,23 @@ def test_jobs_not_kept_composed_from_planning_are_composed_again_as_they_start_t
         trees.append({str(p.relative_to(out)): p.read_bytes().replace(str(out).encode(), b"ROOT")
                       for p in sorted(out.rglob(".hydra/*"))})
     assert len(trees[0]) == 5 * 3 and trees[0] == trees[1]
+
+
+def test_the_pool_takes_a_sweeps_jobs_as_others_finish_holding_a_bounded_number(tmp_path, monkeypatch, capsys,
+                                                                                InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    monkeypatch.setattr(batch, "RUNNING_MAX", 2)
+    held, launch = [], batch.Pool._launch
+
+    def launched(pool, *args):
+        launch(pool, *args)
+        held.append(pool._running)
+
+    monkeypatch.setattr(batch.Pool, "_launch", launched)
+    assert app.sweeps_main(["+experiment=tracking_goodrange", *TINY]) == 0
+    assert len(held) == 5 and max(held) == 2
+    assert "sweep done: 5 jobs, 5 computed, 0 skipped" in capsys.readouterr().out
