@@ -93,7 +93,7 @@ def job_key(c: MuseumConfig) -> str:
     return hashlib.sha256(f"{config_hash(c)}:{identity.fingerprint(c)}".encode()).hexdigest()[:16]
 
 
-def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
+def atomic_write(path: Path, write: Callable[[str], None]) -> None:
     """Write via a temp file in the same directory, fsync, then rename over `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)
     # Not tempfile.mkstemp: it creates mode 600 whatever the umask, and results are meant to be
@@ -140,11 +140,11 @@ def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) ->
 def write_job(job_dir: Path, c: MuseumConfig, episodes: "pd.DataFrame", summary: Dict[str, Any],
               arrays: Dict[str, np.ndarray], wall_s: float, cpu_s: Optional[float] = None) -> None:
     job_dir = Path(job_dir)
-    _atomic_write(job_dir / EPISODES_FILE, lambda p: episodes.to_csv(p, index=False))
-    _atomic_write(job_dir / ARRAYS_FILE, lambda p: np.savez_compressed(open(p, "wb"), **arrays))
+    atomic_write(job_dir / EPISODES_FILE, lambda p: episodes.to_csv(p, index=False))
+    atomic_write(job_dir / ARRAYS_FILE, lambda p: np.savez_compressed(open(p, "wb"), **arrays))
     record = {"complete": True, "config_hash": config_hash(c), "n_episodes": len(episodes),
               "summary": summary, "provenance": provenance(c, wall_s, cpu_s)}
-    _atomic_write(job_dir / SUMMARY_FILE, lambda p: Path(p).write_text(json.dumps(record, indent=1)))
+    atomic_write(job_dir / SUMMARY_FILE, lambda p: Path(p).write_text(json.dumps(record, indent=1)))
 
 
 class _NoAliasLoader(yaml.SafeLoader):

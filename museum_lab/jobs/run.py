@@ -182,7 +182,7 @@ def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[K
         if out is None:
             out = _episode(p, c, e)
             if kept is not None and kept.keep:
-                records._atomic_write(kept.folder / f"{e}.npz",
+                records.atomic_write(kept.folder / f"{e}.npz",
                                       lambda tmp: np.savez(open(tmp, "wb"), **dict(zip(_OUTPUTS, out))))
         m, v, mem, traj_r, traj_t, traj_g = out
         seeds.append(seed)

@@ -72,7 +72,7 @@ def test_run_takes_a_validated_config_not_a_raw_dictconfig(compose_cfg):
 @pytest.mark.parametrize("dying", RESULT_FILES)
 def test_a_write_killed_after_its_temp_file_leaves_nothing_complete(tmp_path, monkeypatch, tiny, dying):
     c, res = tiny
-    atomic_write = records._atomic_write
+    atomic_write = records.atomic_write
 
     def killed_after_temp_file(path, write):
         def write_then_die(tmp):
@@ -81,7 +81,7 @@ def test_a_write_killed_after_its_temp_file_leaves_nothing_complete(tmp_path, mo
 
         atomic_write(path, write_then_die if path.name == dying else write)
 
-    monkeypatch.setattr(records, "_atomic_write", killed_after_temp_file)
+    monkeypatch.setattr(records, "atomic_write", killed_after_temp_file)
     with pytest.raises(KeyboardInterrupt):
         records.write_job(tmp_path, c, res.episodes, res.summary, res.arrays, res.wall_s)
     assert not records.check(tmp_path, c).complete
