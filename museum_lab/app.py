@@ -100,7 +100,6 @@ def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
 def sweep_jobs(sweep: compose.Sweep) -> Iterator[SweepJob]:
     """Every job of a basic sweep, composed and validated, one at a time; a ConfigError names the
     failing job."""
-    sweep.prepare()
     with compose.session():
         for overrides in sweep.jobs:
             yield _composed(sweep, overrides)
@@ -382,10 +381,7 @@ def _entry(one: dict) -> str:
 
 
 def _dumped(data) -> str:
-    from omegaconf._utils import get_omega_conf_dumper
-
-    return yaml.dump(data, default_flow_style=False, allow_unicode=True, sort_keys=False,
-                     Dumper=get_omega_conf_dumper())
+    return OmegaConf.to_yaml(data)
 
 
 @dataclass
@@ -491,7 +487,7 @@ def _prestart(overrides: Sequence[str]) -> None:
 def _start_anew(overrides: Sequence[str], job: List[str], num: int) -> None:
     """A recalled job found incomplete when it came to run (changed within the last moments):
     compose it after all, and start it as a planned one."""
-    with compose.reading_once():
+    with compose.session():
         _start_composed(compose.Sweep(compose.multirun_config(overrides)), job, num)
 
 
@@ -533,7 +529,7 @@ def _multirun_overrides(argv: Sequence[str]) -> Optional[List[str]]:
 def _pool_plan(overrides: Sequence[str]) -> Optional[_Plan]:
     """The plan of the sweep these overrides ask for, None if it does not compose (Hydra's app
     then raises and reports it alike, whatever it is) or is not `on_pool`."""
-    with compose.reading_once():
+    with compose.session():
         try:
             master = compose.multirun_config(overrides)
         except Exception:
@@ -611,7 +607,6 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
     experiments = [[a] for a in argv if a.startswith("+experiment=")] or [[]]
 
     def plans() -> Iterator[_Plan]:
-        parsed = compose.Parsed()  # for every sweep's composing
         for experiment in experiments:
             overrides = [*experiment, *shared]
             recalled = _recalled(overrides)
@@ -619,7 +614,7 @@ def sweeps_main(argv: Sequence[str], meanwhile: Optional[Callable[[], None]] = N
                 yield recalled
                 continue
             _prestart(overrides)
-            with compose.reading_once(parsed):
+            with compose.session():
                 master = compose.multirun_config(overrides)  # an error: one line, by guarded
                 if not on_pool(master):
                     _exit(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "

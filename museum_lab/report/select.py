@@ -72,7 +72,7 @@ def expected_jobs(experiment: str, episodes: int, steps: int, outputs: Optional[
     remembered = _remembered(base, outputs) if outputs is not None else None
     if remembered is not None:
         return remembered
-    with compose.reading_once():
+    with compose.session():
         sweep = compose.Sweep(compose.multirun_config(base))
         return {records.config_hash(to_schema(sweep.config(overrides))): _label(overrides, base)
                 for overrides in sweep.jobs}

@@ -51,59 +51,80 @@ SWEEPS = {
 }
 
 
+def hydra_multirun_config(overrides):
+    """What Hydra's own command line composes for `<overrides> -m` (its private path: the oracle)."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    return GlobalHydra.instance().hydra.compose_config("config", [*overrides, "hydra.mode=MULTIRUN"],
+                                                       run_mode=RunMode.MULTIRUN)
+
+
 def composed_alike(overrides) -> None:
-    """Each job as a sweep is planned (`compose.reading_once`, `compose.Sweep`) is what Hydra's
-    launcher composes for it in full, every file read afresh."""
+    """The sweep's config and each of its jobs as planned (`compose.multirun_config`,
+    `compose.Sweep`: Hydra's public API) are what Hydra's command line and launcher compose."""
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
     with compose.session():
-        master = compose.multirun_config(overrides)
+        master = hydra_multirun_config(overrides)
         loader = GlobalHydra.instance().config_loader()
         expected = [OmegaConf.to_yaml(loader.load_sweep_config(master, job)) for job in compose.sweep_job_overrides(master)]
-    with compose.reading_once():
-        sweep = compose.Sweep(compose.multirun_config(overrides))
-        sweep.prepare()  # half the group combinations composed in a forked copy of this process
+        ours = compose.multirun_config(overrides)
+        assert OmegaConf.to_yaml(ours) == OmegaConf.to_yaml(master)
+        sweep = compose.Sweep(ours)
         assert len(sweep.jobs) > 1
         configs = [sweep.config(job) for job in sweep.jobs]
         assert [OmegaConf.to_yaml(cfg) for cfg in configs] == expected
-        assert all(cfg._get_flag("no_deepcopy_set_nodes") is None for cfg in configs)  # as Hydra leaves it
+        if sweep._composed:  # composed once per combination of group choices (else each job whole: `+key`, a search path)
+            assert len(sweep._composed) == len({tuple(o for o in job if sweep._parse(o)[1]) for job in sweep.jobs})
 
 
-def test_a_sweep_prepared_composes_every_other_group_combination_in_a_second_process(tmp_path, monkeypatch):
-    import threading
-
-    composed_by = tmp_path / "pids"
-    kept = compose.Sweep._kept
-
-    def recording(self, choices):
-        with open(composed_by, "a") as f:
-            f.write(f"{os.getpid()}\n")
-        return kept(self, choices)
-
-    monkeypatch.setattr(compose.Sweep, "_kept", recording)
-    monkeypatch.setattr(threading, "active_count", lambda: 1)  # whatever else this test process runs
-    with compose.reading_once():
-        sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms", "seed=1,2"]))
-        sweep.prepare()
-        assert len(sweep._composed) == 4  # a combination per tracker, each shared by two jobs
-    pids = composed_by.read_text().split()
-    assert sorted(pids.count(p) for p in set(pids)) == [2, 2] and str(os.getpid()) in pids
+def test_the_package_uses_no_private_hydra_module():
+    package = Path(compose.__file__).resolve().parents[1]
+    used = [str(p.relative_to(package)) for p in package.rglob("*.py") if "hydra._internal" in p.read_text()
+            or "from hydra import _internal" in p.read_text()]
+    assert used == []
 
 
-def test_a_group_combination_that_fails_to_compose_fails_its_job_as_unprepared(monkeypatch):
-    import threading
+def test_the_basic_sweepers_grid_is_expanded_as_hydra_expands_it():
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import open_dict
 
+    overrides = ["a=1,2", "b=x", "+c=range(0,3)", "a=3,4", "d=[1,2]", "e=choice(u,v)", "hydra.sweep.dir=x"]
+    with compose.session():
+        cfg = compose.multirun_config(["+experiment=tracking_goodrange", "seed=1,2", "episodes=3"])
+        with open_dict(cfg):
+            cfg.hydra.overrides.task = overrides
+        theirs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(
+            [*[f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()], *overrides]), None)
+        assert compose.sweep_job_overrides(cfg) == [list(job) for batch in theirs for job in batch]
+
+
+def test_a_group_combination_that_fails_to_compose_fails_its_job_alone():
     from hydra.errors import HydraException
 
-    monkeypatch.setattr(threading, "active_count", lambda: 1)
-    with compose.reading_once():
+    with compose.session():
         sweep = compose.Sweep(compose.multirun_config(["tracker=pure,nosuch,weighted"]))
-        sweep.prepare()
-        assert set(sweep._composed) == {("tracker=pure",), ("tracker=weighted",)}  # the second process's failed
         assert sweep.config(["tracker=weighted"]).tracker.name == "weighted"
         with pytest.raises(HydraException, match="nosuch"):
             sweep.config(["tracker=nosuch"])
+
+
+def test_a_plain_override_of_a_key_the_config_lacks_is_refused_as_hydra_refuses_it():
+    from hydra.errors import ConfigCompositionException
+
+    with compose.session():
+        master = compose.multirun_config(["tracker=pure,weighted"])
+        sweep = compose.Sweep(master)
+        with pytest.raises(ConfigCompositionException) as ours:
+            sweep.config(["tracker=pure", "tracker.good_rang=0.4"])
+        with pytest.raises(ConfigCompositionException) as hydras:
+            from hydra.core.global_hydra import GlobalHydra
+
+            GlobalHydra.instance().config_loader().load_sweep_config(master, ["tracker=pure", "tracker.good_rang=0.4"])
+    assert str(ours.value) == str(hydras.value)
 
 
 @pytest.mark.parametrize("case", list(SWEEPS))
@@ -122,84 +143,31 @@ def _conf_copy(tmp_path, monkeypatch) -> Path:
 
 
 def test_interpolated_defaults_are_composed_as_the_launcher_composes_them(tmp_path, monkeypatch):
-    """A defaults list may choose an option by the choices made so far (`- metrics: ${tracker}`):
-    Hydra's map of them, which planning builds only for a config with such a default, resolves it."""
-    from hydra._internal import defaults_list
-
+    """A defaults list may choose an option by the choices made so far (`- metrics: ${tracker}`)."""
     conf = _conf_copy(tmp_path, monkeypatch)
     for tracker, every in (("pure", 7), ("conditional", 9)):
         (conf / "metrics" / f"{tracker}.yaml").write_text(f"defaults:\n  - base_metrics\ntrajectory_every: {every}\n")
     primary = conf / "config.yaml"
     primary.write_text(primary.read_text().replace("  - metrics: default\n", "  - metrics: ${tracker}\n"))
     composed_alike(["tracker=pure,conditional"])
-    built, build = [], defaults_list._create_interpolation_map
-    monkeypatch.setattr(defaults_list, "_create_interpolation_map", lambda *a: built.append(1) or build(*a))
-    counting = defaults_list._create_interpolation_map
-    with compose.reading_once():
+    with compose.session():
         sweep = compose.Sweep(compose.multirun_config(["tracker=pure,conditional"]))
         assert [sweep.config(job).metrics.trajectory_every for job in sweep.jobs] == [7, 9]
-    assert len(built) == 3  # for the primary config alone, in each of the three compositions
-    assert defaults_list._create_interpolation_map is counting  # as it was, outside planning
 
 
 def test_a_config_that_fails_to_merge_is_named_as_hydra_names_it(tmp_path, monkeypatch):
-    """Planning merges a composition's configs in one call; the error is still Hydra's, naming the file."""
     from hydra.errors import ConfigCompositionException
 
     conf = _conf_copy(tmp_path, monkeypatch)
     (conf / "world" / "typo.yaml").write_text("defaults:\n  - base_world\nsenor_range: 2.0\n")
     overrides = ["world=typo", "seed=1,2"]
-    with compose.session(), pytest.raises(ConfigCompositionException) as hydra:
-        compose.multirun_config(overrides)
-    with compose.reading_once(), pytest.raises(ConfigCompositionException) as planned:
-        compose.multirun_config(overrides)
+    with compose.session():
+        with pytest.raises(ConfigCompositionException) as hydra:
+            hydra_multirun_config(overrides)
+        with pytest.raises(ConfigCompositionException) as planned:
+            compose.multirun_config(overrides)
     assert str(planned.value) == str(hydra.value) and "In 'world/typo'" in str(planned.value)
     assert "Key 'senor_range' not in 'WorldConfig'" in str(planned.value)
-
-
-def test_sweeps_planned_together_parse_each_file_once_and_again_when_it_changed(tmp_path, monkeypatch):
-    """`make figures` plans its sweeps with one `compose.Parsed`: a file is parsed once for all of
-    them, and Hydra's own configs merged once, unless its text changed meanwhile (here between two
-    sweeps: a group option's file and one of the files Hydra's own configs are merged from)."""
-    from hydra._internal.config_loader_impl import ConfigLoaderImpl
-    from omegaconf import OmegaConf
-
-    conf = _conf_copy(tmp_path, monkeypatch)
-    parsed_files = []
-    load = OmegaConf.load
-    monkeypatch.setattr(OmegaConf, "load", lambda f: parsed_files.append(os.path.relpath(f.name, conf)) or load(f))
-    merged = []  # the defaults merged, by config path
-    load_single = ConfigLoaderImpl._load_single_config
-    monkeypatch.setattr(ConfigLoaderImpl, "_load_single_config",
-                        lambda self, default, repo: merged.append(default.config_path) or load_single(self, default, repo))
-    parsed = compose.Parsed()
-
-    def sweep(experiment):
-        with compose.reading_once(parsed):
-            master = compose.multirun_config([f"+experiment={experiment}"])
-            return master, [compose.Sweep(master).config(job) for job in compose.sweep_job_overrides(master)]
-
-    master, jobs = sweep("tracking_algorithms")
-    assert len(parsed_files) == len(set(parsed_files)) > 10  # each file once, Hydra's and ours
-    hydra_own = [p for p in merged if p.startswith("hydra/")]
-    assert len(jobs) == 4 and "hydra/config" in hydra_own and len(hydra_own) == len(set(hydra_own))  # once in 5
-    assert len(parsed.hydra) == 1
-    parsed_files.clear(), merged.clear()
-    sweep("tracking_algorithms")
-    assert parsed_files == [] and len(parsed.hydra) == 1 and not [p for p in merged if p.startswith("hydra/")]
-    tracker, help_file = conf / "tracker" / "pure.yaml", conf / "hydra" / "help" / "museum_lab.yaml"
-    tracker.write_text(tracker.read_text().replace("good_range: null", "good_range: 0.123"))
-    help_file.write_text(help_file.read_text().replace("template: |", "template: |\n  edited."))
-    master, jobs = sweep("tracking_algorithms")
-    assert sorted(parsed_files) == ["hydra/help/museum_lab.yaml", "tracker/pure.yaml"]
-    def help_text(cfg):
-        return OmegaConf.to_container(cfg.hydra.help, resolve=False)["template"]
-
-    assert [j.tracker.good_range for j in jobs if j.tracker.name == "pure"] == [0.123]
-    assert all(help_text(cfg).startswith("edited.") for cfg in [master, *jobs])
-    assert len(parsed.hydra) == 2
-    with compose.session():  # what Hydra composes from the edited files, every file read afresh
-        assert OmegaConf.to_yaml(compose.multirun_config(["+experiment=tracking_algorithms"])) == OmegaConf.to_yaml(master)
 
 
 @pytest.mark.parametrize("experiment", ["tracking_algorithms", "museum"])
@@ -210,7 +178,7 @@ def test_a_jobs_hydra_files_are_the_texts_hydra_writes(experiment):
 
     from museum_lab import app
 
-    with compose.reading_once():
+    with compose.session():
         jobs = list(app.sweep_jobs(compose.Sweep(compose.multirun_config([f"+experiment={experiment}"]))))
     app._ENTRIES.clear()
     for _ in range(2):  # the second time from remembered entries
@@ -263,7 +231,7 @@ def test_a_config_changed_after_composing_leaves_the_next_one_read_from_the_same
 
     with compose.session():
         fresh = OmegaConf.to_yaml(compose.multirun_config(["+experiment=search_memory"]))
-    with compose.reading_once():
+    with compose.session():
         first = compose.multirun_config(["+experiment=search_memory"])
         with open_dict(first):  # Hydra merges what it loads into the config without copying it
             first.tracker.good_range, first.world.dt, first.hydra.launcher.n_jobs = 0.99, 1.0, 7
@@ -944,36 +912,3 @@ def test_the_fork_server_is_started_before_composing_unless_the_sweep_last_found
     started.clear()
     monkeypatch.setattr(app.plans, "recall", lambda *a: None)  # stale, as after an edit of the code or conf/
     assert app.sweeps_main(sweep) == 0 and not started  # and every job complete: most likely nothing runs
-
-
-def test_a_ctrl_c_while_a_sweep_is_prepared_ends_the_second_process_too(monkeypatch, capfd):
-    import multiprocessing
-    import threading
-
-    parent = os.getpid()
-
-    def interrupted_here_slow_there(self, choices):
-        if os.getpid() == parent:
-            time.sleep(0.5)  # the helper ignores SIGINT by now
-            # Ctrl-C: the terminal signals them all; the helper first, to give it time to complain
-            for process in multiprocessing.active_children():
-                os.kill(process.pid, signal.SIGINT)
-            time.sleep(0.5)
-            os.kill(parent, signal.SIGINT)
-            time.sleep(5)
-        time.sleep(60)
-
-    monkeypatch.setattr(compose.Sweep, "_kept", interrupted_here_slow_there)
-    monkeypatch.setattr(threading, "active_count", lambda: 1)
-    # Python's own handler, as in a terminal: a suite started in the background has SIGINT ignored
-    before = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        with compose.reading_once():
-            sweep = compose.Sweep(compose.multirun_config(["+experiment=tracking_algorithms"]))
-            t0 = time.monotonic()
-            with pytest.raises(KeyboardInterrupt):
-                sweep.prepare()
-    finally:
-        signal.signal(signal.SIGINT, before)
-    assert time.monotonic() - t0 < 5 and multiprocessing.active_children() == []
-    assert "Traceback" not in capfd.readouterr().err  # the helper said nothing

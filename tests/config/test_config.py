@@ -138,7 +138,7 @@ def test_a_kept_config_copies_as_a_deep_copy_does_metadata_and_flags_included(ex
 
     from omegaconf import open_dict
 
-    with compose.reading_once():
+    with compose.session():
         master = compose.multirun_config([f"+experiment={experiment}"])
         job = compose.Sweep(master).config(compose.sweep_job_overrides(master)[0])
     for cfg in (master, job):
