@@ -128,7 +128,7 @@ def sweep_in_process(args: Sequence[str], outputs: Path) -> str:
     outputs.mkdir(parents=True, exist_ok=True)
     said = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(said):
-        mp.setattr(app, "OUTPUTS_DIR", str(outputs))
+        mp.setattr(app.launch, "OUTPUTS_DIR", str(outputs))
         mp.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
         code = app.sweeps_main(list(args))
     assert code == 0, said.getvalue()

@@ -84,3 +84,21 @@ def test_a_violation_would_be_caught(tmp_path):
     bad.write_text("from ..engine import kernel\n")
     found = imports("museum_lab.model.rules", bad, {"museum_lab.engine.kernel", "museum_lab.engine"})
     assert found == {"museum_lab.engine.kernel"} and rank("museum_lab.engine.kernel") > rank("museum_lab.model.rules")
+
+
+def test_docs_architecture_names_every_module():
+    """docs/architecture.md is the map a maintainer reads first: a module it does not name is lost."""
+    import re
+
+    doc = (ROOT.parent / "docs" / "architecture.md").read_text()
+    entry = set(re.search(r"`museum_lab/\{([^}]*)\}\.py`", doc).group(1).split(","))
+    unnamed = []
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if path.name == "__init__.py" or ".numba_cache" in rel.parts:
+            continue
+        named = (f"`{path.name}`" in doc or f"`{rel}`" in doc or f"`museum_lab/{rel}`" in doc or (len(rel.parts) == 1 and path.stem in entry)
+                 or (rel.parts[0] == "bench" and "`bench/`" in doc))
+        if not named:
+            unnamed.append(str(rel))
+    assert unnamed == []

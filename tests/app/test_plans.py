@@ -110,10 +110,10 @@ def test_jobs_not_kept_composed_from_planning_are_composed_again_as_they_start_t
 
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     trees = []
-    for keep in (app.KEEP_COMPOSED, 1):
+    for keep in (app.launch.KEEP_COMPOSED, 1):
         out = tmp_path / f"keep_{keep}"
-        monkeypatch.setattr(app, "OUTPUTS_DIR", str(out))
-        monkeypatch.setattr(app, "KEEP_COMPOSED", keep)
+        monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(out))
+        monkeypatch.setattr(app.launch, "KEEP_COMPOSED", keep)
         assert app.sweeps_main(["+experiment=tracking_goodrange", *TINY]) == 0
         trees.append({str(p.relative_to(out)): p.read_bytes().replace(str(out).encode(), b"ROOT")
                       for p in sorted(out.rglob(".hydra/*"))})
@@ -125,7 +125,7 @@ def test_the_pool_takes_a_sweeps_jobs_as_others_finish_holding_a_bounded_number(
     from museum_lab import app
     from museum_lab.jobs import batch
 
-    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     monkeypatch.setattr(batch, "RUNNING_MAX", 2)
     held, launch = [], batch.Pool._launch

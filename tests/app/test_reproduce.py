@@ -27,7 +27,7 @@ def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_o
     from museum_lab import app
     from museum_lab.jobs import batch
 
-    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))  # the figures' default outputs root
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))  # 5 small jobs, Fig. 5
@@ -69,7 +69,7 @@ def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_o
 def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch, capsys, option):
     from museum_lab import app
 
-    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path / "outputs"))
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path / "outputs"))
     with pytest.raises(SystemExit) as stop:
         reproduce.main([option, "0"])
     assert stop.value.code == 2
@@ -109,7 +109,7 @@ def test_a_folder_holding_another_configs_results_is_refused_with_advice_it_take
     from museum_lab.config import compose
     from museum_lab.jobs import batch, records, run
 
-    monkeypatch.setattr(app, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
     monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))

@@ -269,7 +269,7 @@ def test_every_reader_gives_the_same_verdict_and_resume_recomputes_what_is_not_c
     assert [j.dir for j in tree.complete_jobs(out / "verdict")] == [intact]
     for stamp in (out / "verdict").glob("*/.hydra/overrides.yaml"):
         os.utime(stamp)  # as a rerun's job start does
-    assert app.sweep_summary(out / "verdict", t0).startswith(
+    assert app.launch.sweep_summary(out / "verdict", t0).startswith(
         f"sweep done: {len(jobs)} jobs, 0 computed, 1 skipped, {len(damaged)} incomplete")
 
     rerun = finish_cli(start_cli(VERDICT, out))
