@@ -14,7 +14,7 @@ import itertools
 import pickle
 import re
 from pathlib import Path
-from typing import Dict, FrozenSet, Iterator, List, Optional, Sequence, Tuple
+from typing import Dict, FrozenSet, Iterator, List, Sequence, Tuple
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
@@ -143,21 +143,6 @@ def sweep_jobs(overrides: Sequence[str]) -> List[List[str]]:
     return sweep_job_overrides(multirun_config(overrides))
 
 
-def _groups() -> FrozenSet[str]:
-    """Every config group the loader knows (conf/, the search path, the config store)."""
-    from hydra.core.global_hydra import GlobalHydra
-
-    loader = GlobalHydra.instance().config_loader()
-
-    def under(parent: str) -> Iterator[str]:
-        for name in loader.list_groups(parent):
-            group = f"{parent}/{name}" if parent else name
-            yield group
-            yield from under(group)
-
-    return frozenset(under(""))
-
-
 class Sweep:
     """A basic sweep's jobs, each composed as Hydra's launchers compose it (`load_sweep_config`:
     the job's config with its `hydra` node): composed once per combination of group choices, a
@@ -170,7 +155,17 @@ class Sweep:
         self._composed: Dict[Tuple[str, ...], bytes] = {}  # kept (`_keep`)
         self._parsed: Dict[str, tuple] = {}  # see _parse
         self._hydra = list(master.hydra.overrides.hydra)
-        self._group_names: Optional[FrozenSet[str]] = None
+        self._groups: Dict[str, FrozenSet[str]] = {}  # parent group -> the groups in it (see _is_group)
+
+    def _is_group(self, key: str) -> bool:
+        """Whether `key` names a config group (conf/, the search path, the config store), asked of
+        Hydra's loader once per parent group: each question costs it a composition's set-up."""
+        from hydra.core.global_hydra import GlobalHydra
+
+        parent, _, name = key.rpartition("/")
+        if parent not in self._groups:
+            self._groups[parent] = frozenset(GlobalHydra.instance().config_loader().list_groups(parent))
+        return name in self._groups[parent]
 
     def _parse(self, line: str) -> tuple:
         """An override parsed, and whether it chooses a config group; kept for the sweep's other
@@ -178,11 +173,9 @@ class Sweep:
         if line not in self._parsed:
             if len(self._parsed) >= _PARSED_MAX:
                 self._parsed.clear()
-            if self._group_names is None:
-                self._group_names = _groups()
             (override,) = _parser().parse_overrides([line])
             # Hydra's own rule (defaults_list.Overrides): a group override names a group, not a dict.
-            group = override.key_or_group in self._group_names and not isinstance(override.value(), dict)
+            group = self._is_group(override.key_or_group) and not isinstance(override.value(), dict)
             self._parsed[line] = override, group
         return self._parsed[line]
 
