@@ -331,10 +331,10 @@ class Pool:
         self.failed = 0
 
     def add(self, name: str, jobs: Iterable[Job], n_jobs: int) -> None:
-        """Queue a sweep's jobs (sized: `len(jobs)` is the sweep's), taken one at a time in order (`_take`): each job's lock taken, whether
-        it runs decided (`resume`) and the pieces of those that do submitted, without waiting for
-        any, up to RUNNING_MAX jobs submitted at once; `wait` collects them and takes the rest as
-        they finish. `n_jobs` counts workers as joblib does (-1: one per CPU)."""
+        """Queue a sweep's jobs (sized: `len(jobs)` is the sweep's), taken one at a time in order
+        (`_take`): each job's lock taken, whether it runs decided (`resume`) and the pieces of
+        those that do submitted, without waiting for any, up to RUNNING_MAX jobs submitted at
+        once; `wait` collects them and takes the rest as they finish. `n_jobs` counts workers as joblib does (-1: one per CPU)."""
         self._waiting.append((_Sweep(name, time.time(), len(jobs)), iter(jobs), n_jobs))
         self._take()
 

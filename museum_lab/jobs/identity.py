@@ -39,9 +39,14 @@ def _package() -> Dict[str, str]:
     return {str(p.relative_to(PACKAGE)): _digest(p.read_bytes()) for p in NUMBERS}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=None)  # each lookup scans the installed distributions
+def installed(distribution: str) -> str:
+    """The installed version, read without importing it (numba, into a process that only writes records)."""
+    return importlib.metadata.version(distribution)
+
+
 def _versions() -> Dict[str, str]:
-    return {d: importlib.metadata.version(d) for d in VERSIONS}
+    return {d: installed(d) for d in VERSIONS}
 
 
 @functools.lru_cache(maxsize=None)

@@ -16,9 +16,7 @@ import contextlib
 import dataclasses
 import enum
 import fcntl
-import functools
 import hashlib
-import importlib.metadata
 import io
 import json
 import math
@@ -46,7 +44,8 @@ MODEL_VERSION = "1"
 EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE = "episodes.csv", "arrays.npz", "metrics.json"
 RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are cleared in
 LOCK_FILE = ".lock"  # held by the process running the job
-_NOT_HASHED = ("force", "reuse", "dry_run", "progress", "max_memory_gb", "name")  # where and how to run, not what is simulated
+# where and how to run, not what is simulated
+_NOT_HASHED = ("force", "reuse", "dry_run", "progress", "max_memory_gb", "name")
 # Reading limits: a file under outputs/ is data anyone may have put there (a sparse 10 GB file
 # reads as zeros). The config and the summary do not grow with the job; the tables do (`_read_episodes`).
 CONFIG_MAX_BYTES, SUMMARY_MAX_BYTES = 16 << 20, 1 << 20
@@ -110,12 +109,6 @@ def atomic_write(path: Path, write: Callable[[str], None]) -> None:
         raise
 
 
-@functools.lru_cache(maxsize=None)  # a process runs the code it loaded; each lookup scans the installed distributions
-def _installed(distribution: str) -> str:
-    """The installed version, read without importing numba into a process that only writes records."""
-    return importlib.metadata.version(distribution)
-
-
 def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) -> Dict[str, Any]:
     from .. import __version__
 
@@ -126,8 +119,8 @@ def provenance(c: MuseumConfig, wall_s: float, cpu_s: Optional[float] = None) ->
         **identity.git(),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "numba": _installed("numba"),
-        "hydra": _installed("hydra-core"),
+        "numba": identity.installed("numba"),
+        "hydra": identity.installed("hydra-core"),
         "seed": c.seed,
         "episodes": [c.episode_offset, c.episode_offset + c.episodes],
         "wall_s": round(wall_s, 3),

@@ -9,9 +9,9 @@ episodes run, pandas and scipy where tables are made, so a pool's workers never 
 the process assembling their tables never imports numba.
 
 A long job (expected to take LONG_JOB_S or more) says so before it starts and, given its job
-folder, keeps every finished episode there (`.episodes-<job key>/<index>.npz`, the key naming its config and code) until the job
-is written: a rerun after a kill takes them up and loses at most the episodes that were running.
-Run whole (`run`) or in pieces on a pool (`piece`), the same rule (`keeping`) decides.
+folder, keeps every finished episode there (`.episodes-<job key>/<index>.npz`, the key naming its
+config and code) until the job is written: a rerun after a kill takes them up and loses at most
+the episodes that were running. Run whole (`run`) or in pieces on a pool (`piece`), the same rule (`keeping`) decides.
 """
 
 from __future__ import annotations
