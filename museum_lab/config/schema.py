@@ -176,6 +176,35 @@ class MetricsConfig:
     trajectory_every: int = 0  # record positions every k steps for plots (0 = off)
 
 
+class ObservedMemory(IntEnum):
+    none = 0  # no memory grid in the observation
+    own = 1  # the robot's own table F (f1 per grid): search_policy.memory local or shared
+    team = 2  # the team table G (Eq. 1): shared memory with communication
+
+
+class Reward(IntEnum):
+    observed = 0  # targets sensed this step: by the robot (its reward), by the team (P's per-step term)
+    A = 1  # the same over targets.count (Parker's A)
+
+
+@dataclass
+class EnvConfig:
+    """What museum_lab.env shows a policy (docs/model.md, "The environment")."""
+    max_targets: Optional[int] = None  # sensed targets listed per robot, nearest first; null = targets.count
+    max_robots: Optional[int] = None  # robots within sensor range listed, nearest first; null = world.robots - 1
+    memory: ObservedMemory = ObservedMemory.none
+    reward: Reward = Reward.observed
+    action_limit: Optional[float] = None  # |action component| bound; null = targets.count (every Eq. 2 sum fits)
+
+
+@dataclass
+class PolicyConfig:
+    """Who drives the robots: the configured rules (impl null), or a policy over the env's
+    observations, `module:callable` (museum_lab/policies/__init__.py says what it is called with)."""
+    name: str = "rules"
+    impl: Optional[str] = None
+
+
 @dataclass
 class MuseumConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -183,6 +212,8 @@ class MuseumConfig:
     search_policy: SearchPolicyConfig = field(default_factory=SearchPolicyConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
     name: str = "single"  # experiment name: the first level under outputs/
     episodes: int = 40
     episode_offset: int = 0  # first episode index; seeds depend on (seed, index) only
@@ -196,7 +227,7 @@ class MuseumConfig:
 
 
 GROUPS = {"world": WorldConfig, "targets": TargetsConfig, "search_policy": SearchPolicyConfig,
-          "tracker": TrackerConfig, "metrics": MetricsConfig}
+          "tracker": TrackerConfig, "metrics": MetricsConfig, "policy": PolicyConfig}
 
 
 def register() -> None:

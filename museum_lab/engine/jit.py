@@ -40,7 +40,7 @@ def _compiler(**options):
 
 # Only the entry is called from Python: the others get no CPython wrapper (numba builds one per
 # function otherwise, unboxing every state tuple), and nothing is a C callback.
-entry = _compiler(no_cfunc_wrapper=True)  # the episode's one compiled call
+entry = _compiler(no_cfunc_wrapper=True)  # the compiled calls: an episode, environments' steps
 # Ordinary functions, compiled once each: scalar helpers (small enough for LLVM to inline) and the
 # rarely run or once-per-episode parts, where a call costs nothing measurable.
 leaf = _compiler(no_cpython_wrapper=True, no_cfunc_wrapper=True)

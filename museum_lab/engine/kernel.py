@@ -21,7 +21,7 @@ from ..config.schema import Memory
 from ..model.params import F, I, KernelParams
 from . import memory, robots, space
 from .cache import recover
-from .jit import compiled_functions, entry, leaf
+from .jit import compiled_functions, entry, leaf, stage
 from .memory import select_goals, team_memory, update_memory
 from .robots import drive_force, robot_pairs, sense
 from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, step_robot,
@@ -43,39 +43,69 @@ def record(f, ip, rob, tgt, mem, out):
         team_memory(mem.F1, mem.F2, out.traj_memory[f])
 
 
-@entry
-def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, mem, out):
-    """Run one episode in the given state (fresh from `new_state`), writing `out`. Robots draw
-    from `rng`, targets from `trng` (params.TARGET_STREAM)."""
-    L, every = fp[F.SIZE], ip[I.TRAJ_EVERY]
-    place_robots(ip, starts, L, obstacles, rng, rob.x, rob.y, rob.th)
+@stage
+def begin(fp, ip, obstacles, starts, rng, trng, rob, tgt):
+    """Place the robots (each one's first goal where it stands) and the targets."""
+    place_robots(ip, starts, fp[F.SIZE], obstacles, rng, rob.x, rob.y, rob.th)
     for i in range(rob.x.shape[0]):
         rob.gx[i], rob.gy[i] = rob.x[i], rob.y[i]
     place_targets(fp, ip, obstacles, trng, tgt)
-    for t in range(ip[I.STEPS]):
-        if nb.n > 1:
-            bin_robots(rob, nb)
-        sense(t, fp, ip, nb, rob, tgt, mem, out.acc)
-        switch_modes(t, rob.nsensed, rob.fresh, rob.mode, rob.search_start, rob.next_select, rob.phase,
-                     rob.phase_start, rob.cause, rob.first_find, rob.saw_step, tgt.state, out.acc)
-        if every > 0 and t % every == 0:
-            record(t // every, ip, rob, tgt, mem, out)
-        if ip[I.MEMORY] != Memory.none:
-            update_memory(t, fp, ip, rob, mem)
-        select_goals(t, fp, ip, rng, rob, mem)
-        for i in range(rob.x.shape[0]):
+
+
+@stage
+def perceive(t, fp, ip, rng, nb, rob, tgt, mem, out):
+    """Step t up to the forces: sense, switch modes, record, update memory, choose search goals."""
+    if nb.n > 1:
+        bin_robots(rob, nb)
+    sense(t, fp, ip, nb, rob, tgt, mem, out.acc)
+    switch_modes(t, rob.nsensed, rob.fresh, rob.mode, rob.search_start, rob.next_select, rob.phase,
+                 rob.phase_start, rob.cause, rob.first_find, rob.saw_step, tgt.state, out.acc)
+    every = ip[I.TRAJ_EVERY]
+    if every > 0 and t % every == 0:
+        record(t // every, ip, rob, tgt, mem, out)
+    if ip[I.MEMORY] != Memory.none:
+        update_memory(t, fp, ip, rob, mem)
+    select_goals(t, fp, ip, rng, rob, mem)
+
+
+@stage
+def act(t, fp, ip, doors, obstacles, trng, nb, rob, tgt, out):
+    """The rest of step t: each robot's drive (its configured rule, or the action it was given),
+    robot repulsion, walls and obstacles, the move; then the targets move."""
+    L = fp[F.SIZE]
+    for i in range(rob.x.shape[0]):
+        if rob.acting[i] == 1:
+            rob.fx[i], rob.fy[i] = rob.ux[i], rob.uy[i]
+        else:
             rob.fx[i], rob.fy[i] = drive_force(i, fp, ip, rob)
-        robot_pairs(fp, nb, rob, out.acc, out.min_d2)
-        for i in range(rob.x.shape[0]):
-            x, y = rob.x[i], rob.y[i]
-            fx, fy = boundary_force(x, y, rob.fx[i], rob.fy[i], fp[F.RR1], fp[F.RR2], L, obstacles)
-            rob.x[i], rob.y[i], rob.th[i] = step_robot(x, y, rob.th[i], fx, fy, ip, fp, obstacles)
-        move_targets(t + 1, fp, ip, doors, obstacles, trng, tgt)
+    robot_pairs(fp, nb, rob, out.acc, out.min_d2)
+    for i in range(rob.x.shape[0]):
+        x, y = rob.x[i], rob.y[i]
+        fx, fy = boundary_force(x, y, rob.fx[i], rob.fy[i], fp[F.RR1], fp[F.RR2], L, obstacles)
+        rob.x[i], rob.y[i], rob.th[i] = step_robot(x, y, rob.th[i], fx, fy, ip, fp, obstacles)
+    move_targets(t + 1, fp, ip, doors, obstacles, trng, tgt)
+
+
+@stage
+def end(ip, rob, mem, out):
+    """The episode's results: metrics, visits per grid, the team memory G."""
     finish(ip, out.acc, out.min_d2[0], rob.mode, rob.search_start, rob.first_find, mem.visits, out.metrics)
     for c in range(mem.visits.shape[0]):
         out.visits[c] = mem.visits[c]
     if ip[I.MEMORY] != Memory.none:
         team_memory(mem.F1, mem.F2, out.memory)
+
+
+@entry
+def simulate_episode(fp, ip, doors, obstacles, starts, rng, trng, nb, rob, tgt, mem, out):
+    """Run one episode in the given state (fresh from `new_state`), writing `out`. Robots draw
+    from `rng`, targets from `trng` (params.TARGET_STREAM). An environment (engine/vector.py) runs
+    the same stages one step per call."""
+    begin(fp, ip, obstacles, starts, rng, trng, rob, tgt)
+    for t in range(ip[I.STEPS]):
+        perceive(t, fp, ip, rng, nb, rob, tgt, mem, out)
+        act(t, fp, ip, doors, obstacles, trng, nb, rob, tgt, out)
+    end(ip, rob, mem, out)
 
 
 @recover(numba.config.CACHE_DIR, compiled_functions)  # a damaged or unwritable cache: warn, recover

@@ -43,6 +43,9 @@ class Robots(NamedTuple):
     first_find: np.ndarray  # step of the first sensed target (-1: none yet)
     saw_step: np.ndarray  # (R, T) last step the robot sensed the target
     saw_phase: np.ndarray  # (R, T) the track phase in which it last sensed it
+    acting: np.ndarray  # 1 = the drive force is (ux, uy), an environment's action (0 in a job's episode)
+    ux: np.ndarray
+    uy: np.ndarray
 
 
 class Targets(NamedTuple):
@@ -129,7 +132,8 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
                  next_select=i(), nsensed=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
                  ax=f(), ay=f(), fx=f(), fy=f(), due=i(), th=f(), hx=f(), hy=f(), fresh=i(), phase=i(),
                  phase_start=i(), cause=i(value=Loss.START), first_find=i(value=-1),
-                 saw_step=np.full((R, T), -1, np.int64), saw_phase=np.full((R, T), -1, np.int64))
+                 saw_step=np.full((R, T), -1, np.int64), saw_phase=np.full((R, T), -1, np.int64),
+                 acting=i(), ux=f(), uy=f())
     tgt = Targets(x=f(T), y=f(T), vx=f(T), vy=f(T), state=i(T, Where.OUTSIDE), leg_end=i(T),
                   life_end=i(T), cell=index(T), x0=np.full(T, np.inf), x1=f(T),
                   y0=f(T), y1=f(T), paused=i(T), who=index(), wd=f(), wdx=f(), wdy=f())

@@ -69,6 +69,7 @@ class Episode:
         self.visits = [0] * C
         self.acc = [0] * N_ACC
         self.min_d2 = math.inf
+        self.actions = {}  # robot -> (fx, fy): its drive force this step, an environment's action
 
     def locate(self, x: float, y: float) -> int:
         """The memory grid holding (x, y): row-major, the far walls in the last row/column."""
@@ -235,7 +236,8 @@ class Episode:
 
     def forces(self, sensed, count, dmin):
         """Every robot's total force: drive, robot pairs, walls and obstacles."""
-        forces = [self.drive_force(i, sensed, count, dmin) for i in range(self.R)]
+        forces = [self.actions[i] if i in self.actions else self.drive_force(i, sensed, count, dmin)
+                  for i in range(self.R)]
         self.robot_pairs(forces)
         fp = self.fp
         return [motion.boundary_force(self.rx[i], self.ry[i], fx, fy, fp[F.RR1], fp[F.RR2], fp[F.SIZE],
@@ -246,17 +248,25 @@ class Episode:
             self.rx[i], self.ry[i], self.th[i] = motion.step_robot(self.rx[i], self.ry[i], self.th[i], fx, fy,
                                                                    self.ip, self.fp, self.obstacles)
 
-    def step(self, t: int, traj=None) -> None:
-        sensed, count, dmin = self.sense(t)
-        self.switch_modes(t, sensed)
+    def perceive(self, t: int, traj=None) -> None:
+        """Step t up to the forces (what the engine's `perceive` does)."""
+        self.sensed = self.sense(t)
+        self.switch_modes(t, self.sensed[0])
         every = self.ip[I.TRAJ_EVERY]
         if traj is not None and every > 0 and t % every == 0:
             self.record(t // every, *traj)
         if self.ip[I.MEMORY] != Memory.none:
-            self.update_memory(t, sensed)
+            self.update_memory(t, self.sensed[0])
         self.select_goals(t)
-        self.step_robots(self.forces(sensed, count, dmin))
+
+    def act(self, t: int) -> None:
+        """The rest of step t: forces (with `actions` in place of the drives they name), the move."""
+        self.step_robots(self.forces(*self.sensed))
         motion.move_targets(t + 1, self.fp, self.ip, self.doors, self.obstacles, self.trng, self.tgt)
+
+    def step(self, t: int, traj=None) -> None:
+        self.perceive(t, traj)
+        self.act(t)
 
     def finish(self) -> np.ndarray:
         out = np.full(N_METRICS, np.nan)
