@@ -5,6 +5,11 @@ specialisations the entry calls (a wrong argument type would compile an unused o
 from __future__ import annotations
 
 import numba
+import numpy as np
+import pytest
+
+from museum_lab.config.schema import MuseumConfig
+from museum_lab.engine import observe, vector
 
 from museum_lab.engine.jit import compiled_functions
 from museum_lab.engine.state import new_state
@@ -16,8 +21,14 @@ def cached_signatures(fn):
     return [key[0] for key in fn._cache._cache_file._load_index()]
 
 
+@pytest.mark.xdist_group("env")  # with the environments' tests: one worker compiles their step
 def test_every_compiled_function_has_one_specialisation_in_the_cache():
     warm()
+    p = params()
+    lay = observe.layout(MuseumConfig())
+    museums = vector.Museums(p, lay, 1)
+    museums.reset(np.arange(1), [1])
+    museums.step(observe.params(lay))  # the environments' entry and its callees
     for fn in compiled_functions():
         if fn.targetoptions.get("inline") == "always":
             continue  # compiled into its callers only
