@@ -14,15 +14,18 @@ from __future__ import annotations
 
 from enum import IntEnum
 from concurrent.futures import ThreadPoolExecutor
-from typing import NamedTuple, Optional
+from typing import TYPE_CHECKING, Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
 from ..model.params import I, TARGET_STREAM, KernelParams
 from .jit import entry, leaf, stage
 from .kernel import act, begin, end, perceive
-from .observe import Layout, Observations, new_observations, observe
+from .observe import Layout, Observations, new_observations, observe, params
 from .state import Neighbours, Outputs, Robots, Tables, Targets, new_state
+
+if TYPE_CHECKING:
+    from ..config.schema import MuseumConfig
 
 Status = IntEnum("Status", "BEGIN RUN DONE", start=0)
 
@@ -175,3 +178,58 @@ def step_range(lo, hi, fp, ip, op, doors, obstacles, starts, RNG, TRNG, NB, ROB,
     """Museums lo..hi-1, one after the other (without the GIL: `Museums.step` runs ranges on threads)."""
     for k in range(lo, hi):
         step_one(k, fp, ip, op, doors, obstacles, starts, RNG, TRNG, NB, ROB, TGT, MEM, OUT, OB, clock)
+
+
+class PolicySpec(NamedTuple):
+    """What a policy is built for (a policy factory's one argument, museum_lab.policies)."""
+    config: "MuseumConfig"
+    layout: Layout
+    action_limit: float  # each action component lies in [-action_limit, action_limit]
+
+
+def policy_spec(c: "MuseumConfig") -> PolicySpec:
+    from .observe import layout
+
+    limit = float(c.targets.count) if c.env.action_limit is None else float(c.env.action_limit)
+    return PolicySpec(config=c, layout=layout(c), action_limit=limit)
+
+
+class ActionError(ValueError):
+    """An action that is not in the action space: the message names the robot and the space."""
+
+
+def check_actions(actions, shape: tuple, limit: float, robot_names: Sequence[str]) -> np.ndarray:
+    """`actions` as float64 of `shape` (..., R, 2), every component finite and within `limit`."""
+    a = np.asarray(actions, dtype=np.float64)
+    if a.shape != shape:
+        raise ActionError(f"actions have shape {a.shape}, expected {shape} (drive force (fx, fy) per robot)")
+    bad = ~np.isfinite(a) | (np.abs(a) > limit)
+    if bad.any():
+        where = np.argwhere(bad)[0]
+        raise ActionError(f"{robot_names[where[-2]]}: action {a[tuple(where[:-1])].tolist()} is not in "
+                          f"Box(-{limit:g}, {limit:g}, (2,)) (finite drive force components within the limit)")
+    return a
+
+
+def run_policy(spec: PolicySpec, seeds: Sequence[int], act: Callable[[np.ndarray], np.ndarray],
+               threads: int = 1) -> Outputs:
+    """The episodes of generator seeds `seeds`, every robot driven by `act` (observations
+    (N, R, D) -> drive forces (N, R, 2)), as one batch: their Outputs (metrics, visits, memory, ...)."""
+    from ..model.params import pack
+
+    p = pack(spec.config)
+    n, R = len(seeds), spec.config.world.robots
+    museums = Museums(p, spec.layout, n)
+    op = params(spec.layout)
+    museums.reset(np.arange(n), seeds)
+    museums.rob.acting[:] = 1
+    names = [f"robot_{i}" for i in range(R)]
+    try:
+        museums.step(op, threads)
+        while (museums.clock.status != Status.DONE).any():
+            a = check_actions(act(museums.obs.rows.copy()), (n, R, 2), spec.action_limit, names)
+            museums.rob.ux[:], museums.rob.uy[:] = a[..., 0], a[..., 1]
+            museums.step(op, threads)
+    finally:
+        museums.close()
+    return museums.out
