@@ -1,4 +1,4 @@
-"""Kernel benchmark: `python -m museum_lab.bench [--json] [--quick] [--full]` (also `make bench`).
+"""Kernel benchmark: `python -m museum_lab.bench [--json] [--quick] [--full] [--env]` (also `make bench`).
 
 Every section is measured in this one process and run, so the ratios compare like with like on a
 machine whose load changes from minute to minute."""
@@ -14,10 +14,11 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 
 from .compile import bench_compile
+from .env import bench_env, env_table
 from .goals import check_targets
 from .kernel import bench_models, bench_scaling
 from .reproduction import bench_full
-from .table import table
+from .table import table, targets
 
 
 def machine() -> Dict[str, Any]:
@@ -26,6 +27,13 @@ def machine() -> Dict[str, Any]:
     return {"python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
             "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
             "load_avg_start": os.getloadavg()[0]}
+
+
+def measure_env(quick: bool = False) -> Dict[str, Any]:
+    res: Dict[str, Any] = {"machine": machine(), "quick": quick, "env": bench_env(quick)}
+    res["machine"]["load_avg_end"] = os.getloadavg()[0]
+    res["targets"] = check_targets(res)
+    return res
 
 
 def measure(quick: bool = False, compile_times: bool = True, full: bool = False) -> Dict[str, Any]:
@@ -52,7 +60,13 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--full", action="store_true", help="also time the paper-scale reproduction (minutes)")
     ap.add_argument("--no-compile", action="store_true",
                     help="skip the cold-compile and cache-load interpreters")
+    ap.add_argument("--env", action="store_true",
+                    help="the environments instead: env-steps/s beside VMAS and MPE2 (the extra [peers])")
     a = ap.parse_args(argv)
+    if a.env:
+        res = measure_env(quick=a.quick)
+        print(json.dumps(res, indent=1) if a.json else env_table(res) + "\n\n" + targets(res), flush=True)
+        return
     res = measure(quick=a.quick, compile_times=not a.no_compile, full=a.full)
     print(json.dumps(res, indent=1) if a.json else table(res), flush=True)
 

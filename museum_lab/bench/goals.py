@@ -21,6 +21,8 @@ TARGETS = (  # (label, path into the results, limit, "max"/"min")
     ("make figures with nothing to do, s", ("full", "unchanged", "total_s"), 3.0, "max"),
     (f"one sweep / (1.3 x compute / workers + {GOAL_SLACK_S['one_sweep']:g} s)",
      ("full", "goal_one_sweep"), 1.0, "max"),
+    ("vector env / VMAS env-steps/s at N = 1024", ("env", "ratio_vs_vmas", "1024"), 50, "min"),
+    ("parallel env / MPE2 env-steps/s", ("env", "ratio_parallel_vs_mpe2"), 3, "min"),
 )
 
 

@@ -77,7 +77,11 @@ def table(res: Dict[str, Any]) -> str:
             lines.append(f"    {e:20s} {x['jobs']:3d} jobs  compute {x['compute_s']:5.1f} s")
         lines.append(f"  the goals below against the jobs' wall time instead (their CPU time stretched by the "
                      f"command's own): warm {f['goal_warm_jobs_wall']:.2f}, one sweep {f['goal_one_sweep_jobs_wall']:.2f}")
-    lines += ["", "Targets"]
+    return "\n".join(lines + ["", targets(res)])
+
+
+def targets(res: Dict[str, Any]) -> str:
+    lines = ["Targets"]
     for t in res["targets"]:
         op = "<=" if t["kind"] == "max" else ">="
         verdict = "met    " if t["met"] else "NOT met"
