@@ -19,7 +19,7 @@ from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from .plugins import HOOKS, check as check_plugin
-from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
+from .schema import METRIC_NAMES, Memory, MuseumConfig, ObservedMemory, TargetKind
 
 
 # Bounds that keep every check's arithmetic finite: Preflight stops a job only on a ConfigError, and
@@ -277,6 +277,19 @@ def validate(c: MuseumConfig) -> None:
         _fail("metrics.ci_level", f"must be in (0, 1), got {m.ci_level}")
     if m.trajectory_every < 0:
         _fail("metrics.trajectory_every", f"must be >= 0, got {m.trajectory_every}")
+
+    e = c.env
+    for key, most in (("max_targets", MAX_TARGETS), ("max_robots", MAX_ROBOTS - 1)):
+        cap = getattr(e, key)
+        if cap is not None and not 0 <= cap <= most:
+            _fail(f"env.{key}", f"must be >= 0 and <= {most} or null (all of them), got {cap}")
+    if e.memory is ObservedMemory.own and s.memory is Memory.none:
+        _fail("env.memory", "own observes the robot's table F: needs search_policy.memory=local or shared, got none")
+    if e.memory is ObservedMemory.team and not (s.memory is Memory.shared and s.communication):
+        _fail("env.memory", "team observes the team table G: needs search_policy.memory=shared with "
+              f"search_policy.communication=true, got memory={s.memory.name}, communication={s.communication}")
+    if e.action_limit is not None:
+        _positive("env.action_limit", e.action_limit)
 
     if c.episodes < 1:
         _fail("episodes", f"must be >= 1, got {c.episodes}")

@@ -137,6 +137,17 @@ BAD = {
     "ci level of 1": (["metrics.ci_level=1.0"], ["metrics.ci_level", "(0, 1)"]),
     "negative trajectory period": (["metrics.trajectory_every=-1"], ["metrics.trajectory_every", ">= 0"]),
     "name with a slash": (["name=a/b"], ["name", "directory name"]),
+    # what museum_lab.env observes
+    "negative target cap": (["env.max_targets=-1"], ["env.max_targets", ">= 0"]),
+    "negative robot cap": (["env.max_robots=-1"], ["env.max_robots", ">= 0"]),
+    "robot cap beyond the swarm limit": (["env.max_robots=1000"], ["env.max_robots", "<= 999"]),
+    "own memory without memory": (["env.memory=own"], ["env.memory", "search_policy.memory=local or shared"]),
+    "team memory of local memories": (["search_policy=local", "env.memory=team"],
+                                      ["env.memory", "memory=local, communication=True"]),
+    "team memory without communication": (["search_policy=shared_nocomm", "env.memory=team"],
+                                          ["env.memory", "communication=False"]),
+    "zero action limit": (["env.action_limit=0"], ["env.action_limit", "> 0"]),
+    "infinite action limit": (["env.action_limit=inf"], ["env.action_limit", "> 0"]),
     # values whose arithmetic in the checks overflowed (an OverflowError, and a job folder left behind)
     "subnormal robot radius": (["world.robot_radius=1e-320"], ["world.robot_radius", ">= 1e-06 m"]),
     "astronomic arena": (["world.doors=[]", "world.size=1e308"], ["world.size", "<= 10000 m"]),
