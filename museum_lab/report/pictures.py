@@ -20,8 +20,8 @@ from matplotlib.lines import Line2D
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records, tree
 from ..model.params import Mode, Where
+from ..draw.scene import MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, draw_arena, memory_colorbar, memory_norm
 from . import animate, trajectory
-from .animate import SEARCH_COLOUR, TRACK_COLOUR, draw_arena
 
 WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
 PATH_EVERY = 10  # steps between path points (0.32 s)
@@ -63,9 +63,9 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     axes = fig.subplots(1, 2)
     fig.subplots_adjust(left=0.02, right=0.95, bottom=0.03, top=0.86, wspace=0.15)
     L = c.world.size
-    im = axes[0].imshow(mean_g.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap=animate.MEMORY_CMAP,
-                        norm=animate.memory_norm(mean_g))
-    animate.memory_colorbar(fig, im, ax=axes[0], fraction=0.046, pad=0.02)
+    im = axes[0].imshow(mean_g.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap=MEMORY_CMAP,
+                        norm=memory_norm(mean_g))
+    memory_colorbar(fig, im, ax=axes[0], fraction=0.046, pad=0.02)
     axes[0].set_title("team memory G at episode end (Eq. 1)", fontsize=9)
     im = axes[1].imshow(100 * mean_share.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap="viridis")
     fig.colorbar(im, ax=axes[1], fraction=0.046, pad=0.02).ax.tick_params(labelsize=7)

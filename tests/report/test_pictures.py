@@ -14,6 +14,7 @@ from matplotlib import colors
 from omegaconf import OmegaConf
 from PIL import Image
 
+from museum_lab.draw.scene import KEY_COLOURS, SEARCH_COLOUR, TRACK_COLOUR
 from museum_lab.jobs import records
 from museum_lab.report import animate, pictures, trajectory, tune
 from museum_lab.jobs.run import run
@@ -45,7 +46,7 @@ def test_animate_cli_writes_a_small_gif(tmp_path, capsys):
     with Image.open(out) as gif:
         assert gif.n_frames == 20 and gif.size == (480, 552)
         palette = np.array(gif.getpalette()).reshape(-1, 3)
-    for colour in animate.KEY_COLOURS:  # small markers keep their colours
+    for colour in KEY_COLOURS:  # small markers keep their colours
         rgb = np.array([round(255 * v) for v in colors.to_rgb(colour)])
         assert np.abs(palette - rgb).max(axis=1).min() <= 1, colour
     assert out.stat().st_size < 1_000_000
@@ -271,7 +272,7 @@ def test_each_robots_trail_is_its_last_positions_in_the_colour_of_its_mode(compo
         segments = scene.trails.get_segments()
         assert len(segments) == tr.robots.shape[1]
         assert all(np.array_equal(s, tr.robots[k0:k + 1, i, :2]) for i, s in enumerate(segments))
-        mode = np.where(tr.robots[k, :, 2] == Mode.TRACK, animate.TRACK_COLOUR, animate.SEARCH_COLOUR)
+        mode = np.where(tr.robots[k, :, 2] == Mode.TRACK, TRACK_COLOUR, SEARCH_COLOUR)
         assert np.array_equal(scene.trails.get_edgecolor(), colors.to_rgba_array(mode, alpha=0.8))
 
 
