@@ -65,6 +65,14 @@ class Museums:
         return self.state[7]
 
     @property
+    def tgt(self) -> Targets:
+        return self.state[4]
+
+    @property
+    def mem(self) -> Tables:
+        return self.state[5]
+
+    @property
     def out(self) -> Outputs:
         return self.state[6]
 
@@ -206,7 +214,8 @@ def check_actions(actions, shape: tuple, limit: float, robot_names: Sequence[str
     bad = ~np.isfinite(a) | (np.abs(a) > limit)
     if bad.any():
         where = np.argwhere(bad)[0]
-        raise ActionError(f"{robot_names[where[-2]]}: action {a[tuple(where[:-1])].tolist()} is not in "
+        museum = f"museum {where[0]}, " if a.ndim == 3 else ""  # a batch's (N, R, 2): which of its museums
+        raise ActionError(f"{museum}{robot_names[where[-2]]}: action {a[tuple(where[:-1])].tolist()} is not in "
                           f"Box(-{limit:g}, {limit:g}, (2,)) (finite drive force components within the limit)")
     return a
 
