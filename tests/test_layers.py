@@ -1,5 +1,6 @@
 """The package's layers: conf -> config -> model -> (engine | draw, one museum frame drawn) ->
-jobs -> (app | report | exiting, how a command line's process ends) -> entry points. Every import (lazy ones included) points down or stays inside its own package, and the
+(jobs | env, the museum as an environment) -> (app | report | exiting, how a command line's process
+ends) -> entry points. Every import (lazy ones included) points down or stays inside its own package, and the
 module graph has no cycle."""
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent / "museum_lab"
-RANK = {"config": 0, "model": 1, "engine": 2, "draw": 2, "jobs": 3, "app": 4, "report": 4, "exiting": 4}
+RANK = {"config": 0, "model": 1, "engine": 2, "draw": 2, "jobs": 3, "env": 3, "app": 4, "report": 4, "exiting": 4}
 ENTRY = 5  # __main__ and the `python -m museum_lab.X` shims, bench
 
 
