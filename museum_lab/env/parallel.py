@@ -28,10 +28,11 @@ class MuseumParallelEnv(ParallelEnv):
     a drive force (fx, fy) in Box(-limit, limit, (2,)), limit = env.action_limit (null:
     targets.count); it replaces only the robot's drive force (speed law, kinematics and repulsion
     stay the world's). Reward: the targets the robot senses after the step (env.reward=A: over
-    targets.count); infos[agent]: team_reward (targets sensed by at least one robot, so scaled),
-    P_term (that count: P is the mean of the reset's and every step's but the last), tracking (the
-    robot's mode), and at truncation, after `steps` steps, metrics (the episode's, by name).
-    Targets leaving are no terminations: every agent is truncated together."""
+    targets.count). infos[agent], at reset and every step: episode (its index), team_reward (the
+    targets sensed by at least one robot, scaled as the reward), P_term (that count: P is the mean
+    of the reset's and every step's but the last), tracking (the robot's mode); at truncation,
+    after `steps` steps, also metrics (the episode's, by name). Targets leaving are no
+    terminations: every agent is truncated together."""
 
     metadata = {"name": "museum_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
@@ -81,7 +82,7 @@ class MuseumParallelEnv(ParallelEnv):
         if self._frames is not None:
             self._frames.clear()
             self._frames.record()
-        return self._observations(), {a: {"episode": self._episode, **info} for a, info in self._infos().items()}
+        return self._observations(), self._infos()
 
     def step(self, actions: Dict[str, Any]):
         m = self._museums
@@ -112,10 +113,8 @@ class MuseumParallelEnv(ParallelEnv):
         m.step(self.setup.op)
         if self._frames is not None:
             self._frames.record()
-        scale = self.setup.reward_scale
-        rewards = {a: float(m.obs.sensed[0, i]) * scale for a, i in self._index.items()}
-        team = float(m.obs.observed[0, 0]) * scale
-        infos = {a: {"team_reward": team, **info} for a, info in self._infos().items()}
+        rewards = {a: float(m.obs.sensed[0, i]) * self.setup.reward_scale for a, i in self._index.items()}
+        infos = self._infos()
         done = bool(m.clock.status[0] == Status.DONE)
         if done:
             for info in infos.values():
@@ -132,9 +131,11 @@ class MuseumParallelEnv(ParallelEnv):
         return {a: rows[i].copy() for a, i in self._index.items()}
 
     def _infos(self) -> Dict[str, dict]:
+        """Each agent's info on the observations now (the same keys at reset and every step)."""
         ob = self._museums.obs
-        return {a: {"P_term": int(ob.observed[0, 0]), "tracking": bool(ob.rows[0, i, SELF.TRACKING] == 1.0)}
-                for a, i in self._index.items()}
+        team = int(ob.observed[0, 0])
+        return {a: {"episode": self._episode, "team_reward": team * self.setup.reward_scale, "P_term": team,
+                    "tracking": bool(ob.rows[0, i, SELF.TRACKING] == 1.0)} for a, i in self._index.items()}
 
     def render(self) -> Optional[np.ndarray]:
         """The museum now as an (H, W, 3) uint8 image (render_mode="rgb_array"): the animation's frame."""

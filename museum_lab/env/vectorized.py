@@ -25,9 +25,10 @@ from .spec import env_spec, seeds, start
 class MuseumVectorEnv:
     """`num_envs` museums of `config` (a MuseumConfig or a composed Hydra config). Arrays carry
     the museum first, then the robot: observations (N, R, D), actions (N, R, 2), rewards,
-    terminations and truncations (N, R). Infos: team_reward and P_term (N,), tracking (N, R),
-    episode (N,) the episode each museum's step belongs to, and for the museums whose episode
-    just ended metrics, a dict name -> (N,) (NaN elsewhere), with the mask `_metrics` (N,)."""
+    terminations and truncations (N, R). Infos, MuseumParallelEnv's stacked: episode, team_reward
+    and P_term (N,), tracking (N, R), and for the museums whose episode just ended metrics, a
+    dict name -> (N,) (NaN elsewhere), with the mask `_metrics` (N,). A museum's rewards on the
+    step that resets it are 0; its infos are its new episode's."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -73,14 +74,11 @@ class MuseumVectorEnv:
         m.rob.acting[:] = 1  # every robot (a reset cleared it)
         m.rob.ux[:], m.rob.uy[:] = a[..., 0], a[..., 1]
         m.step(self.setup.op, self.threads)
-        scale = self.setup.reward_scale
-        rewards = m.obs.sensed * scale
-        team = m.obs.observed[:, 0] * scale
-        rewards[restart], team[restart] = 0.0, 0.0
+        rewards = m.obs.sensed * self.setup.reward_scale
+        rewards[restart] = 0.0
         ended = m.clock.status == Status.DONE
         truncations = np.repeat(ended[:, None], self.config.world.robots, axis=1)
         infos = self._infos()
-        infos["team_reward"] = team
         if ended.any():
             metrics = np.where(ended[:, None], m.out.metrics, np.nan)
             infos["metrics"] = {name: metrics[:, j].copy() for j, name in enumerate(METRIC_NAMES)}
@@ -88,9 +86,11 @@ class MuseumVectorEnv:
         return m.obs.rows.copy(), rewards, np.zeros_like(truncations), truncations, infos
 
     def _infos(self) -> dict:
+        """The infos on the observations now, as MuseumParallelEnv's stacked (the same keys at reset
+        and every step)."""
         ob = self._museums.obs
-        return {"P_term": ob.observed[:, 0].copy(), "tracking": ob.rows[:, :, SELF.TRACKING] == 1.0,
-                "episode": self._episodes.copy()}
+        return {"episode": self._episodes.copy(), "team_reward": ob.observed[:, 0] * self.setup.reward_scale,
+                "P_term": ob.observed[:, 0].copy(), "tracking": ob.rows[:, :, SELF.TRACKING] == 1.0}
 
     def close(self) -> None:
         self._museums.close()

@@ -130,11 +130,12 @@ def test_rewards_count_the_targets_the_observations_list(reward):
     c = config("doors,team", **{"env.reward": reward})
     scale = 1.0 if reward == "observed" else 1.0 / c.targets.count
     env = menv.make_env(c)
-    env.reset(seed=3)
+    first = env.reset(seed=3)[1]
     lay = env.setup.layout
     rewarded = 0.0
     while env.agents:
         obs, rewards, _, _, infos = env.step({})
+        assert all(infos[a].keys() - {"metrics"} == first[a].keys() for a in infos)  # as TorchRL needs them
         listed = {a: lay.target_rows(o)[lay.target_rows(o)[:, TARGET.PRESENT] == 1.0] for a, o in obs.items()}
         for a, rows in listed.items():
             assert rewards[a] == len(rows) * scale

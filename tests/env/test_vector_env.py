@@ -49,7 +49,8 @@ def test_n_museums_are_n_parallel_environments_across_an_auto_reset(world, threa
         if call == c.steps:  # the auto-reset: the next episodes, k + N, start; the actions went nowhere
             assert not truncations.any() and not rewards.any() and list(infos["episode"]) == [7, 8, 9]
             for k, env in enumerate(singles):
-                assert np.array_equal(obs[k], stacked(env.reset(seed=9, options={"episode": 7 + k})[0], agents))
+                o, i = env.reset(seed=9, options={"episode": 7 + k})
+                assert np.array_equal(obs[k], stacked(o, agents)) and infos["team_reward"][k] == i["robot_0"]["team_reward"]
             continue
         for k, env in enumerate(singles):
             o, r, _, t, i = env.step({a: actions[k, j] for j, a in enumerate(agents)})
