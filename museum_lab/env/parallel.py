@@ -32,7 +32,8 @@ class MuseumParallelEnv(ParallelEnv):
     targets sensed by at least one robot, scaled as the reward), P_term (that count: P is the mean
     of the reset's and every step's but the last), tracking (the robot's mode); at truncation,
     after `steps` steps, also metrics (the episode's, by name). Targets leaving are no
-    terminations: every agent is truncated together."""
+    terminations: every agent is truncated together. `setup` holds what the spaces are made of
+    (env/spec.py: the observation's layout, the action limit, the bounds)."""
 
     metadata = {"name": "museum_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
@@ -52,18 +53,16 @@ class MuseumParallelEnv(ParallelEnv):
         self._seed, self._episode = c.seed, None
         self._frames = Frames(c, self._museums) if render_mode else None
 
-    def _agent(self, agent: str) -> int:
+    def _known(self, agent: str) -> str:
         if agent not in self._index:
             raise KeyError(f"unknown agent {agent!r}; the agents are {self.possible_agents}")
-        return self._index[agent]
+        return agent
 
     def observation_space(self, agent: str):
-        self._agent(agent)
-        return self._observation_spaces[agent]
+        return self._observation_spaces[self._known(agent)]
 
     def action_space(self, agent: str):
-        self._agent(agent)
-        return self._action_spaces[agent]
+        return self._action_spaces[self._known(agent)]
 
     @property
     def episode(self) -> Optional[int]:

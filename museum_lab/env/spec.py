@@ -52,9 +52,11 @@ def checked(cfg: Any) -> MuseumConfig:
     """A MuseumConfig or a composed DictConfig, validated as a job's is, and fit for an environment."""
     c = to_schema(cfg)
     compiled_in = "compiled into a variant of the episode kernel, which the environments do not step"
-    for key, spec, why in (("tracker.impl", c.tracker.impl, compiled_in), ("search_policy.impl", c.search_policy.impl,
-                           compiled_in), ("policy.impl", c.policy.impl, "step()'s actions drive the robots, and the "
-                                          "configured rules those given none")):
+    unsupported = (("tracker.impl", c.tracker.impl, compiled_in),
+                   ("search_policy.impl", c.search_policy.impl, compiled_in),
+                   ("policy.impl", c.policy.impl, "step()'s actions drive the robots, and the configured rules "
+                                                  "those given none"))
+    for key, spec, why in unsupported:
         if spec is not None:
             raise ConfigError(f"{key}: {spec!r} is not supported in museum_lab.env ({why}); set it to null")
     if c.metrics.trajectory_every:
