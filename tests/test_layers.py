@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent / "museum_lab"
-RANK = {"config": 0, "model": 1, "engine": 2, "jobs": 3, "app": 4, "report": 4, "exiting": 4}
+RANK = {"config": 0, "model": 1, "engine": 2, "jobs": 3, "policies": 3, "app": 4, "report": 4, "exiting": 4}
 ENTRY = 5  # __main__ and the `python -m museum_lab.X` shims, bench
 
 
