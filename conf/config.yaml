@@ -8,6 +8,7 @@ defaults:
   - search_policy: none
   - tracker: conditional
   - metrics: default
+  - policy: rules
   - override hydra/launcher: parallel
   - override hydra/help: museum_lab
   - _self_

@@ -41,7 +41,7 @@ class Preflight(Callback):
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         makeable(Path(config.hydra.run.dir))
-        job = or_exit(lambda: claimed(Path(config.hydra.run.dir), to_schema(config)))
+        job = or_exit(lambda: claimed(Path(config.hydra.run.dir), run.checked(to_schema(config))))
         exit_if_dry_run(config, [job])
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
@@ -63,7 +63,7 @@ class Preflight(Callback):
         chooses them as it goes."""
         if "BasicSweeper" not in str(OmegaConf.select(config, "hydra.sweeper._target_")):
             check_launcher(config.hydra.launcher)
-            to_schema(config)  # other sweepers choose values as they go
+            run.checked(to_schema(config))  # other sweepers choose values as they go
             return None
         return list(listed(check_sweep(config).jobs))  # checks the launcher too
 

@@ -77,14 +77,22 @@ def _one_line(e: Exception) -> str:
     return problem + (f" ({Path(where['file']).name}, line {where['line']})" if where else "")
 
 
-def check(spec: str, hook: Hook) -> Optional[str]:
-    """Why `spec` cannot replace `hook`'s rule, or None. Called by validate before any simulation."""
+def load_error(spec: str, what: str) -> Optional[str]:
+    """Why `spec` names no callable (`what` it is meant to be: "plug-in", "policy"), or None."""
     try:
         fn = resolve(spec)
-    except (ValueError, ImportError, AttributeError) as e:
-        return f"cannot load plug-in {spec!r}: {e}"
+    except Exception as e:  # noqa: BLE001  importing the user's module runs the user's code
+        return f"cannot load {what} {spec!r}: {type(e).__name__}: {e}"
     if not callable(fn):
-        return f"plug-in {spec!r} is not callable"
+        return f"{what} {spec!r} is not callable"
+    return None
+
+
+def check(spec: str, hook: Hook) -> Optional[str]:
+    """Why `spec` cannot replace `hook`'s rule, or None. Called by validate before any simulation."""
+    err = load_error(spec, "plug-in")
+    if err:
+        return err
     try:
         (signature,) = compiled(spec, hook.signature).nopython_signatures
     except Exception as e:  # noqa: BLE001  whatever numba's compiler raises, it is the plug-in's

@@ -18,7 +18,7 @@ from typing import Any, Dict, List, Optional, Union
 from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
-from .plugins import HOOKS, check as check_plugin
+from .plugins import HOOKS, check as check_plugin, load_error
 from .schema import METRIC_NAMES, Memory, MuseumConfig, TargetKind
 
 
@@ -259,6 +259,8 @@ def validate(c: MuseumConfig) -> None:
     _positive("search_policy.walk_turn_rate", s.walk_turn_rate)
     if s.impl is not None and s.memory is not Memory.local:
         _fail("search_policy.impl", f"scores the local memory F: needs search_policy.memory=local, got {s.memory.name}")
+    if c.policy.impl is not None:
+        _check_policy(c)
     for hook, spec in zip(HOOKS, (tr.impl, s.impl)):
         if spec is not None:
             err = check_plugin(spec, hook)
@@ -303,6 +305,21 @@ def validate(c: MuseumConfig) -> None:
               f"{c.max_memory_gb:g} ({part}: {need[part] / 1e9:.3g} GB); reduce them or raise max_memory_gb")
 
 
+def _check_policy(c: MuseumConfig) -> None:
+    """What a policy job needs of its config before its factory is built (jobs/run.py: `checked`
+    builds it and asks it for actions on a probe observation)."""
+    for key, spec in (("tracker.impl", c.tracker.impl), ("search_policy.impl", c.search_policy.impl)):
+        if spec is not None:
+            _fail("policy.impl", f"a policy drives the robots instead of the rules, whose plug-ins then do nothing: "
+                  f"not combinable with {key}={spec}")
+    if c.metrics.trajectory_every != 0:
+        _fail("metrics.trajectory_every", f"must be 0 with a policy (policy.impl={c.policy.impl}): its episodes run "
+              f"as one batch that records no trajectory, got {c.metrics.trajectory_every}")
+    err = load_error(c.policy.impl, "policy")
+    if err:
+        _fail("policy.impl", f"{err} (a 'module:factory', museum_lab/policies/__init__.py says what it is called with)")
+
+
 def check_launcher(launcher: Any) -> None:
     """The launcher setting Hydra passes on unchecked: joblib takes n_jobs=0 and fails with a
     traceback only once the sweep has started."""
@@ -314,16 +331,18 @@ def check_launcher(launcher: Any) -> None:
 def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
     """The largest arrays a job holds at once, in bytes, by what sizes them: one episode's state
     (kernel.new_state) plus the first episode's trajectory and every episode's visits and memory,
-    which run.run keeps and stacks. Vectors of robots and targets are left out: within the bounds
-    on world.robots and targets.count they are a few MB."""
+    which run.run keeps and stacks; a policy job's batch holds every episode's state at once.
+    Vectors of robots and targets are left out: within the bounds on world.robots and
+    targets.count they are a few MB."""
     w, C = c.world, c.world.grid ** 2
     every = c.metrics.trajectory_every
     frames = 0 if every == 0 else (c.steps - 1) // every + 1  # as params.n_frames
     box = 2 * int(w.sensor_range / (w.size / w.grid)) + 3  # cells a robot may observe, per side
     reach = max(w.sensor_range, c.tracker.rr2, 2.0 * w.robot_radius)
-    return {
+    grids = 8 * (w.robots * (3 * C + box * box) + 7 * C)
+    need = {
         # F1, F2, seen per robot and cell, the observable-cell lists; ~7 arrays per cell
-        "memory grids (world.robots x world.grid^2)": 8 * (w.robots * (3 * C + box * box) + 7 * C),
+        "memory grids (world.robots x world.grid^2)": grids,
         # robot cells a reach wide: a list, then an array (counted also where small swarms skip it)
         "robot neighbour grid ((world.size / sensor or repulsion reach)^2)": 16 * int(w.size / reach) ** 2,
         # positions of robots and targets, and the memory grid, per frame: being filled and kept
@@ -331,6 +350,15 @@ def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
             16 * frames * (3 * (w.robots + c.targets.count) + C),
         "per-episode visits and memory (episodes x world.grid^2)": 32 * c.episodes * C,
     }
+    if c.policy.impl is not None:
+        # each museum's grids, its robots' seen-target tables (state.py: saw_step, saw_phase) and
+        # observation rows (as engine/observe.py's Layout.size: 7 own slots, 7 a target, 4 a robot)
+        e = c.env
+        row = (7 + 7 * (c.targets.count if e.max_targets is None else e.max_targets)
+               + 4 * (w.robots - 1 if e.max_robots is None else e.max_robots) + (C if e.memory else 0))
+        need["policy batch (episodes x (memory grids + world.robots x (2 x targets.count + observation)))"] = \
+            c.episodes * (grids + 8 * w.robots * (2 * c.targets.count + row))
+    return need
 
 
 def _check_point(key: str, p: List[float], size: float) -> None:

@@ -2,7 +2,8 @@
 
 A job's identity is its config hash (records.config_hash) and its code fingerprint: the bytes of
 every source the engine compiles (engine/, model/, config/schema.py: `engine.cachedir.SOURCES`),
-of jobs/run.py (which puts the episodes' tables together), of each plug-in's module, and the
+of jobs/run.py (which puts the episodes' tables together), of each plug-in's module and of the
+policy's module (policy.impl: museum_lab/policies/__init__.py for the paper's controllers), and the
 versions of the libraries whose releases change floating-point results (numpy, numba, llvmlite).
 A complete job computed by other code is not complete for this code: resume recomputes it
 (`records.read_job` says which part changed), unless the command says `reuse=any`.
@@ -28,6 +29,7 @@ PACKAGE = Path(__file__).resolve().parent.parent
 NUMBERS = (*SOURCES, PACKAGE / "jobs" / "run.py")  # the package's sources that decide a job's numbers
 VERSIONS = ("numpy", "numba", "llvmlite")
 PLUGIN = "plug-in "  # prefix of a plug-in's entry in `files`
+POLICY = "policy "  # prefix of the policy's entry
 
 
 def _digest(data: bytes) -> str:
@@ -51,8 +53,9 @@ def _versions() -> Dict[str, str]:
 
 @functools.lru_cache(maxsize=None)
 def _plugin(spec: str) -> str:
-    """The digest of the source file of the module a plug-in spec names, found without importing
-    it; "unreadable" when there is none (validation refuses such a spec before any job runs)."""
+    """The digest of the source file of the module a plug-in's (or a policy's) spec names, found
+    without importing it; "unreadable" when there is none (validation refuses such a spec before
+    any job runs)."""
     module = spec.partition(":")[0]
     try:
         found = importlib.util.find_spec(module)
@@ -67,6 +70,8 @@ def code(c: MuseumConfig) -> Dict[str, Any]:
     files = dict(_package())
     for spec in sorted({s for s in (c.tracker.impl, c.search_policy.impl) if s}):
         files[PLUGIN + spec] = _plugin(spec)
+    if c.policy.impl:
+        files[POLICY + c.policy.impl] = _plugin(c.policy.impl)
     versions = _versions()
     blob = json.dumps({"files": files, "versions": versions}, sort_keys=True).encode()
     return {"fingerprint": _digest(blob), "files": files, "versions": versions}

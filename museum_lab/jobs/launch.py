@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from ..config import compose
 from ..config.schema import MuseumConfig
 from ..config.validate import ConfigError, check_launcher, task_config, to_schema
-from . import batch, forking, plans, records
+from . import batch, forking, plans, records, run
 from .command import fail, or_exit
 
 OUTPUTS_DIR = str(records.outputs_root())  # the outputs root of this process's commands (tests set it)
@@ -40,9 +40,10 @@ class SweepJob:
 
 
 def _sweep_job(overrides: List[str], cfg: DictConfig) -> SweepJob:
-    """A composed job, validated (ConfigError otherwise)."""
+    """A composed job, validated, its policy probed (ConfigError otherwise)."""
     task = task_config(cfg)
-    return SweepJob(overrides, cfg, task, to_schema(task), Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir))
+    return SweepJob(overrides, cfg, task, run.checked(to_schema(task)),
+                    Path(cfg.hydra.sweep.dir) / str(cfg.hydra.sweep.subdir))
 
 
 def sweep_jobs(sweep: compose.Sweep) -> Iterator[SweepJob]:

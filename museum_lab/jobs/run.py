@@ -12,6 +12,12 @@ A long job (expected to take LONG_JOB_S or more) says so before it starts and, g
 folder, keeps every finished episode there (`.episodes-<job key>/<index>.npz`, the key naming its
 config and code) until the job is written: a rerun after a kill takes them up and loses at most
 the episodes that were running. Run whole (`run`) or in pieces on a pool (`piece`), the same rule (`keeping`) decides.
+
+A job whose `policy.impl` names a policy (museum_lab/policies/__init__.py: the protocol) runs each
+piece of its episodes as one batch of museums, every robot driven by the policy
+(`engine.vector.run_policy`), into the same tables as the kernel's episodes; its batch finishes
+all its episodes at once, so none is kept. `checked` builds a config's policy and probes it before
+any episode runs.
 """
 
 from __future__ import annotations
@@ -28,8 +34,9 @@ from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..config.plugins import PluginError
+from ..config.plugins import PluginError, resolve
 from ..config.schema import METRIC_NAMES, MuseumConfig
+from ..config.validate import ConfigError
 from ..model.params import episode_seed, pack
 from . import records
 
@@ -121,6 +128,77 @@ def _episode(p, c: MuseumConfig, e: int) -> Tuple[np.ndarray, ...]:
         raise PluginError(f"episode {e}: {err}") from None
 
 
+def policy(c: MuseumConfig, first: int, count: int):
+    """The spec of episodes [first, first + count) of the policy job `c` (its config narrowed to
+    them) and the act its factory makes for them."""
+    from ..engine import vector
+
+    spec = vector.policy_spec(replace(c, episode_offset=first, episodes=count))
+    return spec, resolve(c.policy.impl)(spec)
+
+
+def _first_line(e: Exception) -> str:
+    return (str(e).strip().splitlines() or [""])[0]
+
+
+def checked(c: MuseumConfig) -> MuseumConfig:
+    """`c`, once its policy (if it names one) was built and answered a probe observation (zeros,
+    one museum) with actions of the action space; else a ConfigError naming policy.impl. Planning,
+    a single run's preflight and `run` call it before any episode runs."""
+    if c.policy.impl is None:
+        return c
+    from ..engine import vector
+
+    def fail(what: str) -> None:
+        raise ConfigError(f"policy.impl: {c.policy.impl}: {what}") from None
+
+    try:
+        spec, act = policy(c, c.episode_offset, 1)
+    except Exception as e:  # noqa: BLE001  the factory is the user's code
+        fail(f"its factory raised {type(e).__name__}: {_first_line(e)}")
+    if not callable(act):
+        fail(f"its factory returned {type(act).__name__}, not act(observations)")
+    shape = (1, c.world.robots, spec.layout.size)
+    try:
+        vector.check_actions(act(np.zeros(shape)), shape[:2] + (2,), spec.action_limit,
+                             [f"robot_{i}" for i in range(c.world.robots)])
+    except Exception as e:  # noqa: BLE001  act is the user's code; ActionError: its answer is not an action
+        fail(f"act on a probe observation (zeros of shape {shape}): {type(e).__name__}: {_first_line(e)}")
+    return c
+
+
+def _policy_episodes(c: MuseumConfig, first: int, count: int, bar) -> Episodes:
+    """Episodes [first, first + count) of the policy job `c`, as one batch on one thread (the
+    policy's Python act takes most of a step, and a pool's workers already use every core)."""
+    from ..engine import vector
+
+    t0, cpu0 = time.perf_counter(), time.thread_time()
+    seeds = np.array([episode_seed(c.seed, e) for e in range(first, first + count)], dtype=np.uint64)
+
+    def failed(e: Exception) -> PluginError:  # the policy is the user's code (`checked` probed it once)
+        return PluginError(f"episodes {first}-{first + count - 1}: policy {c.policy.impl}: {type(e).__name__}: "
+                           f"{_first_line(e)}")
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        try:
+            return acts(obs)
+        except Exception as e:  # noqa: BLE001
+            raise failed(e) from None
+
+    try:
+        spec, acts = policy(c, first, count)
+    except Exception as e:  # noqa: BLE001
+        raise failed(e) from None
+    try:
+        out = vector.run_policy(spec, seeds, act, threads=1)
+    except vector.ActionError as e:  # an answer out of the action space
+        raise failed(e) from None
+    if bar is not None:
+        bar.update(count)
+    return Episodes(first, seeds, out.metrics, out.visits, out.memory, {}, time.perf_counter() - t0,
+                    time.thread_time() - cpu0)
+
+
 def discard_kept(job_dir: Path) -> None:
     """Remove the finished episodes kept in `job_dir` (once the job is written, or stale)."""
     for kept in Path(job_dir).glob(_KEPT + "*"):
@@ -137,7 +215,10 @@ class Kept:
 def keeping(c: MuseumConfig, job_dir: Optional[Path], say: bool = True) -> Optional[Kept]:
     """How a job of `c` treats kept episodes in `job_dir` (None: no folder, nothing kept): taken up
     unless c.force, its own kept if it is long; episodes kept for another config or by other code
-    are discarded. With `say`, a long job, a take-up and a discard are announced."""
+    are discarded. With `say`, a long job, a take-up and a discard are announced. A policy job's
+    batch keeps nothing (None)."""
+    if c.policy.impl is not None:
+        return None
     expected = _expected_s(c)
     folder = None if job_dir is None else Path(job_dir) / f"{_KEPT}{records.job_key(c)}"
     if expected >= LONG_JOB_S and say:
@@ -169,7 +250,9 @@ def _taken_up(folder: Path, e: int) -> Optional[Tuple[np.ndarray, ...]]:
 
 def episodes(c: MuseumConfig, first: int, count: int, bar=None, kept: Optional[Kept] = None) -> Episodes:
     """Run episodes [first, first + count) of the validated config `c`, taking up and keeping
-    finished ones as `kept` says."""
+    finished ones as `kept` says (a policy job: one batch, nothing kept)."""
+    if c.policy.impl is not None:
+        return _policy_episodes(c, first, count, bar)
     from ..engine.plugins import thread_time  # a plug-in's episodes run in threads of their own
 
     p = pack(c)
@@ -241,7 +324,7 @@ def run(c: MuseumConfig, progress: Optional[bool] = None, job_dir: Optional[Path
         raise TypeError(f"run() takes a validated MuseumConfig, got {type(c).__name__}")
     if progress is not None:
         c = replace(c, progress=progress)
-    kept = keeping(c, job_dir)
+    kept = keeping(checked(c), job_dir)
     bar = _progress(c)
     part = episodes(c, c.episode_offset, c.episodes, bar, kept)
     if bar is not None:

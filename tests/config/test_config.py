@@ -32,7 +32,7 @@ def test_every_group_option_composes_into_the_schema(compose_cfg, rel):
         pytest.skip(f"needs the Hydra plugin providing {e.missing_cfg_file} (an optional extra)")
     c = to_schema(cfg)
     group = rel.parent.as_posix()
-    if group in ("tracker", "search_policy"):
+    if group in ("tracker", "search_policy", "policy"):
         assert getattr(c, group).name == rel.stem  # the option's own values, not the default's
 
 
