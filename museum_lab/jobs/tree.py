@@ -104,6 +104,8 @@ def complete_jobs(exp_dir: Path, select: str = "") -> List[records.Job]:
 STAMP_FILE = ".inputs.json"  # in a folder of things made from the tree: what they were made from
 ROBUSTNESS_STEM = "robustness"  # the robustness map's files in FIGURES_DIR: robustness.{csv,md,png,pdf}
 ROBUSTNESS_STAMP = ".robustness-inputs.json"  # its own stamp (Made), beside the figures' STAMP_FILE
+EVALUATE_STEM = "evaluate"  # the evaluate experiment's table in FIGURES_DIR: evaluate{,_differences}.csv, .md
+EVALUATE_STAMP = ".evaluate-inputs.json"  # its own stamp (Made)
 
 
 def sources() -> List[Path]:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Callable, NamedTuple, Optional
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -142,10 +142,3 @@ def random(spec: PolicySpec) -> Act:
         return np.stack([g.uniform(-1.0, 1.0, (robots, 2)) for g in streams])
 
     return act
-
-
-def named(spec: Optional[str]) -> str:
-    """A policy's short name: the factory of this package (`museum_lab.policies:pure` -> pure),
-    else the spec itself."""
-    module, _, factory = (spec or "").partition(":")
-    return factory if module == __name__ else spec or "rules"

@@ -1,5 +1,5 @@
-"""The report stage's command lines, `python -m museum_lab.figures`, `.robustness` and
-`.aggregate`: their options, and for the two that make things from the outputs tree the check that
+"""The report stage's command lines, `python -m museum_lab.figures` (and its `--evaluate`),
+`.robustness` and `.aggregate`: their options, and for the two that make things from the outputs tree the check that
 what they made is up to date (`jobs.tree.Made`). The check reads file names, sizes and times only,
 so a rerun with nothing changed answers before pandas, matplotlib and scipy are imported (1.5-3 s,
 most of such a run): each builder is imported only when there is something to build."""
@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Callable, Dict, Optional, Sequence, Tuple
 
 from ..jobs import records, tree
-from ..jobs.tree import FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
+from ..jobs.tree import EVALUATE_STAMP, EVALUATE_STEM, FIGURES_DIR, ROBUSTNESS_STAMP, ROBUSTNESS_STEM
 
 
 # The experiments the figures are made from (report/figures.py's FIGURES, tested), in the order
@@ -79,7 +79,11 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
     ap = _parser("python -m museum_lab.figures",
                  "Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
+    ap.add_argument("--evaluate", action="store_true", help="instead, the evaluate experiment's table: every "
+                    "policy evaluated against the paper's controllers (outputs/figures/evaluate.md)")
     args, outputs = _parse(ap, argv)
+    if args.evaluate:
+        return _evaluate(args, outputs)
     made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
 
     def build() -> Tuple[dict, str]:
@@ -95,6 +99,18 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
         return res, built.summary(res, made.folder)
 
     return _make(made, str(made.folder), build)
+
+
+def _evaluate(args: argparse.Namespace, outputs: Path) -> int:
+    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, stamp=EVALUATE_STAMP)
+
+    def build() -> Tuple[dict, str]:
+        from . import evaluate as built
+
+        res = built.build(outputs, args.episodes, args.steps)
+        return res, built.summary(res, made.folder)
+
+    return _make(made, f"{made.folder / EVALUATE_STEM}.md", build)
 
 
 def robustness(argv: Optional[Sequence[str]] = None) -> int:

@@ -1,6 +1,6 @@
-"""The Fig. 3-6 tables (one row per plotted point, with the jobs it comes from), the paired
-differences between the settings each figure compares, and their markdown: fig*.md pages and the
-tables in claims.md."""
+"""The Fig. 3-6 tables (one row per plotted point, with the jobs it comes from) and the evaluate
+experiment's, the paired differences between the settings each compares, and their markdown:
+fig*.md and evaluate.md pages and the tables in claims.md."""
 
 from __future__ import annotations
 
@@ -109,6 +109,30 @@ def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
     paper = paper_good_range(grs, float(ep["world.sensor_range"].iloc[0]))
     pairs = [(g, paper) for g in grs if paper is not None and g != paper] + [(best, g) for g in grs if g != best]
     return differences(ep, GOOD, list(dict.fromkeys(pairs)), "P", label="{:.2f} m")  # best − 0.45 once
+
+
+SEARCHING = "doors"  # targets.kind where targets come and go: search steps count there
+
+
+def evaluate_table(ep: pd.DataFrame, scenarios: Sequence[str], controllers: Sequence[str]) -> pd.DataFrame:
+    """A row per scenario and policy (columns `scenario`, `policy`: report/evaluate.py), in the
+    sweep's order, the controllers first: P, and ss where targets come and go."""
+    rows = []
+    for (scenario, policy), g in ep.groupby(["scenario", "policy"]):
+        ss = _estimate(g, "ss_mean", "ss_mean") if (g["targets.kind"] == SEARCHING).all() else {}
+        rows.append({"scenario": scenario, "policy": policy, **_estimate(g, "P", "P_mean"), **ss,
+                     "n_episodes": len(g), "jobs": _jobs(g)})
+    return _sort(pd.DataFrame(rows), {"scenario": list(scenarios), "policy": list(controllers)}, [])
+
+
+def evaluate_differences(ep: pd.DataFrame, controllers: Sequence[str]) -> pd.DataFrame:
+    """Each policy against each of `controllers` (a controller against those before it), per
+    scenario: P, and ss where targets come and go."""
+    later = {b: controllers[:i] for i, b in enumerate(controllers)}
+    pairs = [(p, b) for p in ordered(ep["policy"], list(controllers)) for b in later.get(p, controllers)]
+    return pd.concat([differences(ep, "policy", pairs, "P", within="scenario"),
+                      differences(ep[ep["targets.kind"] == SEARCHING], "policy", pairs, "ss_mean", within="scenario")],
+                     ignore_index=True)
 
 
 _FORMATS = {"preference": ".2f", "pf": ".3f", "pf_ci95": ".3f", "ss_mean": ".1f", "ss_ci95": ".1f",

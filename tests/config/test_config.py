@@ -19,7 +19,7 @@ GROUP_FILES = sorted(p.relative_to(CONF) for p in CONF.rglob("*.yaml") if p.pare
 
 def override_for(rel: Path) -> str:
     group, option = rel.parent.as_posix(), rel.stem
-    return f"+{group}={option}" if group == "experiment" else f"{group}={option}"
+    return f"+{group}={option}" if group in ("experiment", "scenario") else f"{group}={option}"
 
 
 @pytest.mark.parametrize("rel", GROUP_FILES, ids=str)

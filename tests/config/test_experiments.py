@@ -20,6 +20,8 @@ EXPERIMENTS = {
     "tracking_goodrange": (5, {"tracker.good_range": {"0.3", "0.35", "0.4", "0.45", "0.5"}}),
     "museum": (27, {"search_policy": {"none", "local", "shared"}, "tracker": {"pure", "weighted", "conditional"},
                     "targets.preference": {"0.0", "0.35", "0.7"}}),
+    "evaluate": (6, {"scenario": {"tracking", "doors"},
+                     "policy.impl": {f"museum_lab.policies\\:{p}" for p in ("pure", "weighted", "conditional")}}),
 }
 
 
@@ -47,6 +49,18 @@ def test_paper_scale_settings_in_experiment_files():
     assert s.targets.kind is schema.TargetKind.doors
     assert (t.world.robots, t.world.sensor_range, t.targets.count, t.steps, t.episodes) == (3, 0.5, 9, 45000, 40)
     assert (t.tracker.ro1, t.tracker.ro2, t.tracker.ro3, t.tracker.rr1, t.tracker.rr2) == (0.1, 0.3, 0.4, 0.2, 0.5)
+
+
+@pytest.mark.parametrize("scenario, paper", [
+    ("tracking", ["+experiment=tracking_algorithms"]),
+    ("doors", ["+experiment=museum", "search_policy=shared", "targets.preference=0.35"]),
+])
+def test_the_evaluate_scenarios_are_the_papers_settings(scenario, paper):
+    e, p = compose.load(["+experiment=evaluate", f"scenario={scenario}"]), compose.load(paper)
+    for part in ("world", "targets", "search_policy", "tracker", "metrics", "env"):
+        assert getattr(e, part) == getattr(p, part), part
+    assert (e.episodes, e.steps, e.seed, e.episode_offset) == (p.episodes, p.steps, p.seed, p.episode_offset)
+    assert e.policy.name == e.policy.impl == "museum_lab.policies:conditional"
 
 
 @pytest.mark.xdist_group("conf_tracker")  # on one worker with the tests that list conf/tracker/ (pytest -n)
