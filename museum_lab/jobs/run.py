@@ -175,9 +175,10 @@ def _policy_episodes(c: MuseumConfig, first: int, count: int, bar) -> Episodes:
     t0, cpu0 = time.perf_counter(), time.thread_time()
     seeds = np.array([episode_seed(c.seed, e) for e in range(first, first + count)], dtype=np.uint64)
 
+    which = f"episode {first}" if count == 1 else f"episodes {first}-{first + count - 1}"
+
     def failed(e: Exception) -> PluginError:  # the policy is the user's code (`checked` probed it once)
-        return PluginError(f"episodes {first}-{first + count - 1}: policy {c.policy.impl}: {type(e).__name__}: "
-                           f"{_first_line(e)}")
+        return PluginError(f"{which}: policy {c.policy.impl}: {type(e).__name__}: {_first_line(e)}")
 
     def act(obs: np.ndarray) -> np.ndarray:
         try:
