@@ -25,6 +25,8 @@ template: |
     python -m museum_lab +experiment=search_memory episodes=4 steps=3000 -m    a quick, small version
     python -m museum_lab 'tracker=pure,conditional' seed=0,1 -m           a sweep: every combination
     python -m museum_lab +experiment=search_memory dry_run=true -m        list the jobs, run nothing
+    python -m museum_lab +experiment=evaluate policy.impl=examples.my_policy:make -m
+                                  your policy against the paper's controllers (README: Evaluate a policy)
 
   == Running ==
     -m                 multirun: one job per combination of the comma lists and the experiment's sweep
