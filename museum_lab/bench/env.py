@@ -18,7 +18,7 @@ import numpy as np
 from . import peers
 
 SIZES = (1, 64, 1024)
-CALLS = {1: 20000, 64: 2000, 1024: 200}  # vector calls timed per size (about a second each)
+CALLS = {1: 20000, 64: 2000, 1024: 200}  # vector calls timed per size (about a second each; others: 200)
 PARALLEL_STEPS = 5000
 WARMUP = 10
 
@@ -69,14 +69,14 @@ def bench_env(quick: bool = False, sizes: Sequence[int] = SIZES) -> Dict[str, An
     threads = os.cpu_count() or 1
     res: Dict[str, Any] = {"threads": threads, "vector": {}, "vmas": {}}
     for n in sizes:
-        res["vector"][str(n)] = {"1 thread": vector_steps_per_s(n, CALLS[n] // scale, 1),
-                            f"{threads} threads": vector_steps_per_s(n, CALLS[n] // scale, threads)}
+        res["vector"][str(n)] = {"1 thread": vector_steps_per_s(n, CALLS.get(n, 200) // scale, 1),
+                            f"{threads} threads": vector_steps_per_s(n, CALLS.get(n, 200) // scale, threads)}
     res["parallel"] = parallel_steps_per_s(PARALLEL_STEPS // scale)
     have = peers.available()
     res["peers"] = {name: (True if ok else peers.NOT_INSTALLED) for name, ok in have.items()}
     if have["vmas"]:
         for n in sizes:
-            res["vmas"][str(n)] = peers.vmas_steps_per_s(n, CALLS[n] // scale)
+            res["vmas"][str(n)] = peers.vmas_steps_per_s(n, CALLS.get(n, 200) // scale)
     if have["mpe2"]:
         res["mpe2"] = peers.mpe2_steps_per_s(PARALLEL_STEPS // scale)
     best = {n: max(v.values()) for n, v in res["vector"].items()}

@@ -15,6 +15,17 @@ from museum_lab.bench import env, peers
 pytestmark = pytest.mark.xdist_group("env")  # one worker compiles the environments' step
 
 
+def test_bench_env_measures_each_size_and_says_which_peers_are_missing(monkeypatch):
+    monkeypatch.setattr(peers, "available", lambda: {"vmas": False, "mpe2": False})
+    res = env.bench_env(quick=True, sizes=(1, 4))
+    assert set(res["vector"]) == {"1", "4"} and set(res["vector"]["4"]) == {"1 thread", f"{res['threads']} threads"}
+    rates = [v for row in res["vector"].values() for v in row.values()] + [res["parallel"]]
+    assert all(math.isfinite(v) and v > 0 for v in rates)
+    assert res["peers"] == {"vmas": peers.NOT_INSTALLED, "mpe2": peers.NOT_INSTALLED}
+    assert res["ratio_vs_vmas"] == {} and "ratio_parallel_vs_mpe2" not in res
+
+
+@pytest.mark.slow  # the whole quick benchmark, the peers included where installed
 def test_quick_env_bench_measures_every_size_and_says_which_peers_are_missing():
     done = subprocess.run([sys.executable, "-m", "museum_lab.bench", "--env", "--quick", "--json"],
                           capture_output=True, text=True, timeout=300)

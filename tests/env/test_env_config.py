@@ -50,7 +50,7 @@ BAD = {  # id -> (setting, overrides, the message's start)
     "out of range": ("doors", {"env.max_targets": -1}, "env.max_targets: must be >= 0"),
     "trajectory": ("tracking", {"metrics": "trajectory"}, "metrics.trajectory_every: the environments record no "
                    "trajectory (render_mode='rgb_array' draws frames); set it to 0, got 50"),
-    "policy plug-in": ("tracking", {"policy.impl": "my_policies:make"}, "policy.impl: 'my_policies:make' is not "
+    "policy plug-in": ("tracking", {"policy": "random"}, "policy.impl: 'museum_lab.policies:random' is not "
                        "supported in museum_lab.env (step()'s actions drive the robots"),
 }
 
