@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Any, Dict, Sequence
+from typing import Any, Callable, Dict, Sequence
 
 import numpy as np
 
@@ -29,19 +29,23 @@ def _setting(steps: int):
     return setting("tracking", steps=steps)
 
 
+def _seconds(step: Callable[[Any], Any], actions: Sequence[Any]) -> float:
+    """Wall seconds of `step(a)` over `actions` after the first WARMUP (untimed)."""
+    for a in actions[:WARMUP]:
+        step(a)
+    t0 = time.perf_counter()
+    for a in actions[WARMUP:]:
+        step(a)
+    return time.perf_counter() - t0
+
+
 def vector_steps_per_s(n: int, calls: int, threads: int) -> float:
     from ..env import MuseumVectorEnv
 
     env = MuseumVectorEnv(_setting(WARMUP + calls + 1), n, threads=threads)
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1.0, 1.0, (WARMUP + calls, n, env.config.world.robots, 2))
-    for a in actions[:WARMUP]:
-        env.step(a)
-    t0 = time.perf_counter()
-    for a in actions[WARMUP:]:
-        env.step(a)
-    spent = time.perf_counter() - t0
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (WARMUP + calls, n, env.config.world.robots, 2))
+    spent = _seconds(env.step, actions)
     env.close()
     return n * calls / spent
 
@@ -53,12 +57,7 @@ def parallel_steps_per_s(steps: int) -> float:
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [{agent: rng.uniform(-1.0, 1.0, 2) for agent in env.possible_agents} for _ in range(WARMUP + steps)]
-    for a in actions[:WARMUP]:
-        env.step(a)
-    t0 = time.perf_counter()
-    for a in actions[WARMUP:]:
-        env.step(a)
-    spent = time.perf_counter() - t0
+    spent = _seconds(env.step, actions)
     env.close()
     return steps / spent
 

@@ -44,37 +44,29 @@ def stack(fields: NamedTuple, n: int) -> NamedTuple:
                           for name, v in zip(fields._fields, fields)))
 
 
+class State(NamedTuple):
+    """N museums' state: the episode state's tuples (engine/state.py) and the observations, stacked."""
+    rng: np.ndarray  # (N, 1)
+    trng: np.ndarray
+    nb: Neighbours
+    rob: Robots
+    tgt: Targets
+    mem: Tables
+    out: Outputs
+    obs: Observations
+
+
 class Museums:
     """The stacked state of N museums of one config, and their fresh state to reset from."""
 
     def __init__(self, p: KernelParams, lay: Layout, n: int):
         fresh = new_state(p._replace(ip=_no_trajectory(p.ip)), 0)
         self.p, self.n, self.fresh = p, n, fresh + (new_observations(p, lay),)
-        self.state = tuple(stack(v, n) if isinstance(v, tuple) else np.repeat(v[None], n, axis=0)
-                           for v in self.fresh)
+        self.state = State(*(stack(v, n) if isinstance(v, tuple) else np.repeat(v[None], n, axis=0)
+                             for v in self.fresh))
         self.clock = Clock(t=np.zeros(n, np.int64), status=np.full(n, Status.DONE, np.int64))
         self._pool: Optional[ThreadPoolExecutor] = None
         self._parts = 0
-
-    @property
-    def rob(self) -> Robots:
-        return self.state[3]
-
-    @property
-    def obs(self) -> Observations:
-        return self.state[7]
-
-    @property
-    def tgt(self) -> Targets:
-        return self.state[4]
-
-    @property
-    def mem(self) -> Tables:
-        return self.state[5]
-
-    @property
-    def out(self) -> Outputs:
-        return self.state[6]
 
     def reset(self, which: np.ndarray, seeds: np.ndarray) -> None:
         """Museums `which` start the episodes of generator seeds `seeds` at their next step."""
@@ -83,7 +75,7 @@ class Museums:
                 for name, v, v0 in zip(fresh._fields, stacked, fresh):
                     if name not in SHARED:
                         v[which] = v0
-        rng, trng = self.state[0], self.state[1]
+        rng, trng = self.state.rng, self.state.trng
         seeds = np.asarray(seeds, np.uint64)
         rng[which, 0] = seeds
         trng[which, 0] = seeds ^ np.uint64(TARGET_STREAM)
@@ -231,14 +223,14 @@ def run_policy(spec: PolicySpec, seeds: Sequence[int], act: Callable[[np.ndarray
     museums = Museums(p, spec.layout, n)
     op = params(spec.layout)
     museums.reset(np.arange(n), seeds)
-    museums.rob.acting[:] = 1
+    museums.state.rob.acting[:] = 1
     names = [f"robot_{i}" for i in range(R)]
     try:
         museums.step(op, threads)
         while (museums.clock.status != Status.DONE).any():
-            a = check_actions(act(museums.obs.rows.copy()), (n, R, 2), spec.action_limit, names)
-            museums.rob.ux[:], museums.rob.uy[:] = a[..., 0], a[..., 1]
+            a = check_actions(act(museums.state.obs.rows.copy()), (n, R, 2), spec.action_limit, names)
+            museums.state.rob.ux[:], museums.state.rob.uy[:] = a[..., 0], a[..., 1]
             museums.step(op, threads)
     finally:
         museums.close()
-    return museums.out
+    return museums.state.out

@@ -75,7 +75,7 @@ class MuseumParallelEnv(ParallelEnv):
         self._seed, self._episode = start(seed, options, self._seed, self._episode)
         m = self._museums
         m.reset(np.zeros(1, np.int64), seeds(self._seed, [self._episode]))
-        m.rob.acting[:] = 0
+        m.state.rob.acting[:] = 0
         m.step(self.setup.op)  # places robots and targets, perceives step 0
         self.agents = list(self.possible_agents)
         if self._frames is not None:
@@ -106,18 +106,18 @@ class MuseumParallelEnv(ParallelEnv):
         if given:
             check_actions(np.stack(list(given.values())), (len(given), 2), self.setup.action_limit,
                           [self.possible_agents[i] for i in given])
-        m.rob.acting[0] = 0
+        m.state.rob.acting[0] = 0
         for i, a in given.items():
-            m.rob.acting[0, i], m.rob.ux[0, i], m.rob.uy[0, i] = 1, a[0], a[1]
+            m.state.rob.acting[0, i], m.state.rob.ux[0, i], m.state.rob.uy[0, i] = 1, a[0], a[1]
         m.step(self.setup.op)
         if self._frames is not None:
             self._frames.record()
-        rewards = {a: float(m.obs.sensed[0, i]) * self.setup.reward_scale for a, i in self._index.items()}
+        rewards = {a: float(m.state.obs.sensed[0, i]) * self.setup.reward_scale for a, i in self._index.items()}
         infos = self._infos()
         done = bool(m.clock.status[0] == Status.DONE)
         if done:
             for info in infos.values():
-                info["metrics"] = self.setup.metrics(m.out.metrics[0])
+                info["metrics"] = self.setup.metrics(m.state.out.metrics[0])
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         observations = self._observations()
@@ -126,12 +126,12 @@ class MuseumParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def _observations(self) -> Dict[str, np.ndarray]:
-        rows = self._museums.obs.rows[0]
+        rows = self._museums.state.obs.rows[0]
         return {a: rows[i].copy() for a, i in self._index.items()}
 
     def _infos(self) -> Dict[str, dict]:
         """Each agent's info on the observations now (the same keys at reset and every step)."""
-        ob = self._museums.obs
+        ob = self._museums.state.obs
         team = int(ob.observed[0, 0])
         return {a: {"episode": self._episode, "team_reward": team * self.setup.reward_scale, "P_term": team,
                     "tracking": bool(ob.rows[0, i, SELF.TRACKING] == 1.0)} for a, i in self._index.items()}

@@ -33,7 +33,7 @@ class Frames:
                 self.scene.rescale(first)
 
     def record(self) -> None:
-        rob = self.museums.rob
+        rob = self.museums.state.rob
         self.trail.append(np.stack([rob.x[0], rob.y[0], rob.mode[0]], axis=1))
 
     def _first_scale(self):
@@ -53,7 +53,7 @@ class Frames:
             shown = c.search_policy.memory is not Memory.none
             self.scene = MuseumScene(c, 1, self._first_scale() if shown else None, TRAIL_S)
         if self.scene.heat is not None:
-            F1, F2 = m.mem.F1[0], m.mem.F2[0]
+            F1, F2 = m.state.mem.F1[0], m.state.mem.F2[0]
             memory = np.array([eq1(F1, F2, cell) for cell in range(F1.shape[1])])
             norm = self.scene.heat.norm
             if memory.min() < norm.vmin or memory.max() > norm.vmax:  # twice as wide: a few redraws an episode
@@ -61,7 +61,7 @@ class Frames:
 
                 self.scene.rescale(TwoSlopeNorm(vmin=min(norm.vmin, 2.0 * memory.min()), vcenter=0.0,
                                                 vmax=max(norm.vmax, 2.0 * memory.max())))
-        tgt = m.tgt
+        tgt = m.state.tgt
         targets = np.stack([tgt.x[0], tgt.y[0], tgt.state[0]], axis=1)
         self.scene.show(int(m.clock.t[0]), np.array(self.trail)[-(self.scene.trail + 1):], targets, memory)
         return np.array(self.scene.image())

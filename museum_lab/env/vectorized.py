@@ -60,7 +60,7 @@ class MuseumVectorEnv:
         m = self._museums
         m.reset(np.arange(self.num_envs), seeds(self._seed, self._episodes.tolist()))
         m.step(self.setup.op, self.threads)
-        return m.obs.rows.copy(), self._infos()
+        return m.state.obs.rows.copy(), self._infos()
 
     def step(self, actions):
         if self._episodes is None:
@@ -71,24 +71,24 @@ class MuseumVectorEnv:
         if restart.size:
             self._episodes[restart] += n
             m.reset(restart, seeds(self._seed, self._episodes[restart].tolist()))
-        m.rob.acting[:] = 1  # every robot (a reset cleared it)
-        m.rob.ux[:], m.rob.uy[:] = a[..., 0], a[..., 1]
+        m.state.rob.acting[:] = 1  # every robot (a reset cleared it)
+        m.state.rob.ux[:], m.state.rob.uy[:] = a[..., 0], a[..., 1]
         m.step(self.setup.op, self.threads)
-        rewards = m.obs.sensed * self.setup.reward_scale
+        rewards = m.state.obs.sensed * self.setup.reward_scale
         rewards[restart] = 0.0
         ended = m.clock.status == Status.DONE
         truncations = np.repeat(ended[:, None], self.config.world.robots, axis=1)
         infos = self._infos()
         if ended.any():
-            metrics = np.where(ended[:, None], m.out.metrics, np.nan)
+            metrics = np.where(ended[:, None], m.state.out.metrics, np.nan)
             infos["metrics"] = {name: metrics[:, j].copy() for j, name in enumerate(METRIC_NAMES)}
             infos["_metrics"] = ended
-        return m.obs.rows.copy(), rewards, np.zeros_like(truncations), truncations, infos
+        return m.state.obs.rows.copy(), rewards, np.zeros_like(truncations), truncations, infos
 
     def _infos(self) -> dict:
         """The infos on the observations now, as MuseumParallelEnv's stacked (the same keys at reset
         and every step)."""
-        ob = self._museums.obs
+        ob = self._museums.state.obs
         return {"episode": self._episodes.copy(), "team_reward": ob.observed[:, 0] * self.setup.reward_scale,
                 "P_term": ob.observed[:, 0].copy(), "tracking": ob.rows[:, :, SELF.TRACKING] == 1.0}
 

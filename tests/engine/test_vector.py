@@ -46,8 +46,8 @@ def test_each_museum_is_the_jobs_episode(compose_cfg, overrides, threads):
     m.close()
     for k in range(3):
         metrics = kernel.run_episode(m.p, params.episode_seed(3, k))[0]
-        assert np.array_equal(m.out.metrics[k], metrics, equal_nan=True), f"museum {k}"
-    assert len({m.out.metrics[k, params.M.P] for k in range(3)}) == 3, "the museums ran the same episode"
+        assert np.array_equal(m.state.out.metrics[k], metrics, equal_nan=True), f"museum {k}"
+    assert len({m.state.out.metrics[k, params.M.P] for k in range(3)}) == 3, "the museums ran the same episode"
 
 
 def test_an_action_replaces_the_drive_as_in_the_reference(compose_cfg):
@@ -57,7 +57,7 @@ def test_an_action_replaces_the_drive_as_in_the_reference(compose_cfg):
 
     def drive(mm):
         t = int(mm.clock.t[0])
-        mm.rob.acting[0, 1], mm.rob.ux[0, 1], mm.rob.uy[0, 1] = 1, *forces[min(t, 399)]
+        mm.state.rob.acting[0, 1], mm.state.rob.ux[0, 1], mm.state.rob.uy[0, 1] = 1, *forces[min(t, 399)]
 
     run_out(m, op, actions=drive)
     ep = reference.Episode(m.p, params.episode_seed(3, 0))
@@ -65,10 +65,10 @@ def test_an_action_replaces_the_drive_as_in_the_reference(compose_cfg):
         ep.perceive(t)
         ep.actions = {1: tuple(forces[t])}
         ep.act(t)
-    assert np.array_equal(m.rob.x[0], ep.rx) and np.array_equal(m.rob.y[0], ep.ry)
-    assert np.array_equal(m.out.metrics[0], ep.finish(), equal_nan=True)
+    assert np.array_equal(m.state.rob.x[0], ep.rx) and np.array_equal(m.state.rob.y[0], ep.ry)
+    assert np.array_equal(m.state.out.metrics[0], ep.finish(), equal_nan=True)
     plain = kernel.run_episode(m.p, params.episode_seed(3, 0))[0]
-    assert not np.array_equal(plain, m.out.metrics[0], equal_nan=True), "the action changed nothing"
+    assert not np.array_equal(plain, m.state.out.metrics[0], equal_nan=True), "the action changed nothing"
 
 
 @pytest.mark.parametrize("cap", [None, 1])
@@ -86,7 +86,7 @@ def test_the_observation_lists_what_the_reference_senses(compose_cfg, cap):
         m.step(op)  # perceives step t (t = 0: places the museum first)
         ep.perceive(t)
         sensed, count, dmin = ep.sensed
-        rows = lay.target_rows(m.obs.rows[0])
+        rows = lay.target_rows(m.state.obs.rows[0])
         for i in range(ep.R):
             want = sorted(sensed[i], key=lambda s: (s[1], s[0]))[:cap]
             got = rows[i][rows[i][:, observe.TARGET.PRESENT] == 1.0]
@@ -94,11 +94,11 @@ def test_the_observation_lists_what_the_reference_senses(compose_cfg, cap):
             for row, (j, d, dx, dy) in zip(got, want):
                 assert (row[observe.TARGET.D], row[observe.TARGET.DX], row[observe.TARGET.DY]) == (d, dx, dy)
                 assert (row[observe.TARGET.SENSING], row[observe.TARGET.DMIN]) == (count[j], dmin[j])
-            assert m.obs.sensed[0, i] == len(sensed[i])
+            assert m.state.obs.sensed[0, i] == len(sensed[i])
             seen += len(want)
-        assert m.obs.observed[0, 0] == sum(1 for n in count if n > 0)
+        assert m.state.obs.observed[0, 0] == sum(1 for n in count if n > 0)
         G = [reference.eq1(ep.F1, ep.F2, cc) for cc in range(ep.C)]
-        assert np.array_equal(m.obs.rows[0, :, lay.grid], np.tile(G, (ep.R, 1)))
+        assert np.array_equal(m.state.obs.rows[0, :, lay.grid], np.tile(G, (ep.R, 1)))
         ep.act(t)
     assert seen > 50, "hardly anything was sensed: the comparison would be empty"
 
