@@ -10,15 +10,19 @@ Hydra's own `load_sweep_config` composes)."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import difflib
 import itertools
 import pickle
 import re
+import sys
 from pathlib import Path
 from typing import Dict, FrozenSet, Iterator, List, Sequence, Tuple
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
+from . import schema
 from .schema import MuseumConfig, register
 from .validate import to_schema
 
@@ -72,12 +76,71 @@ def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictCo
 
 
 def error_message(e: Exception) -> str:
-    """What composing a command line raised, for its user: Hydra's message (names the override,
-    lists group options) without its search path, plus its OmegaConf cause (the type)."""
+    """What composing a command line raised, for its user: an unknown key with the nearest known
+    one (in an override, or in a config file named with its line), else Hydra's message (names
+    the override, lists group options) without its search path, plus its OmegaConf cause (the type)."""
+    cause = e.__cause__
+    if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and isinstance(cause.parent_node, DictConfig):
+        # An override of a key the struct lacks: Hydra's hint (`+key=`) would only move the error.
+        return unknown_key(str(cause.full_key), list(cause.parent_node.keys()), "." not in str(cause.full_key))
+    in_file = _IN_FILE.match(str(e))
+    if in_file is not None:
+        return _in_file(*in_file.groups())
     text = str(e).split("Config search path")[0].strip()
-    if e.__cause__ is not None:
-        text += "\n" + str(e.__cause__).splitlines()[0]
+    if cause is not None:
+        text += "\n" + str(cause).splitlines()[0]
     return text
+
+
+# Hydra's message for an OmegaConf error merging a config file: its config path, error, full key.
+_IN_FILE = re.compile(r"In '([^']+)': \w+ raised while composing config:\n(.*)\n(?:.*\n)*?\s*full_key: (\S+)")
+_NOT_IN = re.compile(r"Key '[^']+' not in '(\w+)'")
+
+
+def unknown_key(full_key: str, known: Sequence[str], top_level: bool) -> str:
+    """`unknown key a.b; did you mean a.c?` (difflib's nearest of the node's `known` keys, and of
+    the config groups at top level), else the node's keys."""
+    parent, _, name = full_key.rpartition(".")
+    # A group the config does not hold yet (experiment, scenario) is added with `+`.
+    spelled = {**{g: f"+{g}" for g in (_groups() if top_level else ())}, **{k: f"{parent}.{k}".lstrip(".") for k in known}}
+    near = difflib.get_close_matches(name, list(spelled), n=1)
+    if near:
+        return f"unknown key {full_key}; did you mean {spelled[near[0]]}?"
+    return f"unknown key {full_key}; {parent or 'the config'} has {', '.join(known)}"
+
+
+def _groups() -> List[str]:
+    """conf/'s config groups (`+experiment=` among them)."""
+    return sorted(p.name for p in Path(CONF_DIR).iterdir() if p.is_dir())
+
+
+def _in_file(config_path: str, error: str, full_key: str) -> str:
+    """One line for an error in a config file: the file and the key's line, found by scanning the
+    file for the key (Hydra names the config path and the key only)."""
+    name = full_key.rpartition(".")[2]
+    owner = _NOT_IN.match(error)
+    node = getattr(schema, owner.group(1), None) if owner else None  # the schema dataclass lacking the key
+    what = (unknown_key(full_key, [f.name for f in dataclasses.fields(node)], False)
+            if dataclasses.is_dataclass(node) else f"{full_key}: {error}")
+    for folder in _search_dirs():  # Hydra's order: the first folder holding the config wins
+        file = Path(folder) / f"{config_path}.yaml"
+        if file.is_file():
+            lines = file.read_text().splitlines()
+            line = next((i for i, text in enumerate(lines, 1) if re.match(rf"\s*{re.escape(name)}\s*:", text)), None)
+            return f"{file}{f', line {line}' if line else ''}: {what}"
+    return f"in config {config_path}: {what}"
+
+
+def _search_dirs() -> List[str]:
+    """The folders config files come from: conf/, then those of the command line's
+    hydra.searchpath, as Hydra appends them (its own search path is gone once composing failed)."""
+    folders = [CONF_DIR]
+    for arg in sys.argv[1:]:
+        if arg.startswith("hydra.searchpath="):
+            with contextlib.suppress(Exception):  # Hydra reports an unparsable one itself
+                (override,) = _parser().parse_overrides([arg])
+                folders += [p[len("file://"):] for p in override.value() if str(p).startswith("file://")]
+    return folders
 
 
 def load(overrides: Sequence[str] = ()) -> MuseumConfig:

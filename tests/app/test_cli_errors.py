@@ -1,6 +1,7 @@
 """Every user error on the real CLI is one line on stderr (no traceback) and an exit code != 0,
-and leaves nothing complete behind: a YAML syntax error in a config file, an impossible launcher
-setting, an outputs folder that cannot be written, Ctrl-C part-way through a sweep, an invalid
+and leaves nothing complete behind: an unknown key in an override or in a config file (the nearest
+known key, the file and line), a Python without the dependencies, a YAML syntax error in a config
+file, an impossible launcher setting, an outputs folder that cannot be written, Ctrl-C part-way through a sweep, an invalid
 value given to animate."""
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -35,6 +37,55 @@ def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(finish_cli
     assert done.returncode == 2
     assert one_line(done).startswith(f"museum_lab: YAML error in {conf / 'tracker' / 'broken.yaml'}, line ")
     assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("mode", [[], ["-m"], ["hydra/launcher=basic", "-m"]], ids=["run", "sweep", "hydra-sweep"])
+@pytest.mark.parametrize("override, said", [
+    ("tracker.good_rang=0.4", "unknown key tracker.good_rang; did you mean tracker.good_range?"),
+    ("episods=3", "unknown key episods; did you mean episodes?"),
+    ("experimnt=museum", "unknown key experimnt; did you mean +experiment?"),  # a group not in the config yet
+    ("tracker.zzzz=1", "unknown key tracker.zzzz; tracker has name, weighting, reduction_ratio, good_range,"),
+])
+def test_an_override_of_an_unknown_key_names_the_nearest_known_one(finish_cli, start_cli, tmp_path, mode, override, said):
+    out = tmp_path / "outputs"
+    done = finish_cli(start_cli([override, *TINY, *mode], out))
+    assert done.returncode == 2
+    assert one_line(done).startswith(f"museum_lab: {said}")  # not Hydra's "To append to your config use +..."
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("mode", [[], ["-m"], ["hydra/launcher=basic", "-m"]], ids=["run", "sweep", "hydra-sweep"])
+def test_an_unknown_key_in_a_config_file_names_the_file_and_line(finish_cli, start_cli, tmp_path, mode):
+    conf, out = tmp_path / "my_conf", tmp_path / "outputs"
+    (conf / "tracker").mkdir(parents=True)
+    (conf / "tracker" / "my.yaml").write_text("defaults: [conditional]\nname: my\n\ngood_rang: 0.4\n")
+    done = finish_cli(start_cli(["tracker=my", f"hydra.searchpath=[file://{conf}]", *TINY, *mode], out))
+    assert done.returncode == 2
+    assert one_line(done) == (f"museum_lab: {conf / 'tracker' / 'my.yaml'}, line 4: "
+                              "unknown key tracker.good_rang; did you mean tracker.good_range?")
+    assert list(out.iterdir()) == []
+
+
+def test_a_python_without_the_dependencies_says_what_to_do_in_one_line(tmp_path):
+    """As `python -m museum_lab --help` outside .venv: here the venv's Python with hydra hidden."""
+    hide_hydra = textwrap.dedent("""
+        import importlib.abc, runpy, sys
+
+        class Refuse(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.partition(".")[0] == "hydra":
+                    raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+        sys.meta_path.insert(0, Refuse())
+        sys.argv = ["museum_lab", "--help"]
+        runpy.run_module("museum_lab", run_name="__main__", alter_sys=True)
+    """)
+    done = subprocess.run([sys.executable, "-c", hide_hydra], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    line = one_line(done)
+    assert line.startswith(f"museum_lab: {sys.executable} lacks the dependency 'hydra'; run `make venv` and "
+                           "`source .venv/bin/activate`"), line
+    assert done.stdout == ""
 
 
 def test_zero_joblib_workers_are_refused_naming_the_key_before_the_sweep_starts(finish_cli, start_cli, tmp_path):
