@@ -1,5 +1,5 @@
-"""What a new user meets first, on the real CLI: the help page says what the app does and how to
-drive it, dry_run=true lists a command's jobs without running or writing anything, sweep lines
+"""What a new user meets first, on the real CLI: the `museum-lab` console script is `python -m
+museum_lab`, the help page says what the app does and how to drive it, dry_run=true lists a command's jobs without running or writing anything, sweep lines
 count the jobs and estimate the rest, and animate refuses Hydra settings it cannot honour."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,17 @@ from museum_lab.jobs import records
 CONF = Path(compose.CONF_DIR)
 def tree(root: Path) -> list:
     return sorted((str(p.relative_to(root)), p.stat().st_mtime_ns) for p in root.rglob("*"))
+
+
+def test_the_console_script_runs_what_python_m_museum_lab_runs(tmp_path):
+    scripts = tomllib.loads((CONF.parent / "pyproject.toml").read_text())["project"]["scripts"]
+    module, _, function = scripts["museum-lab"].partition(":")
+    assert (module, function) == ("museum_lab.__main__", "main")  # the function `python -m museum_lab` calls
+    # What the script pip generates does: import the function, exit with what it returns.
+    script = f"import sys; from {module} import {function}; sys.argv = ['museum-lab', '--help']; sys.exit({function}())"
+    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("python -m museum_lab [GROUP=OPTION ...] [KEY=VALUE ...] [-m]      (or: museum-lab ...)")
 
 
 @pytest.mark.xdist_group("conf_tracker")  # lists conf/tracker/, where test_experiments.py adds a file for a while

@@ -2,7 +2,7 @@
 # string.Template, where $APP_CONFIG_GROUPS and $FLAGS_HELP are filled in and $$ is a plain $.
 app_name: museum_lab
 header: |
-  python -m museum_lab [GROUP=OPTION ...] [KEY=VALUE ...] [-m]
+  python -m museum_lab [GROUP=OPTION ...] [KEY=VALUE ...] [-m]      (or: museum-lab ...)
 
   Simulates the multi-robot museum problem: robots search for and track targets in a museum, as
   the configuration says. One job = one configuration run for `episodes` episodes of `steps` steps;
@@ -11,7 +11,7 @@ footer: |
   Results: ${ml_outputs:}/<name>/<overrides>/ holds .hydra/config.yaml, episodes.csv,
   arrays.npz and metrics.json (written last: without it the job is not complete). Set
   $$MUSEUM_LAB_OUTPUTS to put them elsewhere. Then:
-    python -m museum_lab.figures        Fig. 3-5 and claims.md in ${ml_outputs:}/figures
+    python -m museum_lab.figures        Fig. 3-6 and claims.md in ${ml_outputs:}/figures
     python -m museum_lab.aggregate      one table of every job (--out FILE.csv writes it)
     python -m museum_lab.animate ...    one episode as a GIF
 
