@@ -111,7 +111,17 @@ def main(cfg: DictConfig) -> float:
         if HydraConfig.get().mode == RunMode.RUN:  # its one line, before Hydra's runner prints one of its own
             exit_if_user_error(e)
         raise
-    return math.nan if summary is None else summary[cfg.metrics.headline]["mean"]
+    if summary is None:
+        return math.nan
+    if HydraConfig.get().mode == RunMode.RUN:
+        print(f"[{cfg.name}] results: {_shown(Path(HydraConfig.get().runtime.output_dir))}", flush=True)
+    return summary[cfg.metrics.headline]["mean"]
+
+
+def _shown(path: Path) -> str:
+    """`path` as the user would type it: relative to the working directory when inside it."""
+    path = path.resolve()
+    return str(path.relative_to(Path.cwd())) if path.is_relative_to(Path.cwd()) else str(path)
 
 
 def cli() -> int:

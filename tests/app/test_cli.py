@@ -1,5 +1,6 @@
-"""`python -m museum_lab` end to end: a short run exits 0, prints the headline line and writes the
-job directory (per-episode table, arrays, summary last) under MUSEUM_LAB_OUTPUTS only."""
+"""`python -m museum_lab` end to end: a short run exits 0, prints the headline line and where its
+results went, and writes the job directory (per-episode table, arrays, summary last) under
+MUSEUM_LAB_OUTPUTS only."""
 
 from __future__ import annotations
 
@@ -22,6 +23,12 @@ def test_short_run_exits_zero_and_prints_the_headline(short_run):
     done, _ = short_run
     assert done.returncode == 0, done.stderr
     assert "P = " in done.stdout and "(n=2)" in done.stdout
+
+
+def test_short_run_ends_saying_where_its_results_went(short_run):
+    done, outputs = short_run
+    (job,) = {p.parent for p in outputs.rglob("metrics.json")}
+    assert done.stdout.splitlines()[-1] == f"[single] results: {job.relative_to(outputs)}"  # run in `outputs`
 
 
 def test_short_run_writes_episode_table_arrays_and_summary(short_run):
