@@ -9,6 +9,7 @@ where the map says it holds, fails or is not distinguishable (robustness.csv, wh
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 import pandas as pd
@@ -121,10 +122,20 @@ def goodrange_sections(sel: Selection, t: Optional[pd.DataFrame], t4: Optional[p
     return [_section(v4a, body_a, rmap), _section(v4b, [], rmap)]
 
 
+def read_map(folder: Path) -> Optional[pd.DataFrame]:
+    """The robustness map's table in a figures folder; None when `make robustness` did not write it."""
+    return pd.read_csv(folder / MAP_FILE) if (folder / MAP_FILE).is_file() else None
+
+
+def line(v: V.Verdict) -> str:
+    """A verdict as a build prints it."""
+    return f"claim {v.claim}: {v.verdict}"
+
+
 def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],
-             rmap: Optional[pd.DataFrame] = None) -> Tuple[str, List[str]]:
-    """claims.md and its one-line verdicts, from the fig3-5 selections and tables (keyed by figure)
-    and the robustness map's table (None when it was not built)."""
+             rmap: Optional[pd.DataFrame] = None) -> Tuple[str, List[V.Verdict]]:
+    """claims.md and its verdicts, from the fig3-5 selections and tables (keyed by figure) and the
+    robustness map's table (None when it was not built)."""
     sections = [*memory_sections(sels["fig3"], tables["fig3"], rmap),
                 tracker_section(sels["fig4"], tables["fig4"], rmap),
                 *goodrange_sections(sels["fig5"], tables["fig5"], tables["fig4"], rmap)]
@@ -144,4 +155,4 @@ def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame
     if not all(sels[k].paper_scale for k in ("fig3", "fig4", "fig5")):
         header += ["", "**Quick run, not the paper's scale: the numbers below are indicative only.**"]
     return ("\n".join(header) + "\n\n" + "\n\n".join(text for text, _ in sections) + "\n",
-            [f"claim {v.claim}: {v.verdict}" for _, v in sections])
+            [v for _, v in sections])

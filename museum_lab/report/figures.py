@@ -3,7 +3,8 @@
 Per figure: its jobs (select.py: exactly the ones its sweep would run now at the chosen scale,
 missing ones named), its table, the paired differences of the settings it compares and its page
 (tables.py), its plot (plots.py); then the paper's claims against Fig. 3-5 and the robustness map
-(claims.py). Intervals are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper,
+(claims.py); last, once the pictures are drawn, the report page index.html showing all of it
+(page.py). Intervals are 95 % t-intervals over episodes (stats.py). Fig. 6 goes beyond the paper,
 which tests search and tracking apart: both together in the door world.
 
 `python -m museum_lab.figures --outputs outputs [--episodes N --steps N]` (its command line: commands.py)
@@ -25,7 +26,8 @@ from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tu
 import pandas as pd
 
 from ..jobs import forking
-from . import aggregate, claims
+from . import aggregate, claims, page
+from . import verdicts as V
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
@@ -72,34 +74,41 @@ def _selected(agg: aggregate.Aggregate, f: Figure, episodes: Optional[int], step
 
 
 def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]]
-                 ) -> Tuple[Path, List[str]]:
+                 ) -> Tuple[Path, List[V.Verdict]]:
     """claims.md from the claim figures and, when `make robustness` wrote it, the robustness map."""
-    rmap_file = out / claims.MAP_FILE
-    rmap = pd.read_csv(rmap_file) if rmap_file.is_file() else None
-    text, verdicts = claims.document(sels, tables, rmap)
+    text, verdicts = claims.document(sels, tables, claims.read_map(out))
     (out / "claims.md").write_text(text)
     return out / "claims.md", verdicts
 
 
-def refresh_claims(outputs: Path, out: Path, episodes: Optional[int] = None, steps: Optional[int] = None
-                   ) -> Tuple[Path, List[str]]:
-    """Rewrite only claims.md in `out` (e.g. after the robustness map changed), figures untouched."""
-    figs = [f for f in FIGURES if f.key in CLAIM_FIGURES]
-    agg = aggregate.collect(outputs, [f.experiment for f in figs])
-    picked = {f.key: _selected(agg, f, episodes, steps) for f in figs}
-    return write_claims(out, {k: v[0] for k, v in picked.items()}, {k: v[1] for k, v in picked.items()})
+def write_page(out: Path, home: Path, sels: Dict[str, Selection], verdicts: List[V.Verdict]) -> Path:
+    """The report page in `out` from the files it holds (`home`: where it is read, page.write)."""
+    return page.write(out, home, FIGURES, sels, verdicts, claims.read_map(out))
+
+
+def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None, steps: Optional[int] = None
+            ) -> Tuple[List[Path], List[str]]:
+    """Rewrite only claims.md and the report page in `out` (e.g. after the robustness map
+    changed), figures untouched; return them and the verdicts' lines."""
+    agg = aggregate.collect(outputs, list(dict.fromkeys(f.experiment for f in FIGURES)))
+    picked = {f.key: _selected(agg, f, episodes, steps) for f in FIGURES}
+    sels = {k: sel for k, (sel, _) in picked.items()}
+    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES})
+    return [claims_md, write_page(out, home, sels, verdicts)], [claims.line(v) for v in verdicts]
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
-    """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
-    the episode animation and memory/trajectory pictures under outputs/figures; return the tables,
+    """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md, (with `pictures`)
+    the episode animation and memory/trajectory pictures, and the report page index.html under
+    outputs/figures; return the tables,
     selections, verdicts and the files written. All or nothing: everything is rendered into a copy of the folder first
     and moved in only once all of it was written, so a full disk or a kill half-way leaves the
     previous figures as they were, never some new and some old or missing."""
     figures = Path(outputs) / aggregate.FIGURES_DIR
     with staged(figures) as stage:
         res = _render(Path(outputs), stage, episodes, steps, pictures)
+        res["written"].append(write_page(stage, figures, res["selections"], res.pop("claims")))  # pictures drawn
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
     return res
 
@@ -242,7 +251,7 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
-            "verdicts": verdicts, "written": written,
+            "verdicts": [claims.line(v) for v in verdicts], "claims": verdicts, "written": written,
             "skipped": [skip for _, agg in sorted(aggs.items()) for skip in agg.skipped]}
 
 

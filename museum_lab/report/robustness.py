@@ -6,7 +6,7 @@ the no-memory baseline each memory is compared with; tracking: clustering x targ
 kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
 distinguishable), and the effect of the part that decides it (the first part with the worst
 verdict) with its paired 95 % interval. Writes outputs/figures/robustness.{csv,md,png}, then
-rewrites claims.md, which quotes the map.
+rewrites claims.md, which quotes the map, and the report page, which shows it.
 
 `python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
 """
@@ -165,7 +165,7 @@ def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:
-    """Write robustness.{csv,md,png} (the png only with data) and refresh claims.md."""
+    """Write robustness.{csv,md,png} (the png only with data) and refresh claims.md and the report page."""
     outputs = Path(outputs)
     agg = aggregate.collect(outputs, [f.experiment for f in FAMILIES.values()])
     sels = {name: select(agg, f.experiment, episodes, steps) for name, f in FAMILIES.items()}
@@ -183,8 +183,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
         else:
             for ext in (".png", ".pdf"):  # never leave an older map looking current
                 stem.with_suffix(ext).unlink(missing_ok=True)
-        claims_md, verdicts = figures.refresh_claims(outputs, out, episodes, steps)
-        written = [folder / p.relative_to(out) for p in [*written, claims_md]]
+        refreshed, verdicts = figures.refresh(outputs, out, folder, episodes, steps)
+        written = [folder / p.relative_to(out) for p in [*written, *refreshed]]
     return {"map": rmap, "selections": sels, "written": written, "verdicts": verdicts}
 
 

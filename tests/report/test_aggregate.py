@@ -203,6 +203,7 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     assert "Quick run, not the paper's scale" in claims
     assert claims.count("run `make robustness`") == 5  # no map in this outputs folder
     assert len(res["verdicts"]) == 5
+    assert fig / "index.html" in res["written"] and "claims.md" in (fig / "index.html").read_text()
 
 
 def test_strip_plots_are_the_same_files_on_every_build(tiny, tmp_path):

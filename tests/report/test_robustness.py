@@ -112,7 +112,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
     assert "run `make robustness`" not in claims_md
     (fig / "robustness.csv").unlink()
-    figures.refresh_claims(tiny_map, fig, EPISODES, STEPS)
+    figures.refresh(tiny_map, fig, fig, EPISODES, STEPS)
     assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
 
 
@@ -214,6 +214,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     assert "holds under 7 of 8 (" in claims_md
     assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
     assert "run `make robustness`" not in claims_md
+    assert '<img src="robustness.png"' in (fig / "index.html").read_text()  # the page refreshed with the map
     (fig / "robustness.csv").unlink()
-    figures.refresh_claims(tmp_path, fig, EPISODES, STEPS)
+    figures.refresh(tmp_path, fig, fig, EPISODES, STEPS)
     assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
