@@ -39,13 +39,19 @@ def test_a_yaml_syntax_error_in_a_config_file_names_the_file_and_line(finish_cli
     assert list(out.iterdir()) == []
 
 
-@pytest.mark.parametrize("mode", [[], ["-m"], ["hydra/launcher=basic", "-m"]], ids=["run", "sweep", "hydra-sweep"])
-@pytest.mark.parametrize("override, said", [
+MODES = {"run": [], "sweep": ["-m"], "hydra-sweep": ["hydra/launcher=basic", "-m"]}
+UNKNOWN = [
     ("tracker.good_rang=0.4", "unknown key tracker.good_rang; did you mean tracker.good_range?"),
     ("episods=3", "unknown key episods; did you mean episodes?"),
     ("experimnt=museum", "unknown key experimnt; did you mean +experiment?"),  # a group not in the config yet
     ("tracker.zzzz=1", "unknown key tracker.zzzz; tracker has name, weighting, reduction_ratio, good_range,"),
-])
+]
+
+
+# Every override in a single run and the first in each kind of sweep by default; the rest: slow.
+@pytest.mark.parametrize("mode, override, said", [
+    pytest.param(MODES[m], o, said, id=f"{m}-{o}", marks=[pytest.mark.slow] if m != "run" and k else [])
+    for m in MODES for k, (o, said) in enumerate(UNKNOWN)])
 def test_an_override_of_an_unknown_key_names_the_nearest_known_one(finish_cli, start_cli, tmp_path, mode, override, said):
     out = tmp_path / "outputs"
     done = finish_cli(start_cli([override, *TINY, *mode], out))
@@ -54,7 +60,8 @@ def test_an_override_of_an_unknown_key_names_the_nearest_known_one(finish_cli, s
     assert list(out.iterdir()) == []
 
 
-@pytest.mark.parametrize("mode", [[], ["-m"], ["hydra/launcher=basic", "-m"]], ids=["run", "sweep", "hydra-sweep"])
+@pytest.mark.parametrize("mode", [pytest.param(v, id=m, marks=[pytest.mark.slow] if m == "hydra-sweep" else [])
+                                  for m, v in MODES.items()])
 def test_an_unknown_key_in_a_config_file_names_the_file_and_line(finish_cli, start_cli, tmp_path, mode):
     conf, out = tmp_path / "my_conf", tmp_path / "outputs"
     (conf / "tracker").mkdir(parents=True)
