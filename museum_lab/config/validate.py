@@ -34,7 +34,8 @@ MAX_COUNT = 1 << 62  # step counts and periods are int64 in the kernel, where 1 
 # One folder level under the outputs root: no separators, no '.'/'..', nothing hidden (aggregation
 # skips dot-folders), no leading '-' (read as an option by shell tools).
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
-FIGURES_DIR = "figures"  # as report.aggregate.FIGURES_DIR: the figures' own folder, never aggregated
+FIGURES_DIR = "figures"  # the paper-scale figures' own folder under outputs/, never aggregated
+QUICK_PREFIX = "figures-quick"  # a quick run's figures: <QUICK_PREFIX>-e<episodes>-s<steps>, never aggregated either
 
 
 class ConfigError(ValueError):
@@ -306,9 +307,10 @@ def validate(c: MuseumConfig) -> None:
                        ("metrics.trajectory_every", m.trajectory_every)):
         if value >= MAX_COUNT:
             _fail(key, f"must be < 2**62, got {value}")
-    if not _NAME.fullmatch(c.name) or c.name.lower() == FIGURES_DIR:  # lower: case-insensitive file systems
+    lower = c.name.lower()  # case-insensitive file systems
+    if not _NAME.fullmatch(c.name) or lower == FIGURES_DIR or lower.startswith(QUICK_PREFIX):
         _fail("name", f"must be a plain directory name of 1-100 letters, digits, '_', '.' or '-', not starting "
-              f"with '.' or '-' and not {FIGURES_DIR!r} (the figures' folder), got {c.name!r}")
+              f"with '.', '-' or {QUICK_PREFIX!r} and not {FIGURES_DIR!r} (the figures' folders), got {c.name!r}")
     _positive("max_memory_gb", c.max_memory_gb)
     need = memory_bytes(c)
     total = sum(need.values())

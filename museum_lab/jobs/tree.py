@@ -1,7 +1,7 @@
 """The outputs tree: `<outputs>/<experiment>/.../<job dir>`, walked the same way by every reader.
 
 A job directory is any directory holding `.hydra/config.yaml`; whether it is complete is
-`records.check`'s call. Dot directories and the figures stage's own folder are never jobs. The walk
+`records.check`'s call. Dot directories and the figures stage's own folders are never jobs. The walk
 stays inside the outputs root: an experiment folder may be a link to another place under it, no
 link below an experiment folder is followed.
 
@@ -22,9 +22,9 @@ import yaml
 from omegaconf import OmegaConf
 
 from ..config.compose import CONF_DIR
+from ..config.validate import FIGURES_DIR, QUICK_PREFIX
 from . import records
 
-FIGURES_DIR = "figures"  # the figures stage's own folder under outputs/, never scanned
 NAME_MAX = 255  # bytes in one file name (ext4, XFS, APFS, tmpfs...)
 _PREFIX_BYTES = 200  # of a shortened job dir name; the rest is "__" and the hash
 
@@ -46,6 +46,18 @@ def job_dir_name(override_dirname: str) -> str:
     return f"{prefix}__{hashlib.sha256(raw).hexdigest()[:16]}"
 
 
+def figures_dir(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Path:
+    """Where the figures of this scale go: outputs/figures at the experiments' own episodes and
+    steps, a folder of its own for a quick run, so the two scales never mix."""
+    quick = "".join(f"-{k}{v}" for k, v in (("e", episodes), ("s", steps)) if v is not None)
+    return Path(outputs) / (f"{QUICK_PREFIX}{quick}" if quick else FIGURES_DIR)
+
+
+def is_figures_dir(name: str) -> bool:
+    """A figures folder of some scale (no experiment folder may be named so: config/validate.py)."""
+    return name == FIGURES_DIR or name.startswith(QUICK_PREFIX)
+
+
 def experiment_dirs(outputs: Path, wanted: Optional[Iterable[str]] = None) -> List[Path]:
     """The experiment folders directly under `outputs` (optionally only those named `wanted`).
     A link leading out of `outputs` (say to /, which would be walked whole) is skipped with an
@@ -57,7 +69,7 @@ def experiment_dirs(outputs: Path, wanted: Optional[Iterable[str]] = None) -> Li
     root = outputs.resolve()
     found = []
     for d in sorted(outputs.iterdir()):
-        if (not d.is_dir() or d.name.startswith(".") or d.name == FIGURES_DIR
+        if (not d.is_dir() or d.name.startswith(".") or is_figures_dir(d.name)
                 or (wanted is not None and d.name not in wanted)):
             continue
         if d.is_symlink() and root not in d.resolve().parents:
@@ -142,15 +154,19 @@ class Made:
     """A folder of things made from the outputs tree with these options, and whether what it holds
     is up to date: made since anything it was made from last changed. Its inputs are every file of
     the tree (name, size and modification time: results are replaced, never edited in place) as it
-    was when this object was created, but the ones the folder itself made; conf/ and the sources;
+    was when this object was created, but the ones the folder itself made and other figures
+    folders'; conf/ and the sources;
     the options. Locks, temp files, remembered plans and launcher logs (dot names) are no input,
     jobs' `.hydra/` configs are."""
 
     def __init__(self, outputs: Path, folder: Path, *options: Any, stamp: str = STAMP_FILE) -> None:
         self.folder, self._stamp = Path(folder), stamp  # one stamp per maker of things in the folder
         self._files = []
-        for dirpath, dirnames, filenames in os.walk(os.path.abspath(outputs)):
+        root = os.path.abspath(outputs)
+        for dirpath, dirnames, filenames in os.walk(root):
             dirnames[:] = sorted(d for d in dirnames if not d.startswith(".") or d == ".hydra")
+            if dirpath == root:  # another scale's figures are made from the tree too, not an input
+                dirnames[:] = [d for d in dirnames if not is_figures_dir(d) or d == self.folder.name]
             for name in sorted(f for f in filenames if not f.startswith(".")):
                 path = os.path.join(dirpath, name)
                 try:

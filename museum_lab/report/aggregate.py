@@ -23,7 +23,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple
 import pandas as pd
 
 from ..jobs import identity, records, tree
-from ..jobs.tree import FIGURES_DIR  # noqa: F401  (the figures folder, named by the tables' readers as aggregate.FIGURES_DIR)
+from ..jobs.tree import FIGURES_DIR  # noqa: F401  (the paper-scale figures' folder, for the tables' readers)
 
 JOB_COLUMNS = ["experiment", "job_dir", "config_hash", "n_episodes", "finished", "wall_s", "git_commit", "git_dirty",
                "code", "code_current"]

@@ -63,6 +63,11 @@ def _parse(ap: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> Tuple[
     return args, outputs
 
 
+def _folder(outputs: Path, args: argparse.Namespace) -> Path:
+    """The figures folder of the run's scale (a quick run's own: `tree.figures_dir`)."""
+    return tree.figures_dir(outputs, args.episodes, args.steps)
+
+
 def _make(made: tree.Made, what: str, build: Callable[[], Tuple[dict, str]]) -> int:
     """Build what `made` stands for unless it is up to date (`build`: its result and what to
     print), then stamp what was written."""
@@ -77,14 +82,15 @@ def _make(made: tree.Made, what: str, build: Callable[[], Tuple[dict, str]]) -> 
 
 def figures(argv: Optional[Sequence[str]] = None) -> int:
     ap = _parser("python -m museum_lab.figures",
-                 "Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.")
+                 "Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/ (a quick run's "
+                 "to outputs/figures-quick-e<episodes>-s<steps>/).")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
     ap.add_argument("--evaluate", action="store_true", help="instead, the evaluate experiment's table: every "
                     "policy evaluated against the paper's controllers (outputs/figures/evaluate.md)")
     args, outputs = _parse(ap, argv)
     if args.evaluate:
         return _evaluate(args, outputs)
-    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, args.no_pictures)
+    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, args.no_pictures)
 
     def build() -> Tuple[dict, str]:
         from . import figures as built
@@ -102,7 +108,7 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def _evaluate(args: argparse.Namespace, outputs: Path) -> int:
-    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, stamp=EVALUATE_STAMP)
+    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, stamp=EVALUATE_STAMP)
 
     def build() -> Tuple[dict, str]:
         from . import evaluate as built
@@ -118,7 +124,7 @@ def robustness(argv: Optional[Sequence[str]] = None) -> int:
                  "The robustness map (beyond the paper): the paper's claims under every interpretation of the "
                  "choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.")
     args, outputs = _parse(ap, argv)
-    made = tree.Made(outputs, outputs / FIGURES_DIR, args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
+    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
 
     def build() -> Tuple[dict, str]:
         from . import robustness as built

@@ -6,7 +6,7 @@ found among its job folders on the command line (select.py: exactly those jobs, 
 scale). A row per scenario and policy: P and, where targets come and go (the door world), the
 search steps ss, mean ± 95 % t-interval over episodes; then each policy against each controller,
 paired by episode seed (every policy faces the same targets for the same seed, `stats.paired`).
-Written as outputs/figures/evaluate.{md,csv} and evaluate_differences.csv by
+Written as outputs/figures/evaluate.{md,csv} (a quick run's: its own folder) and evaluate_differences.csv by
 `python -m museum_lab.figures --evaluate`.
 """
 
@@ -19,7 +19,7 @@ from typing import Dict, List, Optional
 from omegaconf import OmegaConf
 
 from ..config import compose
-from ..jobs.tree import EVALUATE_STEM
+from ..jobs.tree import EVALUATE_STEM, figures_dir
 from . import aggregate
 from .figures import staged
 from .select import Selection, select
@@ -60,14 +60,14 @@ def _scenarios(ep: pd.DataFrame, sel: Selection) -> pd.DataFrame:
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:
-    """Write evaluate.{md,csv} and evaluate_differences.csv (with data) into outputs/figures."""
+    """Write evaluate.{md,csv} and evaluate_differences.csv (with data) into the scale's figures folder."""
     agg = aggregate.collect(outputs, [EXPERIMENT])
     sel = selection(agg, episodes, steps)
     ep = _scenarios(sel.table, sel) if len(sel.jobs) else None
     controllers = [named(impl) for impl in swept(POLICY)]
     t, diffs = ((evaluate_table(ep, swept("scenario"), controllers), evaluate_differences(ep, controllers))
                 if ep is not None else (None, None))
-    folder = Path(outputs) / aggregate.FIGURES_DIR
+    folder = figures_dir(outputs, episodes, steps)
     with staged(folder) as out:  # all or nothing, as the figures are built
         stem = out / EVALUATE_STEM
         csvs = [stem.with_suffix(".csv"), stem.with_name(f"{EVALUATE_STEM}_differences.csv")]

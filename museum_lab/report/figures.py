@@ -1,4 +1,5 @@
-"""Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/.
+"""Fig. 3-6 and claims.md from the aggregated job tables, written to outputs/figures/ (a quick run's
+to a folder of its own, jobs.tree.figures_dir).
 
 Per figure: its jobs (select.py: exactly the ones its sweep would run now at the chosen scale,
 missing ones named), its table, the paired differences of the settings it compares and its page
@@ -24,7 +25,7 @@ from typing import Callable, Dict, Iterator, List, NamedTuple, Optional, Set, Tu
 
 import pandas as pd
 
-from ..jobs import forking
+from ..jobs import forking, tree
 from . import aggregate, claims
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
@@ -93,11 +94,11 @@ def refresh_claims(outputs: Path, out: Path, episodes: Optional[int] = None, ste
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           pictures: bool = True) -> Dict[str, object]:
     """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md and (with `pictures`)
-    the episode animation and memory/trajectory pictures under outputs/figures; return the tables,
+    the episode animation and memory/trajectory pictures in the scale's figures folder; return the tables,
     selections, verdicts and the files written. All or nothing: everything is rendered into a copy of the folder first
     and moved in only once all of it was written, so a full disk or a kill half-way leaves the
     previous figures as they were, never some new and some old or missing."""
-    figures = Path(outputs) / aggregate.FIGURES_DIR
+    figures = tree.figures_dir(outputs, episodes, steps)
     with staged(figures) as stage:
         res = _render(Path(outputs), stage, episodes, steps, pictures)
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]

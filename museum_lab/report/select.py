@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import pandas as pd
 from omegaconf import OmegaConf
@@ -59,6 +59,16 @@ class Selection:
         return (f"; **{len(other)} of {len(self.jobs)} computed by other code** (kept with reuse=any, or not rerun "
                 f"since the code changed; {self.jobs['code'].nunique(dropna=False)} code fingerprints among the "
                 f"jobs): {named}")
+
+
+def scale_line(sels: Iterable[Selection]) -> str:
+    """The first line of every page made from `sels`: which scale its numbers are."""
+    sels = list(sels)
+    if all(s.paper_scale for s in sels):
+        return "**Scale: paper** (each experiment's own episodes and steps)."
+    given = ", ".join(sorted({", ".join(_scale(s.episodes, s.steps)) for s in sels if not s.paper_scale}))
+    return (f"**Scale: quick run ({given}), NOT the paper's: indicative only.** The paper-scale figures are in "
+            "outputs/figures/.")
 
 
 def experiment_scale(experiment: str) -> Tuple[Optional[int], Optional[int]]:

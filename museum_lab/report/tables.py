@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .paper import POLICY_ORDER, TRACKER_ORDER, ordered
-from .select import Selection
+from .select import Selection, scale_line
 from .stats import mean_ci, paired
 from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range
 
@@ -159,7 +159,7 @@ def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame
               diffs: Optional[pd.DataFrame] = None) -> str:
     """A figure's fig*.md: caption, where its jobs came from, its table (or why there is none) and
     the paired differences between the settings it compares."""
-    parts = [f"# {title}", "", caption, "", f"Source: {sel.source()}."]
+    parts = [scale_line([sel]), "", f"# {title}", "", caption, "", f"Source: {sel.source()}."]
     if sel.missing:
         parts.append(f"Missing jobs (not in this table): {', '.join(sel.missing)}.")
     if t is None:

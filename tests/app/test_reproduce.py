@@ -10,9 +10,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from museum_lab import reproduce
+from museum_lab.jobs import tree
 from museum_lab.report import commands, figures
 
 QUICK = ["--episodes", "2", "--steps", "300"]
@@ -20,6 +22,35 @@ QUICK = ["--episodes", "2", "--steps", "300"]
 
 def test_the_experiments_it_sweeps_are_those_the_figures_are_made_from_in_their_order():
     assert commands.FIGURE_EXPERIMENTS == tuple(dict.fromkeys(f.experiment for f in figures.FIGURES))
+
+
+def test_a_quick_run_leaves_the_paper_scale_figures_as_they_were_and_writes_its_own_folder(
+        tmp_path, monkeypatch, capsys, InlineExecutor):
+    from museum_lab import app
+    from museum_lab.jobs import batch
+
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
+    monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))
+    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
+    monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))
+    paper = tmp_path / "figures"  # as a paper-scale `make figures` and `make robustness` left it
+    for name in ("fig5.csv", "fig5.md", "claims.md", "robustness.csv", tree.STAMP_FILE):
+        (paper / name).parent.mkdir(exist_ok=True)
+        (paper / name).write_text(f"paper scale {name}\n")
+
+    def snapshot() -> dict:
+        return {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in paper.rglob("*")}
+
+    before = snapshot()
+    assert reproduce.main([*QUICK, "--no-pictures"]) == 0
+    assert commands.robustness(["--episodes", "2", "--steps", "300"]) == 0
+    assert snapshot() == before
+    quick = tmp_path / "figures-quick-e2-s300"
+    assert "wrote " in capsys.readouterr().out
+    for page in ("fig5.md", "claims.md", "robustness.md"):
+        first = (quick / page).read_text().splitlines()[0]
+        assert first.startswith("**Scale: quick run (episodes=2, steps=300), NOT the paper's"), page
+    assert pd.read_csv(quick / "fig5.csv")["n_episodes"].eq(2).all()
 
 
 def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_only_when_jobs_run(
@@ -39,7 +70,8 @@ def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_o
     said = capsys.readouterr().out
     assert "[tracking_goodrange] sweep done: 5 jobs, 5 computed, 0 skipped" in said, said
     assert said.index("sweep done") < said.index("wrote "), "the figures come after the sweeps"
-    assert (tmp_path / "figures" / "fig5.csv").is_file() and not list((tmp_path / "figures").glob("*.gif"))
+    quick = tree.figures_dir(tmp_path, 2, 300)
+    assert (quick / "fig5.csv").is_file() and not list(quick.glob("*.gif"))
     assert loaded == [1], "the figures' libraries are imported once, while jobs run"
     # The jobs' logging (each job's log file) ended with the sweeps: nothing later lands in a job's log.
     assert logging.getLogger().handlers == []

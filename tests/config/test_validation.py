@@ -19,9 +19,9 @@ import pytest
 from hydra.errors import HydraException
 
 from museum_lab.config import schema
-from museum_lab.config.validate import FIGURES_DIR, ConfigError, memory_bytes, to_schema, validate
+from museum_lab.config.validate import FIGURES_DIR, QUICK_PREFIX, ConfigError, memory_bytes, to_schema, validate
 from museum_lab.engine import kernel
-from museum_lab.jobs import records
+from museum_lab.jobs import records, tree
 from museum_lab.model import params
 from museum_lab.report import aggregate
 
@@ -159,6 +159,7 @@ BAD = {
     "hidden name": (["name=.hidden"], ["name", "not starting with '.'"]),
     "name of the figures folder": (["name=figures"], ["name", "'figures'"]),
     "name of the figures folder, capitalised": (["name=Figures"], ["name", "'figures'"]),
+    "name of a quick run's figures folder": (["name=figures-quick-e2"], ["name", "'figures-quick'"]),
     "empty name": (["name=''"], ["name", "directory name"]),
     "name with a space": (["name='my run'"], ["name", "letters, digits"]),
     "name too long": ([f"name={'a' * 101}"], ["name", "1-100"]),
@@ -194,8 +195,10 @@ def test_plain_names_are_accepted(compose_cfg):
         assert to_schema(compose_cfg(f"name={name}")).name == name
 
 
-def test_the_reserved_name_is_the_figures_folder():
+def test_the_reserved_names_are_the_figures_folders(tmp_path):
     assert FIGURES_DIR == aggregate.FIGURES_DIR
+    assert tree.figures_dir(tmp_path) == tmp_path / FIGURES_DIR
+    assert tree.figures_dir(tmp_path, 10, 20000).name.startswith(QUICK_PREFIX)
 
 
 def test_a_job_above_the_memory_limit_runs_when_the_limit_is_raised(compose_cfg):

@@ -15,7 +15,7 @@ from typing import Dict, List, Tuple
 
 import pytest
 
-from museum_lab.jobs import batch, records
+from museum_lab.jobs import batch, records, tree
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="lists processes through /proc")
 
@@ -131,7 +131,7 @@ def test_make_figures_stopped_while_drawing_leaves_none_of_its_processes(start_c
     them), once the sweeps are done."""
     quick = ["--episodes", "2", "--steps", "3000"]
     assert finish_cli(start_cli(quick, tmp_path, module="museum_lab.reproduce")).returncode == 0
-    shutil.rmtree(tmp_path / "figures")
+    shutil.rmtree(tree.figures_dir(tmp_path, 2, 3000))
     proc = start_cli(quick, tmp_path, module="museum_lab.reproduce")
     # The tracker, the fork server kept for the pictures, six of the figures' processes.
     _stopped(proc, signal.SIGTERM, tmp_path, depth=1, n=8)

@@ -21,6 +21,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import stats
 
+from museum_lab.jobs import tree
 from museum_lab.report import aggregate, commands, figures
 from museum_lab.report.stats import lincomb
 
@@ -57,7 +58,7 @@ def tiny(sweep_in_process, tmp_path_factory) -> Path:
 
 def snapshot(root: Path) -> list:
     return sorted((str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in root.rglob("*")
-                  if aggregate.FIGURES_DIR not in p.relative_to(root).parts)
+                  if not tree.is_figures_dir(p.relative_to(root).parts[0]))
 
 
 def copy_experiments(src: Path, dst: Path, *names: str) -> Path:
@@ -158,7 +159,7 @@ def test_duplicates_keep_the_newest_and_one_config_may_serve_two_experiments(tin
 
 def test_figures_write_every_file_with_the_required_columns(tiny):
     res = figures.build(tiny, EPISODES, STEPS)
-    fig = tiny / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(tiny, EPISODES, STEPS)
     for key, ext in itertools.product(["fig3", "fig4", "fig5", "fig6"], [".png", ".pdf", ".csv", ".md"]):
         assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
     t3, t4, t5, t6 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5, 6))
@@ -200,14 +201,14 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     for c in ("1", "2", "3", "4a", "4b"):
         assert f"## Claim {c}:" in claims
     assert claims.count("**Verdict at the defaults: ") == 5 and "not tested" not in claims
-    assert "Quick run, not the paper's scale" in claims
+    assert claims.startswith("**Scale: quick run (episodes=2, steps=300), NOT the paper's")
     assert claims.count("run `make robustness`") == 5  # no map in this outputs folder
     assert len(res["verdicts"]) == 5
 
 
 def test_strip_plots_are_the_same_files_on_every_build(tiny, tmp_path):
     out = copy_experiments(tiny, tmp_path, "tracking_algorithms", "tracking_goodrange")
-    fig = out / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(out, EPISODES, STEPS)
     files = [fig / f"fig{i}{ext}" for i in (4, 5) for ext in (".png", ".pdf")]
     figures.build(out, EPISODES, STEPS, pictures=False)
     first = [f.read_bytes() for f in files]
@@ -246,7 +247,7 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
             for f in FIGURES])
         out = copy_experiments(tiny, tmp_path / where, *EXPERIMENTS)
         res = figures.build(out, EPISODES, STEPS, pictures=pictures)
-        drawn[where] = {p.name: p.read_bytes() for p in (out / aggregate.FIGURES_DIR).glob("fig*.p*")}
+        drawn[where] = {p.name: p.read_bytes() for p in tree.figures_dir(out, EPISODES, STEPS).glob("fig*.p*")}
         written[where] = [p.relative_to(out).as_posix() for p in res["written"] if p.name.startswith(("fig", "claims"))]
     apart, here = ([int(pid) for pid in pids[w].read_text().split()] for w in ("apart", "here"))
     assert len(apart) == len(here) == 4 and os.getpid() not in apart and set(here) == {os.getpid()}
@@ -259,7 +260,8 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
     assert events.index("plot fig6") < events.index(f"read {FIGURES[-2].experiment}")
     with_differences = [f.key for f in FIGURES if f.differences]
     assert with_differences and all(events.index(f"plot {k}") < events.index(f"differences {k}") for k in with_differences)
-    assert written["apart"] == written["here"] and written["apart"][-1] == "figures/claims.md"
+    quick = tree.figures_dir(out, EPISODES, STEPS).name
+    assert written["apart"] == written["here"] and written["apart"][-1] == f"{quick}/claims.md"
     figure_of = [name.split("/")[1][:4] for name in written["apart"][:-1]]
     assert figure_of == sorted(figure_of) and set(figure_of) == {"fig3", "fig4", "fig5", "fig6"}
 
@@ -268,12 +270,12 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
     out = copy_experiments(tiny, tmp_path, "tracking_goodrange")
     gone = job_dirs(out, "tracking_goodrange")[0]
     shutil.rmtree(gone)
-    stale = out / aggregate.FIGURES_DIR / "fig4.png"
+    stale = tree.figures_dir(out, EPISODES, STEPS) / "fig4.png"
     stale.parent.mkdir()
     stale.write_bytes(b"an older run's figure")
 
     figures.build(out, EPISODES, STEPS)
-    fig = out / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(out, EPISODES, STEPS)
     assert not (fig / "fig3.png").exists() and not stale.exists()
     assert (fig / "fig5.png").exists() and len(pd.read_csv(fig / "fig5.csv")) == n_jobs("tracking_goodrange") - 1
     assert "No complete jobs" in (fig / "fig4.md").read_text()
@@ -286,7 +288,7 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
 def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny, tmp_path, monkeypatch):
     out = copy_experiments(tiny, tmp_path, "tracking_goodrange")
     figures.build(out, EPISODES, STEPS, pictures=False)
-    fig = out / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(out, EPISODES, STEPS)
     before = {p.name: p.read_bytes() for p in fig.iterdir()}
     shutil.rmtree(job_dirs(out, "tracking_goodrange")[0])  # so that fig5 and its table change
     write_text = Path.write_text
@@ -307,8 +309,6 @@ def test_a_build_that_fails_half_way_leaves_every_previous_figure_as_it_was(tiny
 
 def test_a_killed_builds_staging_copy_is_removed_by_the_next_build_unless_another_build_runs(tmp_path):
     import fcntl
-
-    from museum_lab.jobs import tree
 
     out, fig = tmp_path / "outputs", tmp_path / "outputs" / aggregate.FIGURES_DIR
     left = fig / ".build-k1ll3d" / "fig3.png"  # what kill -9 of a build leaves
@@ -338,10 +338,10 @@ def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_pa
     for experiment in EXPERIMENTS:
         run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
         assert f"NO DATA: run {run} first" in said
-        page = (tmp_path / aggregate.FIGURES_DIR / f"{FIGURES[EXPERIMENTS.index(experiment)].key}.md").read_text()
+        page = (tree.figures_dir(tmp_path, 2, 300) / f"{FIGURES[EXPERIMENTS.index(experiment)].key}.md").read_text()
         assert f"Run {run} first." in page
     assert commands.robustness(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300"]) == 0
-    page = (tmp_path / aggregate.FIGURES_DIR / "robustness.md").read_text()
+    page = (tree.figures_dir(tmp_path, 2, 300) / "robustness.md").read_text()
     for experiment in ("robustness_search", "robustness_tracking"):
         run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
         assert f"No complete jobs: run {run} first." in page

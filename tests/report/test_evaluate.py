@@ -28,7 +28,7 @@ def test_the_evaluate_experiment_pairs_a_users_policy_with_the_controllers(sweep
     assert "2 jobs validated" in said  # the command line's policy.impl replaced the sweep's
     assert commands.figures(["--evaluate", "--outputs", str(tmp_path), "--episodes", "2", "--steps", "200"]) == 0
 
-    figures = tmp_path / tree.FIGURES_DIR
+    figures = tree.figures_dir(tmp_path, 2, 200)
     t = pd.read_csv(figures / "evaluate.csv")
     assert list(zip(t["scenario"], t["policy"])) == [
         (s, p) for s in ("tracking", "doors") for p in ("pure", "weighted", "conditional", MINE)]

@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from museum_lab.draw.scene import KEY_COLOURS, SEARCH_COLOUR, TRACK_COLOUR
-from museum_lab.jobs import records
+from museum_lab.jobs import records, tree
 from museum_lab.report import animate, pictures, trajectory, tune
 from museum_lab.jobs.run import run
 from museum_lab.config.validate import to_schema
@@ -169,8 +169,9 @@ def test_the_figures_render_the_animation_in_processes_of_its_own_and_fail_with_
 
     monkeypatch.setattr(animate, "save", recording)
     res = figures.build(out, 2, 500)
-    gif = out / "figures" / "search_memory_episode.gif"
-    assert gif in res["written"] and gif.is_file() and out / "figures" / "tracking_algorithms_paths.png" in res["written"]
+    gif = tree.figures_dir(out, 2, 500) / "search_memory_episode.gif"
+    paths = tree.figures_dir(out, 2, 500) / "tracking_algorithms_paths.png"
+    assert gif in res["written"] and gif.is_file() and paths in res["written"]
     # in two halves (the stage's longest chain, drawn whole, ended alone)
     assert [(int(pid) != os.getpid(), split) for pid, split in map(str.split, rendered_by.read_text().splitlines())] \
         == [(True, "True")]
@@ -178,13 +179,13 @@ def test_the_figures_render_the_animation_in_processes_of_its_own_and_fail_with_
     def failing(*args, **kwargs):
         raise RuntimeError("the animation failed")
 
-    before = {p.name: p.read_bytes() for p in (out / "figures").iterdir()}
+    before = {p.name: p.read_bytes() for p in (tree.figures_dir(out, 2, 500)).iterdir()}
     summary = next((out / "search_memory").glob("*preference=0.5*")) / records.SUMMARY_FILE
     os.utime(summary, (gif.stat().st_mtime + 10,) * 2)  # newer results: the animation is drawn again
     monkeypatch.setattr(animate, "save", failing)
     with pytest.raises(RuntimeError, match="the animation failed"):
         figures.build(out, 2, 500)
-    assert {p.name: p.read_bytes() for p in (out / "figures").iterdir()} == before  # no copy left behind either
+    assert {p.name: p.read_bytes() for p in (tree.figures_dir(out, 2, 500)).iterdir()} == before  # no copy left behind either
 
 
 def test_the_figures_stage_forks_with_one_thread_and_re_runs_the_pictures_episodes_as_a_plot_is_drawn(
@@ -319,7 +320,7 @@ def test_a_job_changed_under_the_figures_is_not_drawn_and_named_and_the_rest_is_
     skipped = ("SkippedJobWarning", f"skipped {animated.relative_to(out)}")
     assert (skipped in said) == (change is records.clear_results), said
     assert "wrote " in capsys.readouterr().out
-    figures = out / "figures"
+    figures = tree.figures_dir(out, 2, 500)
     assert not (figures / "search_memory_episode.gif").exists()
     assert (figures / "tracking_algorithms_paths.png").is_file() and (figures / "claims.md").is_file()
     assert (figures / "search_memory_memory_vs_visits.png").is_file() == (change is _rewritten)

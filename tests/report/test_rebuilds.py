@@ -10,14 +10,14 @@ import sys
 import pytest
 
 from museum_lab.config import compose
-from museum_lab.jobs import records
+from museum_lab.jobs import records, tree
 
 
 def test_the_figures_take_a_sweeps_jobs_from_its_remembered_plan_while_it_holds(tmp_path, monkeypatch, InlineExecutor):
     import shutil
 
     from museum_lab import app
-    from museum_lab.jobs import batch, plans, tree
+    from museum_lab.jobs import batch, plans
     from museum_lab.report import aggregate, select
 
     monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
@@ -91,9 +91,9 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     summary = job / records.SUMMARY_FILE
     os.utime(summary, ns=(summary.stat().st_atime_ns, summary.stat().st_mtime_ns + 1))  # a result replaced
     assert rebuilt() and not rebuilt()
-    (tmp_path / "figures" / own).unlink()  # what was built is gone
+    (tree.figures_dir(tmp_path, 2, 300) / own).unlink()  # what was built is gone
     assert rebuilt() and not rebuilt()
-    (tmp_path / "figures" / "claims.md").write_text("rewritten by another build")  # both write it
+    (tree.figures_dir(tmp_path, 2, 300) / "claims.md").write_text("rewritten by another build")  # both write it
     assert rebuilt() and not rebuilt()
     args[3] = "3"  # other options (--episodes): other figures
     assert rebuilt()

@@ -13,7 +13,7 @@ import pytest
 
 from museum_lab.config import compose
 from museum_lab.config.validate import to_schema
-from museum_lab.jobs import records
+from museum_lab.jobs import records, tree
 from museum_lab.report import aggregate, figures, robustness
 from museum_lab.report import verdicts as V
 from museum_lab.report.select import Selection
@@ -92,7 +92,7 @@ def tiny_map(sweep_in_process, tmp_path_factory) -> Path:
 def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     """The map from real sweep jobs: `select` composes both sweeps in full (144 jobs) to match them."""
     res = robustness.build(tiny_map, EPISODES, STEPS)
-    fig = tiny_map / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(tiny_map, EPISODES, STEPS)
     rmap = _map_written(fig)
     verdicts = {V.HOLDS, V.FAILS, V.UNCLEAR}
     for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
@@ -182,7 +182,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     sels = hand_built_selections()
     monkeypatch.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
     res = robustness.build(tmp_path, EPISODES, STEPS)
-    fig = tmp_path / aggregate.FIGURES_DIR
+    fig = tree.figures_dir(tmp_path, EPISODES, STEPS)
     rmap = _map_written(fig)
     for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
