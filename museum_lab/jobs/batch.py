@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Callable, Deque, Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
 from ..config.schema import MuseumConfig
-from . import forking, records, run
+from . import forking, records, run, twins
 
 PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
 RUNNING_MAX = 256  # jobs submitted at once (each holds its lock and config); a larger sweep's wait their turn
@@ -95,9 +95,10 @@ def record(job_dir: Path, res: run.Results, label: str, seconds: float, progress
     return res.summary
 
 
-def summary_text(computed: int, skipped: int, running: int, failed: int, seconds: float) -> str:
-    n = computed + skipped + running + failed
+def summary_text(computed: int, skipped: int, running: int, failed: int, seconds: float, shared: int = 0) -> str:
+    n = computed + skipped + running + failed + shared
     return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
+            f"{f', {shared} shared with the same job elsewhere' if shared else ''}"
             f"{f', {running} running elsewhere' if running else ''}"
             f"{f', {failed} incomplete' if failed else ''}, {seconds:.1f} s")
 
@@ -115,7 +116,7 @@ class _Sweep:
     name: str
     t0: float
     left: int  # jobs not finished yet
-    counts: Dict[str, int] = field(default_factory=lambda: dict(computed=0, skipped=0, running=0, failed=0))
+    counts: Dict[str, int] = field(default_factory=lambda: dict(computed=0, skipped=0, shared=0, running=0, failed=0))
 
     def progress(self) -> str:
         """The progress text of the job finishing now (jobs finish in any order: counted as they do)."""
@@ -124,13 +125,24 @@ class _Sweep:
 
 
 @dataclass
+class _Waiting:
+    """A job whose twin (the same job key) this pool computes: it shares the twin's results."""
+    job: Job
+    sweep: _Sweep
+    lock: contextlib.ExitStack  # held until it is filled
+    n_jobs: int
+
+
+@dataclass
 class _Running:
     job: Job
     sweep: _Sweep
     lock: contextlib.ExitStack  # held until the job is recorded or has failed
     pieces: int
+    key: str  # its job key (`twins.Twins.key`)
     done: List[run.Episodes] = field(default_factory=list)
     failed: bool = False
+    twins: List[_Waiting] = field(default_factory=list)
 
 
 def pieces(episodes: int, workers: int) -> List[int]:
@@ -321,7 +333,10 @@ class Workers(concurrent.futures.Executor):
 
 
 class Pool:
-    def __init__(self) -> None:
+    def __init__(self, outputs: Optional[Path] = None) -> None:
+        self._twins = twins.Twins(outputs)  # complete jobs under `outputs` a job may share (None: none)
+        self._computing: Dict[str, _Running] = {}  # job key -> the job computing it
+        self._recorded: Dict[str, Path] = {}  # job key -> the folder this pool recorded it in
         self._executor = None
         self._workers = 0
         self._retired: list = []  # executors of another size, running the pieces they have until `close`
@@ -354,13 +369,23 @@ class Pool:
             lock.close()
             self._finish(sweep, "skipped" if verdict.summary is not None else "running")
             return
+        c = job.config
+        key = self._twins.key(c)
+        if key in self._computing:  # filled once its twin is recorded
+            self._computing[key].twins.append(_Waiting(job, sweep, lock, n_jobs))
+            self._running += 1
+            return
+        # With force=true only what this command computed is taken up, not results from before.
+        twin = self._recorded.get(key) or (None if c.force else self._twins.complete(job.dir, c))
+        if twin is not None:
+            self._share(job, sweep, lock, twin)
+            return
         from joblib import effective_n_jobs  # here: a sweep with nothing to run never imports joblib
 
         job.start()
-        c = job.config
         workers = effective_n_jobs(n_jobs)
         counts = pieces(c.episodes, workers)
-        running = _Running(job, sweep, lock, len(counts))
+        running = self._computing[key] = _Running(job, sweep, lock, len(counts), key)
         if self._executor is None:
             _compile_first()
         with forking.ctrl_c_for_this_process_only():
@@ -375,6 +400,23 @@ class Pool:
                 self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
                 first += count
         self._running += 1
+
+    def _share(self, job: Job, sweep: _Sweep, lock: contextlib.ExitStack, twin: Path) -> None:
+        """Fill `job`'s folder with the results of its complete twin, and say so."""
+        try:
+            job.start()
+            twins.share(twin, job.dir)
+            run.discard_kept(job.dir)
+        except OSError as e:
+            print(f"{job.label}: failed: cannot share the results of {self._twins.name(twin)} ({e})",
+                  file=sys.stderr, flush=True)
+            self.failed += 1
+            lock.close()
+            self._finish(sweep, "failed")
+            return
+        print(f"{job.label}: same as {self._twins.name(twin)}: results shared{sweep.progress()}", flush=True)
+        lock.close()
+        self._finish(sweep, "shared")
 
     def wait(self, meanwhile: Optional[Callable[[], None]] = None) -> bool:
         """Record every job as its last piece comes in; True when none failed. `meanwhile` runs
@@ -422,6 +464,11 @@ class Pool:
             self._running -= 1
             running.lock.close()
             self._finish(running.sweep, "failed")
+            del self._computing[running.key]
+            for waiting in running.twins:  # each computed after all (the first; the others share it)
+                waiting.lock.close()
+                self._running -= 1
+                self._launch(waiting.sweep, waiting.job, waiting.n_jobs)
             return
         running.done.append(future.result())
         if len(running.done) < running.pieces:
@@ -431,6 +478,11 @@ class Pool:
         self._running -= 1
         running.lock.close()
         self._finish(running.sweep, "computed")
+        del self._computing[running.key]
+        self._recorded[running.key] = running.job.dir
+        for waiting in running.twins:
+            self._running -= 1
+            self._share(waiting.job, waiting.sweep, waiting.lock, running.job.dir)
 
     @staticmethod
     def _finish(sweep: _Sweep, outcome: str) -> None:

@@ -26,6 +26,7 @@ from ..config.schema import MuseumConfig
 from ..config.validate import ConfigError, check_launcher, task_config, to_schema
 from . import batch, forking, plans, records, run
 from .command import fail, or_exit
+from .twins import Twins
 
 OUTPUTS_DIR = str(records.outputs_root())  # the outputs root of this process's commands (tests set it)
 
@@ -148,13 +149,26 @@ def exit_if_dry_run(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, Muse
     raise SystemExit(0)
 
 
-def list_jobs(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, MuseumConfig]]]) -> None:
-    """What each validated job would do, as `execute` and the pool decide: the dry run's listing."""
-    todo = n = 0
+def list_jobs(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, MuseumConfig]]],
+              twins: Optional[Twins] = None) -> None:
+    """What each validated job would do, as `execute` and the pool decide: the dry run's listing.
+    With `twins` (the pool's), a job that would run shares a twin's results as the pool does:
+    one complete from before, or one this command (its earlier sweeps too) plans to compute."""
+    todo = shared = n = 0
     for n, (job_dir, c) in enumerate(jobs or [], 1):
         status = records.check(job_dir, c)
-        todo += c.force or not status.complete
-        if c.force:
+        runs = c.force or not status.complete
+        twin = None
+        if runs and twins is not None:
+            key = twins.key(c)
+            twin = twins.planned.get(key) or (None if c.force else twins.complete(job_dir, c))
+            if twin is None:
+                twins.planned[key] = job_dir
+        shared += twin is not None
+        todo += runs and twin is None
+        if twin is not None:
+            what = f"same as {twins.name(twin)}: would share its results"
+        elif c.force:
             what = "would be recomputed (force=true)"
         elif status.complete:
             what = "complete, would be skipped"
@@ -169,7 +183,8 @@ def list_jobs(config: DictConfig, jobs: Optional[Iterable[Tuple[Path, MuseumConf
         print(f"[{config.name}] dry run: the config is valid; this sweeper chooses its jobs as it runs, so "
               "none is listed. Nothing was run.", flush=True)
     else:
-        print(f"[{config.name}] dry run: {n} jobs, {todo} to compute, {n - todo} to skip. "
+        share = f", {shared} to share with the same job elsewhere" if shared else ""
+        print(f"[{config.name}] dry run: {n} jobs, {todo} to compute{share}, {n - todo - shared} to skip. "
               "Nothing was run.", flush=True)
 
 
@@ -271,15 +286,16 @@ class _Launched:
                 yield batch.Job(Path(j["dir"]), records.config_from_dict(j["config"]), j["label"], self._start(num, j))
 
 
-def plan_sweep(overrides: Sequence[str], master: DictConfig, taken: Optional[str] = None) -> Plan:
+def plan_sweep(overrides: Sequence[str], master: DictConfig, taken: Optional[str] = None,
+               twins: Optional[Twins] = None) -> Plan:
     """A composed sweep's plan: every job validated and claimed, multirun.yaml written as Hydra's
     basic sweeper writes it, and the plan remembered for the next run of the same command line.
     A dry run lists the jobs instead and plans none: nothing is written, nothing remembered.
-    `taken`: see `user_error`."""
+    `taken`: see `user_error`; `twins`: the command's, shared by its sweeps' dry runs (`list_jobs`)."""
     makeable(Path(master.hydra.sweep.dir))
     checked = or_exit(lambda: check_sweep(master), taken)
     if master.dry_run:
-        list_jobs(master, listed(checked.jobs))
+        list_jobs(master, listed(checked.jobs), twins or Twins(Path(OUTPUTS_DIR)))
         return Plan(master.name, master.hydra.launcher.n_jobs, [])
     sweep_dir = Path(master.hydra.sweep.dir)
     sweep_dir.mkdir(parents=True, exist_ok=True)
@@ -357,7 +373,7 @@ def run_sweeps(plans: Iterable[Plan], meanwhile: Optional[Callable[[], None]] = 
     """Run planned sweeps on one pool, in order: each is planned in full before its jobs are
     submitted, and the next is planned while they run (`meanwhile`: see `batch.Pool.wait`;
     `keep_server`: see `batch.Pool.close`). Exit code: 1 if a job failed."""
-    pool = batch.Pool()
+    pool = batch.Pool(Path(OUTPUTS_DIR))
     handlers = logging.getLogger().handlers[:]
     try:
         for plan in plans:
@@ -405,6 +421,7 @@ def sweep_plans(argv: Sequence[str], taken: Optional[str] = None) -> Iterator[Pl
     if any(a.startswith("-") for a in argv):
         fail("usage: python -m museum_lab.sweep +experiment=NAME [+experiment=NAME ...] [overrides]")
     shared = [a for a in argv if not a.startswith("+experiment=")]
+    twins = Twins(Path(OUTPUTS_DIR))  # a dry run's: a job shared with an earlier sweep's is listed so
     for experiment in [[a] for a in argv if a.startswith("+experiment=")] or [[]]:
         overrides = [*experiment, *shared]
         recalled = recall(overrides)
@@ -417,5 +434,5 @@ def sweep_plans(argv: Sequence[str], taken: Optional[str] = None) -> Iterator[Pl
             if not on_pool(master):
                 fail(f"{' '.join(overrides)}: not a basic sweep on the default launcher; run it with "
                      f"`python -m museum_lab {' '.join(overrides)} -m`")
-            plan = plan_sweep(overrides, master, taken)
+            plan = plan_sweep(overrides, master, taken, twins)
         yield plan

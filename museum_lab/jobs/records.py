@@ -27,7 +27,7 @@ import stat
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optional
+from typing import TYPE_CHECKING, Any, BinaryIO, Callable, Dict, Iterator, Optional, Tuple
 
 import numpy as np
 import yaml
@@ -290,6 +290,20 @@ def _read_record(job_dir: Path, c: MuseumConfig, this_code: bool) -> Dict[str, A
         if not isinstance(recorded, dict) or recorded.get("fingerprint") != current["fingerprint"]:
             raise OtherCode(f"computed by other code ({identity.changes(recorded, current)})")
     return record
+
+
+def recorded_identity(job_dir: Path) -> Optional[Tuple[str, str]]:
+    """The config hash and code fingerprint a metrics.json that says complete names, read as
+    `check` reads it (a link out of the job, a FIFO, an oversized file refused); None without one.
+    A hint only: `check` tells whether the results are complete."""
+    try:
+        with _open(Path(job_dir), SUMMARY_FILE, SUMMARY_MAX_BYTES) as f:
+            record = json.loads(f.read(SUMMARY_MAX_BYTES))
+        if record.get("complete") is True:
+            return record["config_hash"], record["provenance"]["code"]["fingerprint"]
+    except (OSError, NotComplete, UnicodeDecodeError, ValueError, AttributeError, KeyError, TypeError):
+        pass
+    return None
 
 
 def _same(a: float, b: Any) -> bool:

@@ -226,8 +226,9 @@ def test_several_sweeps_on_one_pool_write_what_each_sweep_writes_alone(tmp_path,
     for name, data in _tree(tmp_path / "one").items():
         if not name.endswith(records.SUMMARY_FILE):  # provenance times differ
             assert data == _tree(tmp_path / "each")[name], name
-    for e, n in zip(experiments, (4, 5)):
-        assert f"[{e}] sweep done: {n} jobs, {n} computed, 0 skipped" in together.stdout
+    # Fig. 5's 0.45 m is Fig. 4's conditional field: computed once (jobs/twins.py)
+    assert "[tracking_algorithms] sweep done: 4 jobs, 4 computed, 0 skipped," in together.stdout
+    assert "[tracking_goodrange] sweep done: 5 jobs, 4 computed, 0 skipped, 1 shared" in together.stdout
 
 
 def test_a_sweep_the_pool_cannot_run_is_refused_naming_the_command_that_can(tmp_path):

@@ -51,8 +51,10 @@ def tiny(sweep_in_process, tmp_path_factory) -> Path:
     # What `make figures EPISODES=2 STEPS=300` runs (`python -m museum_lab.sweep`), in this process:
     # the same job folders, without four interpreters each loading numba and starting a pool.
     said = sweep_in_process([*(f"+experiment={e}" for e in EXPERIMENTS), f"episodes={EPISODES}", f"steps={STEPS}"], out)
+    shared = {"tracking_goodrange": 1, "museum": 9}  # their jobs the same as an earlier sweep's (jobs/twins.py)
     for e in EXPERIMENTS:
-        assert f"[{e}] sweep done: {n_jobs(e)} jobs, {n_jobs(e)} computed, 0 skipped" in said, said
+        done = f"[{e}] sweep done: {n_jobs(e)} jobs, {n_jobs(e) - shared.get(e, 0)} computed, 0 skipped"
+        assert done + (f", {shared[e]} shared" if e in shared else ",") in said, said
     return out
 
 
