@@ -24,8 +24,10 @@ def test_the_experiments_it_sweeps_are_those_the_figures_are_made_from_in_their_
     assert commands.FIGURE_EXPERIMENTS == tuple(dict.fromkeys(f.experiment for f in figures.FIGURES))
 
 
-def test_a_quick_run_leaves_the_paper_scale_figures_as_they_were_and_writes_its_own_folder(
-        tmp_path, monkeypatch, capsys, InlineExecutor):
+@pytest.fixture
+def goodrange_in_process(tmp_path, monkeypatch, InlineExecutor):
+    """`reproduce` of Fig. 5's sweep alone (5 small jobs), in this process, into tmp_path (also the
+    figures' default outputs root)."""
     from museum_lab import app
     from museum_lab.jobs import batch
 
@@ -33,6 +35,10 @@ def test_a_quick_run_leaves_the_paper_scale_figures_as_they_were_and_writes_its_
     monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
     monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))
+
+
+def test_a_quick_run_leaves_the_paper_scale_figures_as_they_were_and_writes_its_own_folder(
+        tmp_path, capsys, goodrange_in_process):
     paper = tmp_path / "figures"  # as a paper-scale `make figures` and `make robustness` left it
     for name in ("fig5.csv", "fig5.md", "claims.md", "robustness.csv", tree.STAMP_FILE):
         (paper / name).parent.mkdir(exist_ok=True)
@@ -54,14 +60,7 @@ def test_a_quick_run_leaves_the_paper_scale_figures_as_they_were_and_writes_its_
 
 
 def test_it_runs_the_sweeps_then_the_figures_and_imports_the_figures_libraries_only_when_jobs_run(
-        tmp_path, monkeypatch, capsys, InlineExecutor):
-    from museum_lab import app
-    from museum_lab.jobs import batch
-
-    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))  # the figures' default outputs root
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
-    monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))  # 5 small jobs, Fig. 5
+        tmp_path, monkeypatch, capsys, goodrange_in_process):
     loaded = []
     real = commands.load_figure_libraries
     monkeypatch.setattr(commands, "load_figure_libraries", lambda: loaded.append(1) or real())
@@ -133,18 +132,13 @@ def test_make_figures_runs_it():
 
 
 def test_a_folder_holding_another_configs_results_is_refused_with_advice_it_takes_and_replaced_with_force(
-        tmp_path, monkeypatch, capsys, InlineExecutor):
+        tmp_path, monkeypatch, capsys, goodrange_in_process):
     """After an edit of a conf/ default `make figures` advised `pass force=true`, which it does not take."""
     import yaml
 
-    from museum_lab import app
     from museum_lab.config import compose
-    from museum_lab.jobs import batch, records, run
+    from museum_lab.jobs import records, run
 
-    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))
-    monkeypatch.setenv("MUSEUM_LAB_OUTPUTS", str(tmp_path))
-    monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
-    monkeypatch.setattr(commands, "FIGURE_EXPERIMENTS", ("tracking_goodrange",))
     overrides = ["+experiment=tracking_goodrange", "episodes=2", "steps=300", "tracker.good_range=0.3"]
     job = tmp_path / "tracking_goodrange" / "episodes=2,steps=300,tracker.good_range=0.3"
     other = compose.load([*overrides, "world.robots=4"])  # as an older default
