@@ -17,8 +17,9 @@ from pettingzoo import ParallelEnv
 
 from ..engine.observe import SELF
 from ..engine.vector import ActionError, Status, check_actions
+from ..model.params import episode_seeds
 from .render import Frames
-from .spec import env_spec, seeds, start
+from .spec import env_spec, start
 
 
 class MuseumParallelEnv(ParallelEnv):
@@ -74,7 +75,7 @@ class MuseumParallelEnv(ParallelEnv):
         (first: the config's `seed`), by default the episode after the last one."""
         self._seed, self._episode = start(seed, options, self._seed, self._episode)
         m = self._museums
-        m.reset(np.zeros(1, np.int64), seeds(self._seed, [self._episode]))
+        m.reset(np.zeros(1, np.int64), episode_seeds(self._seed, [self._episode]))
         m.state.rob.acting[:] = 0
         m.step(self.setup.op)  # places robots and targets, perceives step 0
         self.agents = list(self.possible_agents)

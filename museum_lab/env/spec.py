@@ -7,7 +7,7 @@ no environment (rejected here, naming the key, before anything is built)."""
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, NamedTuple, Optional, Tuple
+from typing import Any, Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -16,7 +16,7 @@ from ..config.schema import METRIC_NAMES, MuseumConfig, ObservedMemory, Reward
 from ..config.validate import ConfigError, to_schema
 from ..engine import observe, vector
 from ..engine.observe import ROBOT, SELF, TARGET, Layout
-from ..model.params import KernelParams, episode_seed, pack
+from ..model.params import KernelParams, pack
 
 # Relative room above the bounds the geometry gives: clipping, an obstacle's rim and sums of
 # steps' memory updates hold them up to a few roundings, which this leaves room for many times over.
@@ -112,8 +112,3 @@ def start(seed: Optional[int], options: Optional[dict], seed_now: int, last: Opt
     if episode is None:
         episode = 0 if seed is not None or last is None else last + 1
     return int(seed_now if seed is None else seed), int(episode)
-
-
-def seeds(master: int, episodes: List[int]) -> np.ndarray:
-    """The generator seeds of these episodes of a job with master seed `master`."""
-    return np.array([episode_seed(master, e) for e in episodes], np.uint64)

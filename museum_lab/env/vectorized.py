@@ -19,7 +19,8 @@ from gymnasium.vector import AutoresetMode
 from ..config.schema import METRIC_NAMES
 from ..engine.observe import SELF
 from ..engine.vector import Status, check_actions
-from .spec import env_spec, seeds, start
+from ..model.params import episode_seeds
+from .spec import env_spec, start
 
 
 class MuseumVectorEnv:
@@ -58,7 +59,7 @@ class MuseumVectorEnv:
         self._seed, first = start(seed, options, self._seed, last)
         self._episodes = first + np.arange(self.num_envs)
         m = self._museums
-        m.reset(np.arange(self.num_envs), seeds(self._seed, self._episodes.tolist()))
+        m.reset(np.arange(self.num_envs), episode_seeds(self._seed, self._episodes.tolist()))
         m.step(self.setup.op, self.threads)
         return m.state.obs.rows.copy(), self._infos()
 
@@ -70,7 +71,7 @@ class MuseumVectorEnv:
         restart = np.flatnonzero(m.clock.status == Status.DONE)
         if restart.size:
             self._episodes[restart] += n
-            m.reset(restart, seeds(self._seed, self._episodes[restart].tolist()))
+            m.reset(restart, episode_seeds(self._seed, self._episodes[restart].tolist()))
         m.state.rob.acting[:] = 1  # every robot (a reset cleared it)
         m.state.rob.ux[:], m.state.rob.uy[:] = a[..., 0], a[..., 1]
         m.step(self.setup.op, self.threads)

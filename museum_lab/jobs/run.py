@@ -37,7 +37,7 @@ import numpy as np
 from ..config.plugins import PluginError, resolve
 from ..config.schema import METRIC_NAMES, MuseumConfig
 from ..config.validate import ConfigError
-from ..model.params import episode_seed, pack
+from ..model.params import episode_seed, episode_seeds, pack
 from . import records
 
 LONG_JOB_S = 60.0
@@ -173,7 +173,7 @@ def _policy_episodes(c: MuseumConfig, first: int, count: int, bar) -> Episodes:
     from ..engine import vector
 
     t0, cpu0 = time.perf_counter(), time.thread_time()
-    seeds = np.array([episode_seed(c.seed, e) for e in range(first, first + count)], dtype=np.uint64)
+    seeds = episode_seeds(c.seed, range(first, first + count))
 
     which = f"episode {first}" if count == 1 else f"episodes {first}-{first + count - 1}"
 

@@ -145,6 +145,11 @@ def episode_seed(seed: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, episode]).generate_state(1, dtype=np.uint64)[0])
 
 
+def episode_seeds(seed: int, episodes) -> np.ndarray:
+    """`episode_seed` of each of `episodes` (indices), as the uint64 array the engine takes."""
+    return np.array([episode_seed(seed, e) for e in episodes], np.uint64)
+
+
 def n_frames(p: KernelParams) -> int:
     every = int(p.ip[I.TRAJ_EVERY])
     return 0 if every == 0 else (int(p.ip[I.STEPS]) - 1) // every + 1
