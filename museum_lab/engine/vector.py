@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING, Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from ..model.params import I, TARGET_STREAM, KernelParams
+from ..model.params import I, TARGET_STREAM, KernelParams, pack
 from .jit import entry, leaf, stage
 from .kernel import act, begin, end, perceive
-from .observe import Layout, Observations, new_observations, observe, params
+from .observe import Layout, Observations, layout, new_observations, observe, params
 from .state import Neighbours, Outputs, Robots, Tables, Targets, new_state
 
 if TYPE_CHECKING:
@@ -188,8 +188,6 @@ class PolicySpec(NamedTuple):
 
 
 def policy_spec(c: "MuseumConfig") -> PolicySpec:
-    from .observe import layout
-
     limit = float(c.targets.count) if c.env.action_limit is None else float(c.env.action_limit)
     return PolicySpec(config=c, layout=layout(c), action_limit=limit)
 
@@ -216,8 +214,6 @@ def run_policy(spec: PolicySpec, seeds: Sequence[int], act: Callable[[np.ndarray
                threads: int = 1) -> Outputs:
     """The episodes of generator seeds `seeds`, every robot driven by `act` (observations
     (N, R, D) -> drive forces (N, R, 2)), as one batch: their Outputs (metrics, visits, memory, ...)."""
-    from ..model.params import pack
-
     p = pack(spec.config)
     n, R = len(seeds), spec.config.world.robots
     museums = Museums(p, spec.layout, n)
