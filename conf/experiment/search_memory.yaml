@@ -8,6 +8,8 @@ defaults:
   - override /search_policy: none
   - override /tracker: conditional
 name: search_memory
+metrics:
+  headline: ss_new  # Fig. 3's y axis, printed per job
 episodes: 50
 steps: 30000
 hydra:

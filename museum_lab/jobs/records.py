@@ -46,6 +46,7 @@ RESULT_FILES = (SUMMARY_FILE, EPISODES_FILE, ARRAYS_FILE)  # the order they are 
 LOCK_FILE = ".lock"  # held by the process running the job
 # where and how to run, not what is simulated
 _NOT_HASHED = ("force", "reuse", "dry_run", "progress", "max_memory_gb", "name")
+_NOT_HASHED_METRICS = ("headline",)  # what a job prints (and a sweeper optimises), not what it records
 # Reading limits: a file under outputs/ is data anyone may have put there (a sparse 10 GB file
 # reads as zeros). The config and the summary do not grow with the job; the tables do (`_read_episodes`).
 CONFIG_MAX_BYTES, SUMMARY_MAX_BYTES = 16 << 20, 1 << 20
@@ -82,6 +83,7 @@ def config_from_dict(d: Dict[str, Any]) -> MuseumConfig:
 
 def config_hash(c: MuseumConfig) -> str:
     d = {k: v for k, v in config_dict(c).items() if k not in _NOT_HASHED}
+    d["metrics"] = {k: v for k, v in d["metrics"].items() if k not in _NOT_HASHED_METRICS}
     blob = json.dumps({"model": MODEL_VERSION, "config": d}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

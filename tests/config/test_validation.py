@@ -211,6 +211,13 @@ def test_the_memory_limit_is_not_part_of_what_a_job_simulates(compose_cfg):
     assert records.config_hash(default) == records.config_hash(raised)
 
 
+def test_the_printed_headline_is_not_part_of_what_a_job_simulates(compose_cfg):
+    """Fig. 3's sweep prints search steps, Fig. 6's P: their equal jobs stay one job (jobs/twins.py)."""
+    p, ss = to_schema(compose_cfg()), to_schema(compose_cfg("metrics.headline=ss_new"))
+    assert p.metrics.headline != ss.metrics.headline
+    assert records.config_hash(p) == records.config_hash(ss)
+
+
 def _numeric_keys(cls=schema.MuseumConfig, prefix=""):
     """(key, type) of every number in the schema."""
     hints = typing.get_type_hints(cls)
