@@ -99,7 +99,9 @@ def fig3_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
 
 
 def fig4_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
-    return differences(ep, TRACKER, [("weighted", "pure"), ("conditional", "weighted"), ("conditional", "pure")], "P")
+    """Each tracker against each before it in Fig. 4's order."""
+    order = ordered(ep[TRACKER], TRACKER_ORDER)
+    return differences(ep, TRACKER, [(b, a) for i, b in enumerate(order) for a in order[:i]], "P")
 
 
 def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
