@@ -57,8 +57,10 @@ FIGURES = [
            "P = mean number of targets within sensor range of at least one robot; mean ± 95 % t-CI over "
            "episodes.", fig4_table, fig4_plot, fig4_differences),
     Figure("fig5", "tracking_goodrange", "Fig. 5: P against good range (conditional weighted APF)",
-           "P as in Fig. 4; good_range_fraction = good range / sensor range. Differences: each good range "
-           "against the paper's 90 % of the sensor range, and the best (largest mean P) against each other.",
+           "P as in Fig. 4; good_range_fraction = good range / sensor range. `same_as` = weighted: a good range "
+           "reaching the sensor range holds every sensed target, so the tracker is the weighted one (the same "
+           "episodes as Fig. 4's weighted row). Differences: each good range against the paper's 90 % of the "
+           "sensor range, and the best (largest mean P) against each other.",
            fig5_table, fig5_plot, fig5_differences),
     Figure("fig6", "museum", "Fig. 6 (beyond the paper): search and tracking together",
            "The door world of Fig. 3 (4 robots, 8 targets through 8 doors, sensor 0.8 m) with memory search and "

@@ -45,7 +45,9 @@ READING = {
                 "conditional P. Higher is better; claim 3 orders conditional > weighted > pure.",
     "fig5.png": "P of the conditional weighted tracker against its good range. Dots are single episodes, the red "
                 "line their mean ± 95 % interval per good range; the dashed line is the paper's best P and the "
-                "dotted one 90 % of the sensor range, where the paper puts the best good range (claims 4a, 4b).",
+                "dotted one 90 % of the sensor range, where the paper puts the best good range (claims 4a, 4b). "
+                "A good range marked \"= weighted\" reaches the sensor range: every sensed target is inside it, so "
+                "that point is the weighted tracker of Fig. 4, episode for episode.",
     "fig6.png": "Beyond the paper: search and tracking together in the door world. A column per tracker, a row per "
                 "metric (P, ss_new, drift losses / all losses), a line per search policy against the measured pf; "
                 "mean ± 95 % interval over episodes.",

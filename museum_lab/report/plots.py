@@ -153,9 +153,10 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best P = {PAPER_BEST_P}")
     ax.axvline(PAPER_BEST_GOOD_FRACTION * sensor, ls=":", color="0.3", lw=1,
                label=f"paper: best good range\n≈ {PAPER_BEST_GOOD_FRACTION:g} × sensor range")
-    ax.set_xlabel("good range (m)")
+    ax.set_xlabel(f"good range (m); from the sensor range ({sensor:g} m) on, the weighted tracker")
     ax.set_ylabel("P: targets tracked (mean over steps)")
-    ax.set_xticks(t["good_range"])
+    ax.set_xticks(t["good_range"], [f"{gr:.2f}" + ("\n= weighted" if same else "")
+                                    for gr, same in zip(t["good_range"], t["same_as"].notna())])
     _legend(ax)
     ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)

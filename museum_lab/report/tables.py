@@ -61,7 +61,10 @@ def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for gr, g in ep.groupby(GOOD):
         sensor = float(g["world.sensor_range"].iloc[0])
-        rows.append({"good_range": gr, "good_range_fraction": gr / sensor, **_estimate(g, "P", "P_mean"),
+        # A good range reaching the sensor range holds every sensed target: the conditional tracker
+        # is then the weighted one, episode for episode.
+        rows.append({"good_range": gr, "good_range_fraction": gr / sensor,
+                     "same_as": "weighted" if gr >= sensor else None, **_estimate(g, "P", "P_mean"),
                      "n_episodes": len(g), "jobs": _jobs(g)})
     return pd.DataFrame(rows).sort_values("good_range", ignore_index=True)
 
