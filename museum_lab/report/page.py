@@ -37,9 +37,10 @@ class Described(Protocol):
 # What each picture shows and how to read it, by file name; the figures' titles are FIGURES'.
 READING = {
     "fig3.png": "Search steps against the measured preference level pf, one line per search policy. Each point is "
-                "one swept preference: mean ± 95 % interval over episodes (vertical bars: ss, faint horizontal "
-                "bars: pf). Lower is faster search; the dotted line at pf = 1 is no preference. The paper's claims "
-                "1 and 2: the gap between no memory and memory grows with pf, shared below local below none.",
+                "one swept preference: mean ± 95 % interval over episodes (vertical bars: ss, horizontal bars: pf). "
+                "The policies share each pf (their targets move alike) and are set slightly side by side so none "
+                "hides another. Lower is faster search; the dotted line at pf = 1 is no preference. The paper's "
+                "claims 1 and 2: the gap between no memory and memory grows with pf, shared below local below none.",
     "fig4.png": "P, the mean number of targets within range of at least one robot, per tracking algorithm. Dots are "
                 "single episodes, the red marker their mean ± 95 % interval; the dashed line is the paper's best "
                 "conditional P. Higher is better; claim 3 orders conditional > weighted > pure.",

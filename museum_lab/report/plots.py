@@ -80,11 +80,9 @@ def _n_text(n: pd.Series) -> str:
     return f"n = {lo}" if lo == hi else f"n = {lo}–{hi}"
 
 
-def _legend(ax, labels: Optional[List[str]] = None, title: Optional[str] = None) -> None:
+def _legend(ax, title: Optional[str] = None) -> None:
     """Legend outside the axes (never over data), one entry per label."""
     handles, names = ax.get_legend_handles_labels()
-    if labels is not None:
-        names = labels
     keep = dict(zip(names, handles))  # a label drawn by several artists gets one entry
     ax.legend(keep.values(), keep.keys(), title=title, fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1),
               borderaxespad=0)
@@ -108,20 +106,38 @@ def _save(fig, stem: Path) -> List[Path]:
     return paths
 
 
+DODGE = 0.09  # sideways step between policies drawn at one pf, as a share of the gap between pf values
+POLICY_MARKERS = ["o", "s", "^", "D", "v"]  # told apart where the lines coincide (Fig. 6's drift row)
+PF_LABEL = "measured preference level pf (preferred-area visits / uniform expectation; 1 = none)"
+
+
+def dodged(t: pd.DataFrame, order: List[str]) -> np.ndarray:
+    """Each row's pf shifted sideways by its policy's place in `order`, centred on pf: the
+    policies share their pf (their targets move alike), and undodged their points hide each other."""
+    pfs = np.unique(t["pf"])
+    gap = np.diff(pfs).min() if len(pfs) > 1 else 1.0
+    place = t["search_policy"].map({p: i for i, p in enumerate(order)}).to_numpy()
+    return t["pf"].to_numpy() + (place - (len(order) - 1) / 2) * DODGE * gap
+
+
+def _policy_lines(ax, t: pd.DataFrame, col: str, policies: List[str], palette: dict, **style) -> None:
+    """One line per policy at its dodged pf: mean ± 95 % CI of `col` (vertical) and of pf (horizontal)."""
+    x = dodged(t, policies)
+    for p, marker in zip(policies, POLICY_MARKERS * len(policies)):
+        at = (t["search_policy"] == p).to_numpy()
+        g = t[at]
+        ax.errorbar(x[at], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], xerr=g["pf_ci95"], fmt="-",
+                    marker=marker, color=palette[p], label=POLICY_LABEL.get(p, p), **style)
+
+
 def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     policies = ordered(t["search_policy"], POLICY_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    sns.lineplot(data=t, x="pf", y="ss_mean", hue="search_policy", hue_order=policies, palette=palette,
-                 marker="o", markersize=7, errorbar=None, ax=ax)
-    for p in policies:
-        g = t[t["search_policy"] == p]
-        ax.errorbar(g["pf"], g["ss_mean"], yerr=g["ss_ci95"], fmt="none", ecolor=palette[p], capsize=4, lw=1.2)
-        ax.errorbar(g["pf"], g["ss_mean"], xerr=g["pf_ci95"], fmt="none", ecolor=palette[p], alpha=0.35, lw=1)
+    _policy_lines(ax, t, "ss_mean", policies, palette, ms=6, capsize=3, lw=1.3, elinewidth=1)
     ax.axvline(1.0, ls=":", color="0.5", lw=1)
-    _legend(ax, [f"{POLICY_LABEL.get(p, p)}\n({_n_text(t.loc[t['search_policy'] == p, 'n_episodes'])} "
-                 "episodes/point)" for p in policies], title="search policy")
-    ax.set_xlabel("measured preference level pf (preferred-area visits / uniform expectation; 1 = none)")
+    _legend(ax, title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    ax.set_xlabel(PF_LABEL)
     ax.set_ylabel("search steps ss (simulation steps)")
     ax.set_title(f"Fig. 3: search steps vs preference level (mean ± 95 % CI)\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
