@@ -32,7 +32,7 @@ from . import verdicts as V
 from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
-                     fig6_table, figure_md, markdown)
+                     fig6_differences, fig6_table, figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -64,8 +64,10 @@ FIGURES = [
            fig5_table, fig5_plot, fig5_differences),
     Figure("fig6", "museum", "Fig. 6 (beyond the paper): search and tracking together",
            "The door world of Fig. 3 (4 robots, 8 targets through 8 doors, sensor 0.8 m) with memory search and "
-           "each tracker: P as in Fig. 4, ss_new and drift_fraction as in Fig. 3; mean ± 95 % t-CI over episodes.",
-           fig6_table, fig6_plot),
+           "each tracker: P as in Fig. 4, ss_new and drift_fraction as in Fig. 3, pf (measured preference level) as "
+           "in Fig. 3; mean ± 95 % t-CI over episodes. Differences: each memory against none, per tracker and "
+           "preference, of P and of ss_new.",
+           fig6_table, fig6_plot, fig6_differences),
 ]
 CLAIM_FIGURES = ("fig3", "fig4", "fig5")  # the paper's claims are checked on these
 

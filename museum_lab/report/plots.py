@@ -180,25 +180,34 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 
 FIG6_PANELS = [("P_mean", "P: targets tracked"), ("ss_new_mean", "ss_new: steps to a new target"),
                ("drift_fraction_mean", "drift losses / all losses")]
+NEAR_ZERO = 0.02  # a panel's values below this share of its row's largest are one line at 0 on its scale
 
 
 def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
-    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers) + 2, 8.5),
+    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers), 8.5),
                              sharex=True, sharey="row", squeeze=False)
+    # Kept although pure's and conditional's drift fractions lie at 0: weighted's are the row's
+    # finding. Dodged and with a marker each, the policies at 0 stay apart, and the panel says
+    # that its lines coincide there.
     for row, (col, label) in zip(axes, FIG6_PANELS):
+        top = t[col].abs().max()
         for ax, tracker in zip(row, trackers):
-            for p in policies:
-                g = t[(t["tracker"] == tracker) & (t["search_policy"] == p)]
-                ax.errorbar(g["pf"], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], fmt="-o", ms=5, capsize=3,
-                            lw=1.3, color=palette[p], label=POLICY_LABEL.get(p, p))
+            g = t[t["tracker"] == tracker]
+            _policy_lines(ax, g, col, policies, palette, ms=5, capsize=3, lw=1.3, elinewidth=1)
+            low = g[col].abs().max()
+            if top > 0 and low < NEAR_ZERO * top:
+                ax.text(0.5, 0.12, f"all policies ≤ {low:.1g}: lines coincide", transform=ax.transAxes,
+                        ha="center", fontsize=9, color="0.3")
         row[0].set_ylabel(label)
     for ax, tracker in zip(axes[0], trackers):
         ax.set_title(f"tracker: {tracker}", fontsize=10)
-    for ax in axes[-1]:
-        ax.set_xlabel("measured pf")
-    _legend(axes[0][-1], title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    fig.supxlabel(PF_LABEL, fontsize=10, y=0.04)
+    # Below the panels, not beside them: the tight box then stays centred under the title.
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, title=f"search policy ({_n_text(t['n_episodes'])} episodes/point)", fontsize=9,
+               loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=len(policies))
     fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
 

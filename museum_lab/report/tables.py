@@ -81,24 +81,26 @@ def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
 
 
 def differences(ep: pd.DataFrame, key: str, pairs: Sequence[Tuple[object, object]], metric: str,
-                within: Optional[str] = None, label: str = "{}") -> pd.DataFrame:
-    """One row per pair (a, b) (per value of `within`): mean(a) − mean(b) of `metric` over the
-    episodes whose `key` is a resp. b, paired by episode seed (`stats.paired` says when it cannot)."""
-    head = [within.rsplit(".", 1)[-1]] if within else []  # targets.preference -> preference
+                within: Sequence[str] = (), label: str = "{}") -> pd.DataFrame:
+    """One row per pair (a, b) (per combination of the `within` columns' values): mean(a) − mean(b)
+    of `metric` over the episodes whose `key` is a resp. b, paired by episode seed (`stats.paired`
+    says when it cannot)."""
+    # tracker.name -> tracker, targets.preference -> preference
+    head = [w.removesuffix(".name").rsplit(".", 1)[-1] for w in within]
     rows = []
-    for w, g in ep.groupby(within) if within else [(None, ep)]:
+    for w, g in ep.groupby(list(within)) if within else [((), ep)]:
         for a, b in pairs:
             ga, gb = g[g[key] == a], g[g[key] == b]
             if len(ga) and len(gb):
                 d = paired(ga, gb, metric)
-                rows.append({**dict(zip(head, [w])),
+                rows.append({**dict(zip(head, w)),
                              "difference": f"{metric}({label.format(a)}) − {metric}({label.format(b)})",
                              "estimate": d.est, "ci95": d.half, "n": d.n, "pairing": d.method})
     return pd.DataFrame(rows, columns=[*head, "difference", "estimate", "ci95", "n", "pairing"])
 
 
 def fig3_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
-    return differences(ep, POLICY, [("local", "none"), ("shared", "none"), ("shared", "local")], "ss_mean", PREF)
+    return differences(ep, POLICY, [("local", "none"), ("shared", "none"), ("shared", "local")], "ss_mean", [PREF])
 
 
 def fig4_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
@@ -114,6 +116,14 @@ def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
     paper = paper_good_range(grs, float(ep["world.sensor_range"].iloc[0]))
     pairs = [(g, paper) for g in grs if paper is not None and g != paper] + [(best, g) for g in grs if g != best]
     return differences(ep, GOOD, list(dict.fromkeys(pairs)), "P", label="{:.2f} m")  # best − 0.45 once
+
+
+def fig6_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    """Each memory against none, per tracker and preference: P, then ss_new (the search a tracker
+    leads to)."""
+    pairs = [(p, "none") for p in ordered(ep[POLICY], POLICY_ORDER) if p != "none"]
+    return pd.concat([_sort(differences(ep, POLICY, pairs, metric, [TRACKER, PREF]), {"tracker": TRACKER_ORDER},
+                            ["preference"]) for metric in ("P", "ss_new")], ignore_index=True)
 
 
 SEARCHING = "doors"  # targets.kind where targets come and go: search steps count there
@@ -135,8 +145,8 @@ def evaluate_differences(ep: pd.DataFrame, controllers: Sequence[str]) -> pd.Dat
     scenario: P, and ss where targets come and go."""
     later = {b: controllers[:i] for i, b in enumerate(controllers)}
     pairs = [(p, b) for p in ordered(ep["policy"], list(controllers)) for b in later.get(p, controllers)]
-    return pd.concat([differences(ep, "policy", pairs, "P", within="scenario"),
-                      differences(ep[ep["targets.kind"] == SEARCHING], "policy", pairs, "ss_mean", within="scenario")],
+    return pd.concat([differences(ep, "policy", pairs, "P", within=["scenario"]),
+                      differences(ep[ep["targets.kind"] == SEARCHING], "policy", pairs, "ss_mean", within=["scenario"])],
                      ignore_index=True)
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
-from museum_lab.report import tables
+from museum_lab.report import figures, tables
+from museum_lab.report.select import Selection
 from museum_lab.report.stats import SEED
 from museum_lab.report.verdicts import GOOD, POLICY, PREF, TRACKER
 
@@ -19,7 +21,7 @@ def episodes(**swept) -> pd.DataFrame:
     index = pd.MultiIndex.from_product([*swept.values(), SEEDS], names=[*swept, SEED])
     ep = index.to_frame(index=False)
     ep["job_dir"] = "job"
-    for metric in ("P", "ss_new", "drift_fraction", "pf"):
+    for metric in ("P", "ss_new", "drift_fraction", "pf", "losses_exit", "losses_drift"):
         ep[metric] = rng.random(len(ep))
     return ep
 
@@ -40,3 +42,23 @@ def test_fig5_marks_the_good_ranges_reaching_the_sensor_range_as_the_weighted_tr
     assert list(t["same_as"].fillna("")) == ["", "", "weighted", "weighted"]
     ep["world.sensor_range"] = 0.8  # read from the config, not a fixed number
     assert tables.fig5_table(ep)["same_as"].isna().all()
+
+
+def test_fig6_md_holds_each_memory_against_none_per_tracker_and_preference_paired_by_seed():
+    ep = episodes(**{POLICY: ["shared", "none", "local"], TRACKER: ["weighted", "pure"], PREF: [0.0, 0.7]})
+    fig6 = next(f for f in figures.FIGURES if f.key == "fig6")
+    t = fig6.table(ep)
+    d = fig6.differences(ep, t)
+    assert list(d.columns[:3]) == ["tracker", "preference", "difference"]
+    assert list(d["difference"]) == ["P(local) − P(none)", "P(shared) − P(none)"] * 4 + \
+        ["ss_new(local) − ss_new(none)", "ss_new(shared) − ss_new(none)"] * 4
+    assert list(d["tracker"][:8]) == ["pure"] * 4 + ["weighted"] * 4  # Fig. 4's order
+    assert list(d["preference"][:4]) == [0.0, 0.0, 0.7, 0.7] and set(d["pairing"]) == {"paired"}
+    at = (ep[TRACKER] == "pure") & (ep[PREF] == 0.0)
+    shared, none = (ep[at & (ep[POLICY] == p)].set_index(SEED)["P"] for p in ("shared", "none"))
+    assert d.at[1, "estimate"] == pytest.approx((shared - none).mean())
+
+    jobs = pd.DataFrame({"config_hash": ["h"], "job_dir": ["museum/job"], "code_current": [True]})
+    sel = Selection("museum", 3, 300, False, {"h": "job"}, jobs, ep)
+    md = tables.figure_md(fig6.title, fig6.caption, sel, t, d)
+    assert "Differences, paired by episode seed" in md and "| pure | 0.00 | P(local) − P(none) |" in md
