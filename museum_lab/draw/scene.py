@@ -27,10 +27,14 @@ MEMORY_CMAP = "PRGn"  # G < 0: seen empty lately, G > 0: targets found there
 KEY_COLOURS = (SEARCH_COLOUR, TRACK_COLOUR, "black", "white", DOOR_COLOUR, PREFERRED_COLOUR, "0.4", "0.6")
 
 
-def memory_norm(values: np.ndarray) -> colors.Normalize:
-    """Diverging around 0 (never seen/neutral) with robust limits, fixed for the whole episode."""
+def memory_norm(values: np.ndarray, symmetric: bool = False) -> colors.Normalize:
+    """Diverging around 0 (never seen/neutral) with robust limits, fixed for the whole episode.
+    Each side spans its own limit (both sides' cells readable in an animation), or with
+    `symmetric` both the larger one: one colour, one value on either side, as a still compares them."""
     lo = min(float(np.percentile(values, 1)), -1e-6)
     hi = max(float(np.percentile(values, 99)), 1e-6)
+    if symmetric:
+        return colors.Normalize(vmin=-max(-lo, hi), vmax=max(-lo, hi))
     return colors.TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
 
 
@@ -73,8 +77,15 @@ def legend_handles(c: MuseumConfig) -> List:
          Line2D([], [], marker="o", ls="", color=TRACK_COLOUR, label="robot tracking"),
          Line2D([], [], marker=".", ls="", color="black", label="target")]
     if c.targets.kind is TargetKind.doors:
-        h += [Line2D([], [], marker="x", ls="", color="0.4", label="target leaving"),
-              Line2D([], [], color=DOOR_COLOUR, lw=4, label="door")]
+        h.append(Line2D([], [], marker="x", ls="", color="0.4", label="target leaving"))
+    return h + arena_handles(c)
+
+
+def arena_handles(c: MuseumConfig) -> List:
+    """Legend entries of what `draw_arena` marks: doors and the preferred area, where drawn."""
+    h = []
+    if c.targets.kind is TargetKind.doors:
+        h.append(Line2D([], [], color=DOOR_COLOUR, lw=4, label="door"))
     if c.targets.kind is TargetKind.doors or c.targets.preference > 0:
         h.append(Line2D([], [], color=PREFERRED_COLOUR, ls="--", label="preferred area"))
     return h

@@ -61,10 +61,12 @@ READING = {
                       "lists every part.",
     "search_memory_episode.gif": "One search episode as it runs: robots by mode with their trails, the targets, and "
                                  "the team memory G as a heatmap behind them.",
-    "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1); right, where the targets "
-                                          "actually were (share of target-steps per grid). Memory that learned the "
-                                          "targets' preference looks like the right panel; the title gives their "
-                                          "rank correlation.",
+    "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1), on a colour scale "
+                                          "symmetric about 0 (green: targets found there, purple: seen empty "
+                                          "lately); right, where the targets actually were (share of target-steps "
+                                          "per grid). Both show the doors and the preferred area. Memory that "
+                                          "learned the targets' preference looks like the right panel; the title "
+                                          "gives their rank correlation.",
     "tracking_algorithms_paths.png": "Robot and target paths over the last seconds of one episode per tracker: "
                                      "robots coloured by mode (searching or tracking), targets in grey.",
     "tune_goodrange.png": "The tuning study of the good range: each trial's P against the good range it tried.",

@@ -20,7 +20,8 @@ from matplotlib.lines import Line2D
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records, tree
 from ..model.params import Mode, Where
-from ..draw.scene import MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, draw_arena, memory_colorbar, memory_norm
+from ..draw.scene import (MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, arena_handles, draw_arena, memory_colorbar,
+                          memory_norm)
 from . import animate, trajectory
 
 WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
@@ -59,12 +60,12 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     share = visits / np.maximum(visits.sum(axis=1, keepdims=True), 1.0)
     mean_g, mean_share = memory.mean(axis=0), share.mean(axis=0)
     rho = spearman(mean_g, mean_share) if np.ptp(mean_g) > 0 else float("nan")
-    fig = Figure(figsize=(9.0, 4.3))
+    fig = Figure(figsize=(9.0, 4.6))
     axes = fig.subplots(1, 2)
-    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.03, top=0.86, wspace=0.15)
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.1, top=0.86, wspace=0.15)
     L = c.world.size
     im = axes[0].imshow(mean_g.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap=MEMORY_CMAP,
-                        norm=memory_norm(mean_g))
+                        norm=memory_norm(mean_g, symmetric=True))
     memory_colorbar(fig, im, ax=axes[0], fraction=0.046, pad=0.02)
     axes[0].set_title("team memory G at episode end (Eq. 1)", fontsize=9)
     im = axes[1].imshow(100 * mean_share.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap="viridis")
@@ -72,6 +73,7 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     axes[1].set_title("where targets were: % of target-steps per grid", fontsize=9)
     for ax in axes:
         draw_arena(ax, c)
+    fig.legend(handles=arena_handles(c), loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(f"{c.name}: {c.search_policy.name} memory, preference {c.targets.preference:g}, "
                  f"{memory.shape[0]} episodes x {c.steps} steps; Spearman rank correlation "
                  f"over grids = {rho:.2f}", fontsize=9)

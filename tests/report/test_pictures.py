@@ -14,6 +14,7 @@ from matplotlib import colors
 from omegaconf import OmegaConf
 from PIL import Image
 
+from museum_lab.draw import scene
 from museum_lab.draw.scene import KEY_COLOURS, SEARCH_COLOUR, TRACK_COLOUR
 from museum_lab.jobs import records, tree
 from museum_lab.report import animate, pictures, trajectory, tune
@@ -105,6 +106,15 @@ def test_spearman_is_scipys_rank_correlation():
         a, b = rng.integers(0, ties, 100).astype(float), rng.random(100)
         assert pictures.spearman(a, b) == pytest.approx(stats.spearmanr(a, b).statistic, abs=1e-12)
     assert pictures.spearman(np.arange(5.0), -np.arange(5.0)) == pytest.approx(-1.0)
+
+def test_the_memory_still_scales_both_sides_of_0_alike_and_names_doors_and_preferred_area(compose_cfg):
+    g = np.array([-90.0] * 50 + [9.0] * 50)
+    norm = scene.memory_norm(g, symmetric=True)
+    assert (norm.vmin, norm(0.0), norm(9.0) - 0.5) == (-90.0, 0.5, pytest.approx(0.5 - norm(-9.0)))
+    doors = to_schema(compose_cfg(*SEARCH))
+    assert [h.get_label() for h in scene.arena_handles(doors)] == ["door", "preferred area"]
+    assert [h.get_label() for h in scene.arena_handles(to_schema(compose_cfg("targets.preference=0")))] == []
+
 
 @pytest.fixture(scope="module")
 def tiny_outputs(make_job, tmp_path_factory):
