@@ -67,8 +67,12 @@ READING = {
                                           "per grid). Both show the doors and the preferred area. Memory that "
                                           "learned the targets' preference looks like the right panel; the title "
                                           "gives their rank correlation.",
-    "tracking_algorithms_paths.png": "Robot and target paths over the last seconds of one episode per tracker: "
-                                     "robots coloured by mode (searching or tracking), targets in grey.",
+    "tracking_algorithms_paths.png": "Robot and target paths over the last two minutes of one episode per "
+                                     "tracker, in Fig. 4's order, each titled with the episode shown and its own P "
+                                     "(Fig. 4 has the mean over episodes): robots coloured by mode (the legend "
+                                     "lists the modes that occur), targets in grey. The episode has the same seed "
+                                     "for every tracker, so the targets' paths are the same and the robots, "
+                                     "following them, draw much alike.",
     "tune_goodrange.png": "The tuning study of the good range: each trial's P against the good range it tried.",
 }
 _VERDICT_CLASS = {V.HOLDS: "holds", V.FAILS: "fails", V.UNCLEAR: "unclear", V.UNTESTED: "untested"}

@@ -23,6 +23,7 @@ from ..model.params import Mode, Where
 from ..draw.scene import (MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, arena_handles, draw_arena, memory_colorbar,
                           memory_norm)
 from . import animate, trajectory
+from .paper import TRACKER_ORDER, ordered
 
 WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
 PATH_EVERY = 10  # steps between path points (0.32 s)
@@ -80,11 +81,16 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     return _save(fig, path)
 
 
+def _window(tr: trajectory.Trajectory) -> Tuple[np.ndarray, np.ndarray]:
+    """The robots' and targets' frames of the last WINDOW_S seconds."""
+    n = max(2, int(WINDOW_S / (tr.config.world.dt * tr.every)))
+    return tr.robots[-n:], tr.targets[-n:]
+
+
 def _paths(ax, tr: trajectory.Trajectory) -> None:
     """Robot paths coloured by mode and target paths in grey over the last WINDOW_S seconds."""
     c = tr.config
-    n = max(2, int(WINDOW_S / (c.world.dt * tr.every)))
-    r, t = tr.robots[-n:], tr.targets[-n:]
+    r, t = _window(tr)
     for j in range(t.shape[1]):
         xy = np.where((t[:, j, 2] != Where.OUTSIDE)[:, None], t[:, j, :2], np.nan)
         ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.6, zorder=2)
@@ -105,20 +111,27 @@ def trajectories(runs: Sequence[trajectory.Trajectory], path: Path, titles: Sequ
         _paths(ax, tr)
         ax.set_title(title, fontsize=9)
     c: MuseumConfig = tr.config
-    handles = [Line2D([], [], color=SEARCH_COLOUR, label="robot searching"),
-               Line2D([], [], color=TRACK_COLOUR, label="robot tracking"),
-               Line2D([], [], color="0.6", lw=0.6, label="target")]
-    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.suptitle(f"{c.name}: paths over the last {WINDOW_S:.0f} s of episode {c.episode_offset} "
-                 f"({c.steps * c.world.dt:.0f} s)", fontsize=10)
+    handles = path_legend(runs)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{c.name}: paths over the last {WINDOW_S:.0f} s of one episode ({c.steps * c.world.dt:.0f} s) "
+                 f"per tracker, titled with that episode's {c.metrics.headline}", fontsize=10)
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.1, top=0.85, wspace=0.05)
     return _save(fig, path)
 
 
-def _headline(job: records.Job) -> str:
+def path_legend(runs: Sequence[trajectory.Trajectory]) -> List[Line2D]:
+    """Legend entries for the robots' modes drawn in some panel's window (`_paths`), and the targets."""
+    modes = set(np.unique(np.concatenate([_window(tr)[0][1:, :, 2].ravel() for tr in runs])))
+    shown = [(Mode.SEARCH, SEARCH_COLOUR, "robot searching"), (Mode.TRACK, TRACK_COLOUR, "robot tracking")]
+    return [*(Line2D([], [], color=colour, label=label) for mode, colour, label in shown if mode in modes),
+            Line2D([], [], color="0.6", lw=0.6, label="target")]
+
+
+def _episode_title(job: records.Job) -> str:
+    """The tracker, and the headline metric of the episode its panel shows (the job's first)."""
     c = job.config
-    s = job.record["summary"][c.metrics.headline]
-    return f"{c.metrics.headline} = {s['mean']:.2f} ± {s['ci']:.2f}"
+    first, metric = job.episodes.iloc[0], c.metrics.headline
+    return f"{c.tracker.name}: episode {int(first['episode'])}, {metric} = {float(first[metric]):.2f}"
 
 
 def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
@@ -207,7 +220,7 @@ ANIMATION_FRAMES, ANIMATION_FPS = 150, 10
 class Episodes(NamedTuple):
     """The episodes the pictures draw."""
     animation: Optional[trajectory.Trajectory]  # None: nothing to animate, or its GIF is up to date
-    paths: List[trajectory.Trajectory]  # one per tracker, in name order
+    paths: List[trajectory.Trajectory]  # one per tracker, in Fig. 4's order
     titles: List[str]  # the paths' panel titles
 
 
@@ -218,7 +231,7 @@ def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Option
     by_tracker = {}
     for job in tree.complete_jobs(Path(outputs_dir) / "tracking_algorithms", select):  # most work first
         by_tracker.setdefault(job.config.tracker.name, job)
-    paths = [(by_tracker[k], PATH_EVERY) for k in sorted(by_tracker)]
+    paths = [(by_tracker[k], PATH_EVERY) for k in ordered(by_tracker, TRACKER_ORDER)]
     animate_it = animated is not None and _stale(_gif(figures_dir), [animated.dir])
     asked, runs = _read([(animated, None)] * animate_it + paths,
                         lambda asked: trajectory.from_jobs([(job.dir, every) for job, every in asked]))
@@ -226,7 +239,7 @@ def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Option
     if asked and asked[0][0] is animated:
         asked.pop(0)
         shown = trajectory.thinned(runs.pop(0), ANIMATION_FRAMES)
-    return Episodes(shown, runs, [f"{job.config.tracker.name}: {_headline(job)}" for job, _ in asked])
+    return Episodes(shown, runs, [_episode_title(job) for job, _ in asked])
 
 
 def _gif(figures_dir: Path) -> Path:

@@ -9,6 +9,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib import colors
 from omegaconf import OmegaConf
@@ -19,6 +20,7 @@ from museum_lab.draw.scene import KEY_COLOURS, SEARCH_COLOUR, TRACK_COLOUR
 from museum_lab.jobs import records, tree
 from museum_lab.report import animate, pictures, trajectory, tune
 from museum_lab.jobs.run import run
+from museum_lab.model.params import Mode
 from museum_lab.config.validate import to_schema
 
 
@@ -148,6 +150,32 @@ def test_make_pictures_draws_one_set_per_experiment(tiny_outputs, tmp_path, monk
         assert gif.info["duration"] == 1000 // pictures.ANIMATION_FPS
     for p in written:
         assert p.stat().st_size > 1000
+
+
+def test_the_paths_panels_follow_fig4s_order_each_titled_with_its_own_episodes_P(tiny_outputs, tmp_path):
+    runs = pictures.episodes(tiny_outputs, tmp_path, "", None)
+    assert [tr.config.tracker.name for tr in runs.paths] == ["pure", "conditional"]  # not by name
+    for title, tracker in zip(runs.titles, ("pure", "conditional")):
+        job = tiny_outputs / "tracking_algorithms" / f"tracker={tracker},episodes=2,steps=500"
+        first = pd.read_csv(job / records.EPISODES_FILE).iloc[0]
+        assert title == f"{tracker}: episode {int(first['episode'])}, P = {first['P']:.2f}"
+
+
+def test_the_paths_legend_lists_only_the_modes_drawn(compose_cfg):
+    c = to_schema(compose_cfg())
+    frames = int(pictures.WINDOW_S / (c.world.dt * pictures.PATH_EVERY))
+
+    def episode(modes_before: float, modes_in_window: float) -> trajectory.Trajectory:
+        robots = np.zeros((2 * frames, 2, 3))
+        robots[:frames, :, 2], robots[frames:, :, 2] = modes_before, modes_in_window
+        return trajectory.Trajectory(c, pictures.PATH_EVERY, robots, np.zeros((2 * frames, 1, 3)), np.zeros((1, 1)))
+
+    def labels(*runs) -> list:
+        return [h.get_label() for h in pictures.path_legend(runs)]
+
+    tracking, searching = float(Mode.TRACK), float(Mode.SEARCH)
+    assert labels(episode(searching, tracking)) == ["robot tracking", "target"]  # searched only before the window
+    assert labels(episode(tracking, tracking), episode(tracking, searching)) == ["robot searching", "robot tracking", "target"]
 
 
 def test_tune_report_compares_trials_of_one_setting(tiny_outputs):
