@@ -37,30 +37,42 @@ class Described(Protocol):
 # What each picture shows and how to read it, by file name; the figures' titles are FIGURES'.
 READING = {
     "fig3.png": "Search steps against the measured preference level pf, one line per search policy. Each point is "
-                "one swept preference: mean ± 95 % interval over episodes (vertical bars: ss, faint horizontal "
-                "bars: pf). Lower is faster search; the dotted line at pf = 1 is no preference. The paper's claims "
-                "1 and 2: the gap between no memory and memory grows with pf, shared below local below none.",
+                "one swept preference: mean ± 95 % interval over episodes (vertical bars: ss, horizontal bars: pf). "
+                "The policies share each pf (their targets move alike) and are set slightly side by side so none "
+                "hides another. Lower is faster search; the dotted line at pf = 1 is no preference. The paper's "
+                "claims 1 and 2: the gap between no memory and memory grows with pf, shared below local below none.",
     "fig4.png": "P, the mean number of targets within range of at least one robot, per tracking algorithm. Dots are "
                 "single episodes, the red marker their mean ± 95 % interval; the dashed line is the paper's best "
                 "conditional P. Higher is better; claim 3 orders conditional > weighted > pure.",
     "fig5.png": "P of the conditional weighted tracker against its good range. Dots are single episodes, the red "
                 "line their mean ± 95 % interval per good range; the dashed line is the paper's best P and the "
-                "dotted one 90 % of the sensor range, where the paper puts the best good range (claims 4a, 4b).",
+                "dotted one 90 % of the sensor range, where the paper puts the best good range (claims 4a, 4b). "
+                "A good range marked \"= weighted\" reaches the sensor range: every sensed target is inside it, so "
+                "that point is the weighted tracker of Fig. 4, episode for episode.",
     "fig6.png": "Beyond the paper: search and tracking together in the door world. A column per tracker, a row per "
-                "metric (P, ss_new, drift losses / all losses), a line per search policy against the measured pf; "
-                "mean ± 95 % interval over episodes.",
+                "metric (P, ss_new, drift losses / all losses), a line per search policy against the measured "
+                "preference level pf (preferred-area visits / uniform expectation, 1 = none), the policies set "
+                "slightly side by side as in Fig. 3; mean ± 95 % interval over episodes. Pure and conditional "
+                "trackers lose almost no target by drift: their three lines coincide at 0, as the panels say. "
+                "fig6.md gives each memory against none, paired by episode seed.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "
                       "column per claim, green holds, red fails, grey not distinguishable. The number in a cell is "
                       "the effect of the part that decides the verdict ± its paired 95 % interval; robustness.md "
                       "lists every part.",
     "search_memory_episode.gif": "One search episode as it runs: robots by mode with their trails, the targets, and "
                                  "the team memory G as a heatmap behind them.",
-    "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1); right, where the targets "
-                                          "actually were (share of target-steps per grid). Memory that learned the "
-                                          "targets' preference looks like the right panel; the title gives their "
-                                          "rank correlation.",
-    "tracking_algorithms_paths.png": "Robot and target paths over the last seconds of one episode per tracker: "
-                                     "robots coloured by mode (searching or tracking), targets in grey.",
+    "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1), on a colour scale "
+                                          "symmetric about 0 (green: targets found there, purple: seen empty "
+                                          "lately); right, where the targets actually were (share of target-steps "
+                                          "per grid). Both show the doors and the preferred area. Memory that "
+                                          "learned the targets' preference looks like the right panel; the title "
+                                          "gives their rank correlation.",
+    "tracking_algorithms_paths.png": "Robot and target paths over the last two minutes of one episode per "
+                                     "tracker, in Fig. 4's order, each titled with the episode shown and its own P "
+                                     "(Fig. 4 has the mean over episodes): robots coloured by mode (the legend "
+                                     "lists the modes that occur), targets in grey. The episode has the same seed "
+                                     "for every tracker, so the targets' paths are the same and the robots, "
+                                     "following them, draw much alike.",
     "tune_goodrange.png": "The tuning study of the good range: each trial's P against the good range it tried.",
 }
 _VERDICT_CLASS = {V.HOLDS: "holds", V.FAILS: "fails", V.UNCLEAR: "unclear", V.UNTESTED: "untested"}

@@ -20,8 +20,10 @@ from matplotlib.lines import Line2D
 from ..config.schema import Memory, MuseumConfig
 from ..jobs import records, tree
 from ..model.params import Mode, Where
-from ..draw.scene import MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, draw_arena, memory_colorbar, memory_norm
+from ..draw.scene import (MEMORY_CMAP, SEARCH_COLOUR, TRACK_COLOUR, arena_handles, draw_arena, memory_colorbar,
+                          memory_norm)
 from . import animate, trajectory
+from .paper import TRACKER_ORDER, ordered
 
 WINDOW_S = 120.0  # simulated seconds of robot paths per trajectory panel (a whole episode is a tangle)
 PATH_EVERY = 10  # steps between path points (0.32 s)
@@ -59,12 +61,12 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     share = visits / np.maximum(visits.sum(axis=1, keepdims=True), 1.0)
     mean_g, mean_share = memory.mean(axis=0), share.mean(axis=0)
     rho = spearman(mean_g, mean_share) if np.ptp(mean_g) > 0 else float("nan")
-    fig = Figure(figsize=(9.0, 4.3))
+    fig = Figure(figsize=(9.0, 4.6))
     axes = fig.subplots(1, 2)
-    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.03, top=0.86, wspace=0.15)
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.1, top=0.86, wspace=0.15)
     L = c.world.size
     im = axes[0].imshow(mean_g.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap=MEMORY_CMAP,
-                        norm=memory_norm(mean_g))
+                        norm=memory_norm(mean_g, symmetric=True))
     memory_colorbar(fig, im, ax=axes[0], fraction=0.046, pad=0.02)
     axes[0].set_title("team memory G at episode end (Eq. 1)", fontsize=9)
     im = axes[1].imshow(100 * mean_share.reshape(g, g), origin="lower", extent=(0, L, 0, L), cmap="viridis")
@@ -72,17 +74,23 @@ def _memory_picture(c: MuseumConfig, memory: np.ndarray, visits: np.ndarray, pat
     axes[1].set_title("where targets were: % of target-steps per grid", fontsize=9)
     for ax in axes:
         draw_arena(ax, c)
+    fig.legend(handles=arena_handles(c), loc="lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(f"{c.name}: {c.search_policy.name} memory, preference {c.targets.preference:g}, "
                  f"{memory.shape[0]} episodes x {c.steps} steps; Spearman rank correlation "
                  f"over grids = {rho:.2f}", fontsize=9)
     return _save(fig, path)
 
 
+def _window(tr: trajectory.Trajectory) -> Tuple[np.ndarray, np.ndarray]:
+    """The robots' and targets' frames of the last WINDOW_S seconds."""
+    n = max(2, int(WINDOW_S / (tr.config.world.dt * tr.every)))
+    return tr.robots[-n:], tr.targets[-n:]
+
+
 def _paths(ax, tr: trajectory.Trajectory) -> None:
     """Robot paths coloured by mode and target paths in grey over the last WINDOW_S seconds."""
     c = tr.config
-    n = max(2, int(WINDOW_S / (c.world.dt * tr.every)))
-    r, t = tr.robots[-n:], tr.targets[-n:]
+    r, t = _window(tr)
     for j in range(t.shape[1]):
         xy = np.where((t[:, j, 2] != Where.OUTSIDE)[:, None], t[:, j, :2], np.nan)
         ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.6, zorder=2)
@@ -103,20 +111,27 @@ def trajectories(runs: Sequence[trajectory.Trajectory], path: Path, titles: Sequ
         _paths(ax, tr)
         ax.set_title(title, fontsize=9)
     c: MuseumConfig = tr.config
-    handles = [Line2D([], [], color=SEARCH_COLOUR, label="robot searching"),
-               Line2D([], [], color=TRACK_COLOUR, label="robot tracking"),
-               Line2D([], [], color="0.6", lw=0.6, label="target")]
-    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.suptitle(f"{c.name}: paths over the last {WINDOW_S:.0f} s of episode {c.episode_offset} "
-                 f"({c.steps * c.world.dt:.0f} s)", fontsize=10)
+    handles = path_legend(runs)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{c.name}: paths over the last {WINDOW_S:.0f} s of one episode ({c.steps * c.world.dt:.0f} s) "
+                 f"per tracker, titled with that episode's {c.metrics.headline}", fontsize=10)
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.1, top=0.85, wspace=0.05)
     return _save(fig, path)
 
 
-def _headline(job: records.Job) -> str:
+def path_legend(runs: Sequence[trajectory.Trajectory]) -> List[Line2D]:
+    """Legend entries for the robots' modes drawn in some panel's window (`_paths`), and the targets."""
+    modes = set(np.unique(np.concatenate([_window(tr)[0][1:, :, 2].ravel() for tr in runs])))
+    shown = [(Mode.SEARCH, SEARCH_COLOUR, "robot searching"), (Mode.TRACK, TRACK_COLOUR, "robot tracking")]
+    return [*(Line2D([], [], color=colour, label=label) for mode, colour, label in shown if mode in modes),
+            Line2D([], [], color="0.6", lw=0.6, label="target")]
+
+
+def _episode_title(job: records.Job) -> str:
+    """The tracker, and the headline metric of the episode its panel shows (the job's first)."""
     c = job.config
-    s = job.record["summary"][c.metrics.headline]
-    return f"{c.metrics.headline} = {s['mean']:.2f} ± {s['ci']:.2f}"
+    first, metric = job.episodes.iloc[0], c.metrics.headline
+    return f"{c.tracker.name}: episode {int(first['episode'])}, {metric} = {float(first[metric]):.2f}"
 
 
 def _stale(picture: Path, job_dirs: Sequence[Path]) -> bool:
@@ -205,7 +220,7 @@ ANIMATION_FRAMES, ANIMATION_FPS = 150, 10
 class Episodes(NamedTuple):
     """The episodes the pictures draw."""
     animation: Optional[trajectory.Trajectory]  # None: nothing to animate, or its GIF is up to date
-    paths: List[trajectory.Trajectory]  # one per tracker, in name order
+    paths: List[trajectory.Trajectory]  # one per tracker, in Fig. 4's order
     titles: List[str]  # the paths' panel titles
 
 
@@ -216,7 +231,7 @@ def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Option
     by_tracker = {}
     for job in tree.complete_jobs(Path(outputs_dir) / "tracking_algorithms", select):  # most work first
         by_tracker.setdefault(job.config.tracker.name, job)
-    paths = [(by_tracker[k], PATH_EVERY) for k in sorted(by_tracker)]
+    paths = [(by_tracker[k], PATH_EVERY) for k in ordered(by_tracker, TRACKER_ORDER)]
     animate_it = animated is not None and _stale(_gif(figures_dir), [animated.dir])
     asked, runs = _read([(animated, None)] * animate_it + paths,
                         lambda asked: trajectory.from_jobs([(job.dir, every) for job, every in asked]))
@@ -224,7 +239,7 @@ def episodes(outputs_dir: Path, figures_dir: Path, select: str, animated: Option
     if asked and asked[0][0] is animated:
         asked.pop(0)
         shown = trajectory.thinned(runs.pop(0), ANIMATION_FRAMES)
-    return Episodes(shown, runs, [f"{job.config.tracker.name}: {_headline(job)}" for job, _ in asked])
+    return Episodes(shown, runs, [_episode_title(job) for job, _ in asked])
 
 
 def _gif(figures_dir: Path) -> Path:

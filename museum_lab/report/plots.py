@@ -80,11 +80,9 @@ def _n_text(n: pd.Series) -> str:
     return f"n = {lo}" if lo == hi else f"n = {lo}–{hi}"
 
 
-def _legend(ax, labels: Optional[List[str]] = None, title: Optional[str] = None) -> None:
+def _legend(ax, title: Optional[str] = None) -> None:
     """Legend outside the axes (never over data), one entry per label."""
     handles, names = ax.get_legend_handles_labels()
-    if labels is not None:
-        names = labels
     keep = dict(zip(names, handles))  # a label drawn by several artists gets one entry
     ax.legend(keep.values(), keep.keys(), title=title, fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1),
               borderaxespad=0)
@@ -108,20 +106,38 @@ def _save(fig, stem: Path) -> List[Path]:
     return paths
 
 
+DODGE = 0.09  # sideways step between policies drawn at one pf, as a share of the gap between pf values
+POLICY_MARKERS = ["o", "s", "^", "D", "v"]  # told apart where the lines coincide (Fig. 6's drift row)
+PF_LABEL = "measured preference level pf (preferred-area visits / uniform expectation; 1 = none)"
+
+
+def dodged(t: pd.DataFrame, order: List[str]) -> np.ndarray:
+    """Each row's pf shifted sideways by its policy's place in `order`, centred on pf: the
+    policies share their pf (their targets move alike), and undodged their points hide each other."""
+    pfs = np.unique(t["pf"])
+    gap = np.diff(pfs).min() if len(pfs) > 1 else 1.0
+    place = t["search_policy"].map({p: i for i, p in enumerate(order)}).to_numpy()
+    return t["pf"].to_numpy() + (place - (len(order) - 1) / 2) * DODGE * gap
+
+
+def _policy_lines(ax, t: pd.DataFrame, col: str, policies: List[str], palette: dict, **style) -> None:
+    """One line per policy at its dodged pf: mean ± 95 % CI of `col` (vertical) and of pf (horizontal)."""
+    x = dodged(t, policies)
+    for p, marker in zip(policies, POLICY_MARKERS * len(policies)):
+        at = (t["search_policy"] == p).to_numpy()
+        g = t[at]
+        ax.errorbar(x[at], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], xerr=g["pf_ci95"], fmt="-",
+                    marker=marker, color=palette[p], label=POLICY_LABEL.get(p, p), **style)
+
+
 def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     policies = ordered(t["search_policy"], POLICY_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    sns.lineplot(data=t, x="pf", y="ss_mean", hue="search_policy", hue_order=policies, palette=palette,
-                 marker="o", markersize=7, errorbar=None, ax=ax)
-    for p in policies:
-        g = t[t["search_policy"] == p]
-        ax.errorbar(g["pf"], g["ss_mean"], yerr=g["ss_ci95"], fmt="none", ecolor=palette[p], capsize=4, lw=1.2)
-        ax.errorbar(g["pf"], g["ss_mean"], xerr=g["pf_ci95"], fmt="none", ecolor=palette[p], alpha=0.35, lw=1)
+    _policy_lines(ax, t, "ss_mean", policies, palette, ms=6, capsize=3, lw=1.3, elinewidth=1)
     ax.axvline(1.0, ls=":", color="0.5", lw=1)
-    _legend(ax, [f"{POLICY_LABEL.get(p, p)}\n({_n_text(t.loc[t['search_policy'] == p, 'n_episodes'])} "
-                 "episodes/point)" for p in policies], title="search policy")
-    ax.set_xlabel("measured preference level pf (preferred-area visits / uniform expectation; 1 = none)")
+    _legend(ax, title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    ax.set_xlabel(PF_LABEL)
     ax.set_ylabel("search steps ss (simulation steps)")
     ax.set_title(f"Fig. 3: search steps vs preference level (mean ± 95 % CI)\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
@@ -153,9 +169,10 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     ax.axhline(PAPER_BEST_P, ls="--", color="C0", lw=1, label=f"paper: best P = {PAPER_BEST_P}")
     ax.axvline(PAPER_BEST_GOOD_FRACTION * sensor, ls=":", color="0.3", lw=1,
                label=f"paper: best good range\n≈ {PAPER_BEST_GOOD_FRACTION:g} × sensor range")
-    ax.set_xlabel("good range (m)")
+    ax.set_xlabel(f"good range (m); from the sensor range ({sensor:g} m) on, the weighted tracker")
     ax.set_ylabel("P: targets tracked (mean over steps)")
-    ax.set_xticks(t["good_range"])
+    ax.set_xticks(t["good_range"], [f"{gr:.2f}" + ("\n= weighted" if same else "")
+                                    for gr, same in zip(t["good_range"], t["same_as"].notna())])
     _legend(ax)
     ax.set_title(f"Fig. 5: conditional weighted APF, P vs good range\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
@@ -163,25 +180,34 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 
 FIG6_PANELS = [("P_mean", "P: targets tracked"), ("ss_new_mean", "ss_new: steps to a new target"),
                ("drift_fraction_mean", "drift losses / all losses")]
+NEAR_ZERO = 0.02  # a panel's values below this share of its row's largest are one line at 0 on its scale
 
 
 def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
-    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers) + 2, 8.5),
+    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers), 8.5),
                              sharex=True, sharey="row", squeeze=False)
+    # Kept although pure's and conditional's drift fractions lie at 0: weighted's are the row's
+    # finding. Dodged and with a marker each, the policies at 0 stay apart, and the panel says
+    # that its lines coincide there.
     for row, (col, label) in zip(axes, FIG6_PANELS):
+        top = t[col].abs().max()
         for ax, tracker in zip(row, trackers):
-            for p in policies:
-                g = t[(t["tracker"] == tracker) & (t["search_policy"] == p)]
-                ax.errorbar(g["pf"], g[col], yerr=g[col.removesuffix("_mean") + "_ci95"], fmt="-o", ms=5, capsize=3,
-                            lw=1.3, color=palette[p], label=POLICY_LABEL.get(p, p))
+            g = t[t["tracker"] == tracker]
+            _policy_lines(ax, g, col, policies, palette, ms=5, capsize=3, lw=1.3, elinewidth=1)
+            low = g[col].abs().max()
+            if top > 0 and low < NEAR_ZERO * top:
+                ax.text(0.5, 0.12, f"all policies ≤ {low:.1g}: lines coincide", transform=ax.transAxes,
+                        ha="center", fontsize=9, color="0.3")
         row[0].set_ylabel(label)
     for ax, tracker in zip(axes[0], trackers):
         ax.set_title(f"tracker: {tracker}", fontsize=10)
-    for ax in axes[-1]:
-        ax.set_xlabel("measured pf")
-    _legend(axes[0][-1], title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
+    fig.supxlabel(PF_LABEL, fontsize=10, y=0.04)
+    # Below the panels, not beside them: the tight box then stays centred under the title.
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, title=f"search policy ({_n_text(t['n_episodes'])} episodes/point)", fontsize=9,
+               loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=len(policies))
     fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
 
