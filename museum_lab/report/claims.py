@@ -30,9 +30,10 @@ def _pm(mean: float, ci: float, digits: int = 3) -> str:
     return f"{mean:.{digits}f} ± {ci:.{digits}f}" if math.isfinite(ci) else f"{mean:.{digits}f} (no CI)"
 
 
-def _where(group: pd.DataFrame, rows: pd.DataFrame) -> str:
+def _where(group: pd.DataFrame, rows: pd.DataFrame) -> Optional[str]:
     """The interpretations of `group` in few words: the settings they share when no other row
-    shares them (e.g. `kinematics=differential`), else each one."""
+    shares them (e.g. `kinematics=differential`), or the one interpretation; None when only a list
+    would name them (robustness.md has it)."""
     def settings(label: str) -> List[str]:
         return label.split(", ")
 
@@ -41,11 +42,13 @@ def _where(group: pd.DataFrame, rows: pd.DataFrame) -> str:
     sharing = [label for label in rows["interpretation"] if set(common) <= set(settings(label))]
     if len(sharing) == len(group):
         return " and ".join(common) if common else "every interpretation"
-    return "; ".join(group["interpretation"])
+    return group["interpretation"].iloc[0] if len(group) == 1 else None
 
 
 def map_line(rmap: Optional[pd.DataFrame], claim: str) -> str:
-    """Where the robustness map says `claim` holds, fails or is not distinguishable."""
+    """Where the robustness map says `claim` holds, fails or is not distinguishable: a count per
+    verdict, with the interpretations only where a few words name them, so the line stays short
+    however many there are."""
     if rmap is None:
         return "- Robustness map: not built yet — run `make robustness`."
     col = f"claim_{claim}"
@@ -53,9 +56,11 @@ def map_line(rmap: Optional[pd.DataFrame], claim: str) -> str:
     if not len(rows):
         return "- Robustness map: no interpretation tests this claim."
     scale = "paper scale" if rows["paper_scale"].all() else "quick run, NOT the paper's scale"
-    bits = [f"{verdict} under {len(g)} of {len(rows)} ({_where(g, rows)})"
-            for verdict in (V.HOLDS, V.FAILS, V.UNCLEAR) for g in [rows[rows[col] == verdict]] if len(g)]
-    return f"- Robustness map (robustness.md, {scale}): " + "; ".join(bits) + "."
+    groups = [(verdict, g, _where(g, rows)) for verdict in (V.HOLDS, V.FAILS, V.UNCLEAR)
+              for g in [rows[rows[col] == verdict]] if len(g)]
+    bits = [f"{verdict} under {len(g)} of {len(rows)}" + (f" ({where})" if where else "") for verdict, g, where in groups]
+    listed = "" if all(where for _, _, where in groups) else " Each interpretation's verdict: robustness.md."
+    return f"- Robustness map (robustness.md, {scale}): " + "; ".join(bits) + "." + listed
 
 
 Section = Tuple[str, V.Verdict]  # a claim's text in claims.md and its verdict at the defaults

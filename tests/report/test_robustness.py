@@ -14,7 +14,7 @@ import pytest
 from museum_lab.config import compose
 from museum_lab.config.validate import to_schema
 from museum_lab.jobs import records, tree
-from museum_lab.report import aggregate, figures, robustness
+from museum_lab.report import aggregate, claims, figures, robustness
 from museum_lab.report import verdicts as V
 from museum_lab.report.select import Selection
 
@@ -176,6 +176,25 @@ def hand_built_selections() -> dict:
                                                "tracker=pure"])}
 
 
+def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation():
+    """However many interpretations, the line names a group only in a few words (the settings its
+    interpretations alone share, or its one interpretation) and points to robustness.md for the rest."""
+    labels = [f"clustering={c}, motion={m}, kinematics={k}" for c in ("0.0", "0.1", "0.2", "0.3")
+              for m in ("random", "stopgo") for k in ("holonomic", "differential")]
+    verdicts = [V.UNCLEAR] * 16
+    verdicts[13] = V.HOLDS
+    for i in (2, 5, 8, 11, 14):
+        verdicts[i] = V.FAILS
+    rmap = pd.DataFrame({"interpretation": labels, "claim_3": verdicts, "paper_scale": True})
+    line = claims.map_line(rmap, "3")
+    assert line == ("- Robustness map (robustness.md, paper scale): holds under 1 of 16 (clustering=0.3 and "
+                    "motion=random and kinematics=differential); fails under 5 of 16; not distinguishable under 10 of 16. "
+                    "Each interpretation's verdict: robustness.md.")
+    kin = rmap.assign(claim_3=[V.HOLDS if "differential" in label else V.FAILS for label in labels])
+    assert claims.map_line(kin, "3").endswith("holds under 8 of 16 (kinematics=differential); "
+                                              "fails under 8 of 16 (kinematics=holonomic).")
+
+
 def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     """robustness.build on hand-built selections (`select` itself: test_aggregate.py's figures and,
     on real robustness jobs, the slow test above)."""
@@ -211,7 +230,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
 
     claims_md = (fig / "claims.md").read_text()
     assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
-    assert "holds under 7 of 8 (" in claims_md
+    assert "holds under 7 of 8; fails under 1 of 8 (" in claims_md
     assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
     assert "run `make robustness`" not in claims_md
     assert '<img src="robustness.png"' in (fig / "index.html").read_text()  # the page refreshed with the map
