@@ -58,7 +58,8 @@ def map_line(rmap: Optional[pd.DataFrame], claim: str) -> str:
     scale = "paper scale" if rows["paper_scale"].all() else "quick run, NOT the paper's scale"
     groups = [(verdict, g, _where(g, rows)) for verdict in (V.HOLDS, V.FAILS, V.UNCLEAR)
               for g in [rows[rows[col] == verdict]] if len(g)]
-    bits = [f"{verdict} under {len(g)} of {len(rows)}" + (f" ({where})" if where else "") for verdict, g, where in groups]
+    bits = [f"{verdict} under {len(g)} of {len(rows)}" + (f" ({where})" if where else "")
+            for verdict, g, where in groups]
     listed = "" if all(where for _, _, where in groups) else " Each interpretation's verdict: robustness.md."
     return f"- Robustness map (robustness.md, {scale}): " + "; ".join(bits) + "." + listed
 
@@ -69,7 +70,7 @@ Section = Tuple[str, V.Verdict]  # a claim's text in claims.md and its verdict a
 def _section(v: V.Verdict, body: List[str], rmap: Optional[pd.DataFrame]) -> Section:
     head = f"## Claim {v.claim}: {V.CLAIMS[v.claim]}"
     return "\n".join([head, f"**Verdict at the defaults: {v.verdict}.**", "", *body,
-                      *[f"- {p.what} = {p.diff.text(V.DIGITS[v.claim])} → {p.verdict}" for p in v.parts],
+                      *[f"- {v.describe(p)} → {p.verdict}" for p in v.parts],
                       *([f"- Note: {v.note}."] if v.note else []), map_line(rmap, v.claim)]), v
 
 

@@ -119,7 +119,7 @@ def _claims(verdicts: Sequence[V.Verdict], rmap: Optional[pd.DataFrame]) -> List
             "<th>deciding part (paired 95 % interval)</th><th>across the robustness map</th></tr>"]
     for v in verdicts:
         d = v.decisive
-        part = f"{d.what} = {d.diff.text(V.DIGITS[v.claim])}" if d else v.note
+        part = v.describe(d) if d else v.note
         rows.append(f"<tr><td>{html.escape(v.claim)}</td><td>{html.escape(V.CLAIMS[v.claim])}</td>"
                     f'<td><span class="verdict {_VERDICT_CLASS[v.verdict]}">{html.escape(v.verdict)}</span></td>'
                     f"<td>{_inline(part)}</td><td>{_inline(map_line(rmap, v.claim).removeprefix('- '))}</td></tr>")

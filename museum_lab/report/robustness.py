@@ -4,9 +4,9 @@ choices it leaves unstated, from the `robustness_search` and `robustness_trackin
 A row per interpretation: every swept key except the claim's own axes (search: the edge pull, and
 the no-memory baseline each memory is compared with; tracking: clustering x target motion x
 kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
-distinguishable), and the effect of the part that decides it (the first part with the worst
-verdict) with its paired 95 % interval. Writes outputs/figures/robustness.{csv,md,png} (a quick
-run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
+distinguishable), the part that decides it (the first part with the worst verdict) by its short
+name, and that part's effect with its paired 95 % interval. Writes
+outputs/figures/robustness.{csv,md,png} (a quick run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
 
 `python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
 """
@@ -74,8 +74,9 @@ def _swept(sel: Selection) -> Tuple[pd.DataFrame, Dict[str, List[str]]]:
 def _cells(v: V.Verdict) -> Dict[str, object]:
     d = v.decisive
     cells = {"": v.verdict, "_effect": d.diff.est if d else math.nan, "_ci95": d.diff.half if d else math.nan,
-             "_n": d.diff.n if d else 0, "_pairing": d.diff.method if d else "", "_part": d.what if d else v.note,
-             "_parts": "; ".join(f"{p.what} = {p.diff.text(V.DIGITS[v.claim])}: {p.verdict}" for p in v.parts)
+             "_n": d.diff.n if d else 0, "_pairing": d.diff.method if d else "",
+             "_part": d.short if d else "", "_estimate": d.diff.estimate(V.DIGITS[v.claim]) if d else "",
+             "_parts": "; ".join(f"{v.describe(p)}: {p.verdict}" for p in v.parts)
              + (f"; note: {v.note}" if v.note else "")}
     return {f"claim_{v.claim}{k}": x for k, x in cells.items()}
 
@@ -105,15 +106,14 @@ def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
 
 
 def _cell_text(row: pd.Series, claim: str, line_break: str) -> str:
-    """`holds` + the deciding part's effect ± its interval."""
+    """`holds` + the deciding part's short name and its effect ± its interval."""
     verdict = row.get(f"claim_{claim}")
     if not isinstance(verdict, str):
         return ""
-    est, half, digits = row[f"claim_{claim}_effect"], row[f"claim_{claim}_ci95"], V.DIGITS[claim]
-    if not math.isfinite(est):
+    part = row[f"claim_{claim}_part"]
+    if not (isinstance(part, str) and part):  # not tested: no part decided it
         return verdict
-    effect = f"{est:+.{digits}f}" + (f" ± {half:.{digits}f}" if math.isfinite(half) else "")
-    return f"{verdict}{line_break}{effect}"
+    return f"{verdict}{line_break}{part} = {row[f'claim_{claim}_estimate']}"
 
 
 def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
@@ -124,16 +124,17 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
              "\"Robustness map\").", ""]
     lines += [f"- {name}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")
               for name, sel in sels.items()]
-    lines += ["", "Each cell: the verdict, and the effect of the part that decides it (the first part with the worst "
-              "verdict) ± its 95 % interval, paired by episode seed (the same targets) unless the parts below say "
-              "otherwise. **holds**: every part holds; **fails**: a part is contradicted beyond its interval; "
-              "**not distinguishable**: nothing contradicted, but some part's interval does not settle it.", "",
-              "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 1's gain is ss(baseline) − "
-              "ss(memory): ≈ 0 at preference 0 and larger at the highest preference than at 0 (paired difference of "
-              "gains), for local and shared memory. Claim 2 at every preference > 0. Claim 3 uses the conditional "
-              "field at 0.45 m (Fig. 4's setting). Claim 4a: the whole interval of P at the best good range within "
-              "±10 % of 4.36 (one sample, no pairing). Claim 4b: 0.45 m not distinguishable from the best good range, "
-              "and the best distinguishable from the worst."]
+    lines += ["", "Each cell: the verdict, the part that decides it (the first part with the worst verdict) by its "
+              "name below, and that part's effect ± its 95 % interval, paired by episode seed (the same targets) "
+              "unless the parts at the end say otherwise. **holds**: every part holds; **fails**: a part is "
+              "contradicted beyond its interval; **not distinguishable**: nothing contradicted, but some part's "
+              "interval does not settle it.", "",
+              "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 2 is tested at every "
+              "preference > 0; claim 3 uses the conditional field at 0.45 m (Fig. 4's setting); the best good range "
+              "is the one of the largest mean P.", "",
+              "The parts, as the cells name them (ss: search steps, P: targets observed):", "",
+              *[f"- claim {c}: " + "; ".join(f"**{name}**: {meaning}" for name, meaning in V.PART_NAMES[c])
+                for c in CLAIMS]]
     for name, fam in FAMILIES.items():
         rows = rmap[rmap["family"] == name]
         lines += ["", f"## {name.capitalize()} (`{fam.experiment}`)", ""]
@@ -155,13 +156,12 @@ def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
     for name, fam in FAMILIES.items():
         rows = rmap[rmap["family"] == name].set_index("interpretation")
         if len(rows):
-            cols = [f"claim_{c}" for c in fam.claims]
-            texts = pd.DataFrame({c: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
+            texts = pd.DataFrame({SHORT[c]: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
                                  index=rows.index)
-            verdicts = rows[cols].set_axis([SHORT[c] for c in fam.claims], axis=1)
-            panels.append((f"{name} ({fam.experiment})", verdicts, texts.set_axis(verdicts.columns, axis=1)))
-    return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; effect of the deciding part)",
-                           stem)
+            verdicts = rows[[f"claim_{c}" for c in fam.claims]].set_axis(texts.columns, axis=1)
+            panels.append((f"{name} ({fam.experiment})", verdicts, texts))
+    return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; the deciding part, named as "
+                           "in robustness.md, and its effect)", stem)
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:

@@ -44,12 +44,16 @@ class Diff(NamedTuple):
     n: int  # episodes paired; unpaired: all finite values
     method: str  # "paired" | "Welch, seeds differ" | "one sample"
 
+    def estimate(self, digits: int = 3) -> str:
+        """`+1.250 ± 0.500`."""
+        if not math.isfinite(self.est):
+            return "n/a"
+        half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
+        return f"{self.est:+.{digits}f}{half}"
+
     def text(self, digits: int = 3) -> str:
         """`+1.250 ± 0.500 (paired, n = 40)`."""
-        if not math.isfinite(self.est):
-            return f"n/a ({self.method}, n = {self.n})"
-        half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
-        return f"{self.est:+.{digits}f}{half} ({self.method}, n = {self.n})"
+        return f"{self.estimate(digits)} ({self.method}, n = {self.n})"
 
 
 def contrast(tables: Sequence[pd.DataFrame], coefs: Sequence[float], column: str) -> Diff:

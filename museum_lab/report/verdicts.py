@@ -31,6 +31,20 @@ CLAIMS = {
 }
 DIGITS = {"1": 1, "2": 1, "3": 3, "4a": 3, "4b": 3}  # decimals of the effects: ss in steps, P in targets
 LEVEL_TOLERANCE = 0.10  # claim 4a: the calibration tolerance (docs/model.md)
+# The parts' short names (Part.short, in the map's cells), each pattern defined once for the map's
+# header: m a memory policy, a and b policies or trackers, x a preference, g a good range.
+PART_NAMES = {
+    "1": [("growth (m)", "memory m's gain ss(baseline) − ss(m) at the highest preference − its gain at "
+                         "preference 0 (pf ≈ 1), claimed > 0"),
+          ("gain at 0 (m)", "memory m's gain at preference 0, claimed 0")],
+    "2": [("a − b at x", "ss(a) − ss(b) at preference x, claimed > 0")],
+    "3": [("a − b", "P(a) − P(b), claimed > 0")],
+    "4a": [(f"P at g − {PAPER_BEST_P}", f"P at the best good range g − {PAPER_BEST_P} (one sample), claimed: P's "
+                                       f"whole interval within ±{LEVEL_TOLERANCE:.0%} of {PAPER_BEST_P}")],
+    "4b": [("best − worst", "P at the best good range − P at the worst, claimed > 0"),
+           ("best − g", f"P at the best good range − P at g = {PAPER_BEST_GOOD_FRACTION:.0%} of the sensor range, "
+                        "claimed 0")],
+}
 
 POLICY, PREF = "search_policy.name", "targets.preference"
 TRACKER, GOOD = "tracker.name", "tracker.good_range"
@@ -41,6 +55,7 @@ class Part:
     what: str  # the difference, e.g. "ss(none) − ss(local) at preference 0"
     diff: Diff
     verdict: str
+    short: str  # its name in a map cell, a pattern of PART_NAMES: e.g. "gain at 0 (local)"
 
 
 @dataclass(frozen=True)
@@ -54,6 +69,10 @@ class Verdict:
     def decisive(self) -> Optional[Part]:
         """The part that decides the verdict: the first one with the worst verdict."""
         return min(self.parts, key=lambda p: _RANK[p.verdict]) if self.parts else None
+
+    def describe(self, part: Part) -> str:
+        """`what = estimate ± half (pairing, n = ..)`, the part as claims.md and the map list it."""
+        return f"{part.what} = {part.diff.text(DIGITS[self.claim])}"
 
 
 def _verdict(claim: str, parts: Sequence[Part], note: str = "") -> Verdict:
@@ -103,8 +122,10 @@ def memory_claims(ep: pd.DataFrame, baseline: str) -> Tuple[Verdict, Verdict]:
         gain = paired(ss(baseline, lo), ss(m, lo), "ss_mean")
         growth = contrast([ss(baseline, hi), ss(m, hi), ss(baseline, lo), ss(m, lo)], [1, -1, -1, 1], "ss_mean")
         # The growth first: when every part holds, the first (the cell the map shows) is the informative one.
-        parts1 += [Part(f"gain at preference {hi:g} − gain at {lo:g} ({m})", growth, greater(growth)),
-                   Part(f"gain ss({baseline}) − ss({m}) at preference {lo:g} (claimed 0)", gain, null(gain))]
+        parts1 += [Part(f"gain at preference {hi:g} − gain at {lo:g} ({m})", growth, greater(growth),
+                        f"growth ({m})"),
+                   Part(f"gain ss({baseline}) − ss({m}) at preference {lo:g} (claimed 0)", gain, null(gain),
+                        f"gain at {lo:g} ({m})")]
     note1 = "" if lo == 0 else f"the lowest preference swept is {lo:g}, not 0"
     if set(memories) != {"local", "shared"} or not any(x > 0 for x in prefs):
         return _verdict("1", parts1, note1), untested("2", f"needs {baseline}, local and shared at a preference > 0")
@@ -112,7 +133,7 @@ def memory_claims(ep: pd.DataFrame, baseline: str) -> Tuple[Verdict, Verdict]:
     for x in (x for x in prefs if x > 0):
         for a, b in ((baseline, "local"), ("local", "shared")):
             d = paired(ss(a, x), ss(b, x), "ss_mean")
-            parts2.append(Part(f"ss({a}) − ss({b}) at preference {x:g}", d, greater(d)))
+            parts2.append(Part(f"ss({a}) − ss({b}) at preference {x:g}", d, greater(d), f"{a} − {b} at {x:g}"))
     v2 = _verdict("2", parts2, "at every preference > 0")
     return _verdict("1", parts1, note1), v2
 
@@ -127,7 +148,7 @@ def tracker_claim(ep: pd.DataFrame) -> Verdict:
     parts = []
     for a, b in (("weighted", "pure"), ("conditional", "weighted")):
         d = paired(arms[a], arms[b], "P")
-        parts.append(Part(f"P({a}) − P({b})", d, greater(d)))
+        parts.append(Part(f"P({a}) − P({b})", d, greater(d), f"{a} − {b}"))
     return _verdict("3", parts, f"conditional at good range {gr:.2f} m: Fig. 4's setting, not the best of Fig. 5")
 
 
@@ -150,15 +171,18 @@ def goodrange_claims(ep: pd.DataFrame) -> Tuple[Verdict, Verdict]:
     lo, hi = (1 - LEVEL_TOLERANCE) * PAPER_BEST_P, (1 + LEVEL_TOLERANCE) * PAPER_BEST_P
     inside = (HOLDS if lo <= m - half and m + half <= hi else FAILS if m + half < lo or m - half > hi else UNCLEAR)
     v4a = _verdict("4a", [Part(f"P at the best good range {best:.2f} m − {PAPER_BEST_P}", level,
-                               inside if np.isfinite(half) else UNCLEAR)],
+                               inside if np.isfinite(half) else UNCLEAR,
+                               f"P at {best:.2f} m − {PAPER_BEST_P}")],
                    f"holds when the whole 95 % interval of P lies in [{lo:.2f}, {hi:.2f}]")
     paper = paper_good_range(list(means.index), sensor)
     if paper is None or len(means) < 2:
         return v4a, untested("4b", f"needs good ranges including {PAPER_BEST_GOOD_FRACTION:g} × the sensor range")
     d_paper = paired(at(ep, tracker__good_range=best), at(ep, tracker__good_range=paper), "P")
     d_worst = paired(at(ep, tracker__good_range=best), at(ep, tracker__good_range=worst), "P")
-    v4b = _verdict("4b", [Part(f"P(best {best:.2f} m) − P(worst {worst:.2f} m)", d_worst, greater(d_worst)),
-                          Part(f"P(best {best:.2f} m) − P({paper:.2f} m) (claimed 0)", d_paper, null(d_paper))],
+    v4b = _verdict("4b", [Part(f"P(best {best:.2f} m) − P(worst {worst:.2f} m)", d_worst, greater(d_worst),
+                               "best − worst"),
+                          Part(f"P(best {best:.2f} m) − P({paper:.2f} m) (claimed 0)", d_paper, null(d_paper),
+                               f"best − {paper:.2f} m")],
                    f"best good range {best:.2f} m = {best / sensor:.0%} of the {sensor:g} m sensor range")
     return v4a, v4b
 

@@ -34,7 +34,7 @@ def _verdicts() -> List[V.Verdict]:
         if verdict == V.UNTESTED:
             out.append(V.untested(claim, "needs conditional episodes"))
         else:
-            part = V.Part(f"difference for claim {claim}", Diff(0.5, 0.1, 4, "paired"), verdict)
+            part = V.Part(f"difference for claim {claim}", Diff(0.5, 0.1, 4, "paired"), verdict, "a − b")
             out.append(V.Verdict(claim, verdict, (part,)))
     return out
 

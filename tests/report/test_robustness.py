@@ -5,6 +5,7 @@ sweeps (two of the four clustering levels and four of the seven trackers) throug
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 from museum_lab.config import compose
 from museum_lab.config.validate import to_schema
 from museum_lab.jobs import records, tree
-from museum_lab.report import aggregate, claims, figures, robustness
+from museum_lab.report import aggregate, claims, figures, plots, robustness
 from museum_lab.report import verdicts as V
 from museum_lab.report.select import Selection
 
@@ -98,7 +99,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
         for c in claims:
-            for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_parts"):
+            for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
                 assert f"claim_{c}{suffix}" in rmap.columns
             assert set(rows[f"claim_{c}"]) <= verdicts, (family, c)
         others = [c for c in robustness.CLAIMS if c not in claims]
@@ -176,6 +177,56 @@ def hand_built_selections() -> dict:
                                                "tracker=pure"])}
 
 
+@pytest.fixture(scope="module")
+def hand_built_map(tmp_path_factory):
+    """robustness.build on hand-built selections (`select` itself: test_aggregate.py's figures and,
+    on real robustness jobs, the slow test above): its result, its folder, and the panels it drew
+    the png with."""
+    sels, drawn, out = hand_built_selections(), {}, tmp_path_factory.mktemp("outputs")
+
+    def heatmap(panels, title, stem):
+        drawn.update(panels=panels)
+        return plots.verdict_heatmap(panels, title, stem)
+
+    with pytest.MonkeyPatch.context() as mp:  # one build for the module's tests
+        mp.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
+        mp.setattr(robustness, "verdict_heatmap", heatmap)
+        res = robustness.build(out, EPISODES, STEPS)
+    return res, tree.figures_dir(out, EPISODES, STEPS), drawn
+
+
+def _md_table(page: str, family: str) -> pd.DataFrame:
+    """A family's table of robustness.md, its cells as text."""
+    block = page.split(f"## {family.capitalize()} (")[1].split("\n\n")[1]
+    head, _, *body = [[c.strip() for c in line.strip("|").split(" | ")] for line in block.splitlines()]
+    return pd.DataFrame(body, columns=head)
+
+
+def test_every_cell_names_the_part_that_decides_it(hand_built_map):
+    """md, csv and png: claim 2 holds by its first part where shared memory is best and fails by
+    local − shared where it is worse; each cell reads `verdict: part = effect ± interval`."""
+    res, fig, drawn = hand_built_map
+    rmap = pd.read_csv(fig / "robustness.csv")
+    search = rmap[rmap["family"] == "search"]
+    assert list(search["claim_2_part"]) == ["none − local at 0.7", "walk − local at 0.7",
+                                            "local − shared at 0.7", "local − shared at 0.7"]
+    assert set(search["claim_1_part"]) == {"growth (local)"}
+    page = (fig / "robustness.md").read_text()
+    for family, fam in robustness.FAMILIES.items():
+        rows = rmap[rmap["family"] == family].reset_index(drop=True)
+        table = _md_table(page, family)
+        (_, _, texts), = [p for p in drawn["panels"] if p[0].startswith(family)]
+        for c in fam.claims:
+            expected = [f"{r[f'claim_{c}']}: {r[f'claim_{c}_part']} = {r[f'claim_{c}_estimate']}"
+                        for _, r in rows.iterrows()]
+            md_col, = [col for col in table.columns if col.startswith(f"claim {c}")]
+            assert list(table[md_col]) == expected, (family, c)
+            assert list(texts[robustness.SHORT[c]]) == [e.replace(": ", "\n", 1) for e in expected], (family, c)
+    for c, names in V.PART_NAMES.items():  # each name's pattern defined in the header
+        for name, meaning in names:
+            assert f"**{name}**: {meaning}" in page, (c, name)
+
+
 def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation():
     """However many interpretations, the line names a group only in a few words (the settings its
     interpretations alone share, or its one interpretation) and points to robustness.md for the rest."""
@@ -195,26 +246,21 @@ def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation
                                               "fails under 8 of 16 (kinematics=holonomic).")
 
 
-def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
-    """robustness.build on hand-built selections (`select` itself: test_aggregate.py's figures and,
-    on real robustness jobs, the slow test above)."""
-    sels = hand_built_selections()
-    monkeypatch.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
-    res = robustness.build(tmp_path, EPISODES, STEPS)
-    fig = tree.figures_dir(tmp_path, EPISODES, STEPS)
+def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_path):
+    res, fig, drawn = hand_built_map
     rmap = _map_written(fig)
-    for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
+    for family, claims_ in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
-        for c in claims:
-            for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_parts"):
+        for c in claims_:
+            for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
                 assert f"claim_{c}{suffix}" in rmap.columns
             assert (rows[f"claim_{c}_n"] == len(SEEDS)).all(), (family, c)
-        others = [c for c in robustness.CLAIMS if c not in claims]
+        others = [c for c in robustness.CLAIMS if c not in claims_]
         assert rows[[f"claim_{c}" for c in others]].isna().all().all()
     verdict = rmap.set_index("interpretation")
     assert list(verdict.loc[SEARCH_ROWS, "claim_1"]) == [V.HOLDS] * 4
     assert list(verdict.loc[SEARCH_ROWS, "claim_2"]) == [V.HOLDS, V.HOLDS, V.FAILS, V.FAILS]
-    assert verdict.at[SEARCH_ROWS[2], "claim_2_part"] == "ss(local) − ss(shared) at preference 0.7"
+    assert verdict.at[SEARCH_ROWS[2], "claim_2_part"] == "local − shared at 0.7"
     reversed_row = "clustering=0.3, motion=stopgo, kinematics=differential"
     assert verdict.at[reversed_row, "claim_3"] == verdict.at[reversed_row, "claim_4b"] == V.FAILS
     assert "best good range 0.40 m = 80% of the 0.5 m sensor range" in verdict.at[reversed_row, "claim_4b_parts"]
@@ -234,6 +280,7 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(tmp_path, monkeypatch):
     assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
     assert "run `make robustness`" not in claims_md
     assert '<img src="robustness.png"' in (fig / "index.html").read_text()  # the page refreshed with the map
-    (fig / "robustness.csv").unlink()
-    figures.refresh(tmp_path, fig, fig, EPISODES, STEPS)
-    assert (fig / "claims.md").read_text().count("run `make robustness`") == 5
+    work = shutil.copytree(fig, tmp_path / fig.name)  # the module's map left as built
+    (work / "robustness.csv").unlink()
+    figures.refresh(tmp_path, work, work, EPISODES, STEPS)
+    assert (work / "claims.md").read_text().count("run `make robustness`") == 5
