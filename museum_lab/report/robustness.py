@@ -5,8 +5,9 @@ A row per interpretation: every swept key except the claim's own axes (search: t
 the no-memory baseline each memory is compared with; tracking: clustering x target motion x
 kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
 distinguishable), the part that decides it (the first part with the worst verdict) by its short
-name, and that part's effect with its paired 95 % interval. Writes
-outputs/figures/robustness.{csv,md,png} (a quick run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
+name, and that part's effect with its paired 95 % interval (claim 4a: P itself, against the
+paper's band). Writes outputs/figures/robustness.{csv,md,png} (a quick
+run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
 
 `python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
 """
@@ -31,7 +32,8 @@ from .tables import markdown
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
              "world.kinematics": "kinematics"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
-         "4a": "4a: best P ≈ 4.36", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
+         "4a": f"4a: best P inside\n{V.BAND_TEXT}", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
+COLUMNS = {"4a": f"claim 4a (P inside {V.BAND_TEXT})"}  # robustness.md's column heads other than `claim N`
 SWEPT = "swept:"  # prefix of the columns holding a job's swept values as its overrides spell them
 
 
@@ -142,7 +144,8 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
             lines.append(f"No complete jobs: run `{sels[name].command()}` first.")
             continue
         t = pd.DataFrame({"interpretation": rows["interpretation"],
-                          **{f"claim {c}": [_cell_text(r, c, ": ") for _, r in rows.iterrows()] for c in fam.claims}})
+                          **{COLUMNS.get(c, f"claim {c}"): [_cell_text(r, c, ": ") for _, r in rows.iterrows()]
+                             for c in fam.claims}})
         lines.append(markdown(t))
     lines += ["", "## Every part", ""]
     for _, r in rmap.iterrows():

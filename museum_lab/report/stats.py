@@ -38,18 +38,20 @@ def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[floa
 
 
 class Diff(NamedTuple):
-    """A difference (or contrast) of means with its 95 % t half-width."""
+    """A difference (or contrast) of means with its 95 % t half-width; or, unsigned, a mean itself
+    (claim 4a's P, set against the paper's band)."""
     est: float
     half: float
     n: int  # episodes paired; unpaired: all finite values
     method: str  # "paired" | "Welch, seeds differ" | "one sample"
+    signed: bool = True  # a difference: printed with its sign
 
     def estimate(self, digits: int = 3) -> str:
-        """`+1.250 ± 0.500`."""
+        """`+1.250 ± 0.500` (a mean: `3.734 ± 0.030`)."""
         if not math.isfinite(self.est):
             return "n/a"
         half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
-        return f"{self.est:+.{digits}f}{half}"
+        return f"{self.est:{'+' if self.signed else ''}.{digits}f}{half}"
 
     def text(self, digits: int = 3) -> str:
         """`+1.250 ± 0.500 (paired, n = 40)`."""

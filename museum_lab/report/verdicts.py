@@ -31,6 +31,8 @@ CLAIMS = {
 }
 DIGITS = {"1": 1, "2": 1, "3": 3, "4a": 3, "4b": 3}  # decimals of the effects: ss in steps, P in targets
 LEVEL_TOLERANCE = 0.10  # claim 4a: the calibration tolerance (docs/model.md)
+BAND = ((1 - LEVEL_TOLERANCE) * PAPER_BEST_P, (1 + LEVEL_TOLERANCE) * PAPER_BEST_P)
+BAND_TEXT = f"{PAPER_BEST_P} ± {LEVEL_TOLERANCE * 100:g} % = [{BAND[0]:.2f}, {BAND[1]:.2f}]"
 # The parts' short names (Part.short, in the map's cells), each pattern defined once for the map's
 # header: m a memory policy, a and b policies or trackers, x a preference, g a good range.
 PART_NAMES = {
@@ -39,8 +41,7 @@ PART_NAMES = {
           ("gain at 0 (m)", "memory m's gain at preference 0, claimed 0")],
     "2": [("a − b at x", "ss(a) − ss(b) at preference x, claimed > 0")],
     "3": [("a − b", "P(a) − P(b), claimed > 0")],
-    "4a": [(f"P at g − {PAPER_BEST_P}", f"P at the best good range g − {PAPER_BEST_P} (one sample), claimed: P's "
-                                       f"whole interval within ±{LEVEL_TOLERANCE:.0%} of {PAPER_BEST_P}")],
+    "4a": [("P at g", f"P itself at the best good range g (one sample), claimed inside {BAND_TEXT}")],
     "4b": [("best − worst", "P at the best good range − P at the worst, claimed > 0"),
            ("best − g", f"P at the best good range − P at g = {PAPER_BEST_GOOD_FRACTION:.0%} of the sensor range, "
                         "claimed 0")],
@@ -167,13 +168,13 @@ def goodrange_claims(ep: pd.DataFrame) -> Tuple[Verdict, Verdict]:
     best, worst = means.idxmax(), means.idxmin()
     sensor = float(ep["world.sensor_range"].iloc[0])
     m, half, n = mean_ci(at(ep, tracker__good_range=best)["P"])
-    level = Diff(m - PAPER_BEST_P, half, n, "one sample: against the paper's number, no pairing")
-    lo, hi = (1 - LEVEL_TOLERANCE) * PAPER_BEST_P, (1 + LEVEL_TOLERANCE) * PAPER_BEST_P
+    # P itself, not P − 4.36: the verdict is where its interval lies against the band, not a sign.
+    level = Diff(m, half, n, "one sample: against the paper's band, no pairing", signed=False)
+    lo, hi = BAND
     inside = (HOLDS if lo <= m - half and m + half <= hi else FAILS if m + half < lo or m - half > hi else UNCLEAR)
-    v4a = _verdict("4a", [Part(f"P at the best good range {best:.2f} m − {PAPER_BEST_P}", level,
-                               inside if np.isfinite(half) else UNCLEAR,
-                               f"P at {best:.2f} m − {PAPER_BEST_P}")],
-                   f"holds when the whole 95 % interval of P lies in [{lo:.2f}, {hi:.2f}]")
+    v4a = _verdict("4a", [Part(f"P at the best good range {best:.2f} m", level, inside if np.isfinite(half) else UNCLEAR,
+                               f"P at {best:.2f} m")],
+                   f"holds when the whole 95 % interval of P lies in {BAND_TEXT}")
     paper = paper_good_range(list(means.index), sensor)
     if paper is None or len(means) < 2:
         return v4a, untested("4b", f"needs good ranges including {PAPER_BEST_GOOD_FRACTION:g} × the sensor range")

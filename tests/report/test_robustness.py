@@ -5,6 +5,7 @@ sweeps (two of the four clustering levels and four of the seven trackers) throug
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -225,6 +226,23 @@ def test_every_cell_names_the_part_that_decides_it(hand_built_map):
     for c, names in V.PART_NAMES.items():  # each name's pattern defined in the header
         for name, meaning in names:
             assert f"**{name}**: {meaning}" in page, (c, name)
+
+
+def test_claim_4a_cells_show_p_itself_and_the_papers_band(hand_built_map):
+    res, fig, drawn = hand_built_map
+    rmap = pd.read_csv(fig / "robustness.csv")
+    tracking = rmap[rmap["family"] == "tracking"].reset_index(drop=True)
+    # P at the best good range: ≈ 4.36 here (4.0 where the reversed trackers leave 0.40 m best), not P − 4.36.
+    assert tracking["claim_4a_effect"].between(3.9, 4.5).all()
+    band = "4.36 ± 10 % = [3.92, 4.80]"
+    cells = _md_table((fig / "robustness.md").read_text(), "tracking")
+    assert f"claim 4a (P inside {band})" in cells.columns
+    for cell, (_, r) in zip(cells[f"claim 4a (P inside {band})"], tracking.iterrows()):
+        pattern = rf"{r['claim_4a']}: P at 0\.\d\d m = {r['claim_4a_effect']:.3f} ± \d\.\d{{3}}"
+        assert re.fullmatch(pattern, cell), cell
+    (_, _, texts), = [p for p in drawn["panels"] if p[0].startswith("tracking")]
+    assert band in robustness.SHORT["4a"] and robustness.SHORT["4a"] in texts.columns
+    assert tracking["claim_4a_parts"].str.endswith(f"P lies in {band}").all()  # as claims.md lists the parts
 
 
 def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation():
