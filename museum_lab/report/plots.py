@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import matplotlib
 
@@ -16,7 +16,7 @@ matplotlib.use("Agg")  # files only; works without a display
 import matplotlib.backends.backend_pdf  # noqa: E402,F401
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.patches import Patch, Rectangle  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -186,9 +186,12 @@ def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     return _save(fig, stem)
 
 
-def verdict_heatmap(panels: List[Tuple[str, pd.DataFrame, pd.DataFrame]], title: str, stem: Path) -> List[Path]:
+def verdict_heatmap(panels: List[Tuple[str, pd.DataFrame, pd.DataFrame]], title: str, stem: Path,
+                    marked: Optional[Dict[str, str]] = None) -> List[Path]:
     """One heatmap per panel (title, verdicts: interpretation x claim, cell texts of the same shape),
-    coloured by verdict; an empty verdict (claim not tested there) is left blank."""
+    coloured by verdict; an empty verdict (claim not tested there) is left blank. `marked`: panel
+    title -> the row to outline, its label in bold (the default reading)."""
+    marked = marked or {}
     colours = {FAILS: "#d6604d", UNCLEAR: "#d9d9d9", HOLDS: "#4dac26"}
     code = {v: i for i, v in enumerate(colours)}
     heights = [len(v) + 1.5 for _, v, _ in panels]
@@ -203,7 +206,16 @@ def verdict_heatmap(panels: List[Tuple[str, pd.DataFrame, pd.DataFrame]], title:
         ax.set(xlabel="", ylabel="")
         ax.tick_params(axis="y", rotation=0, labelsize=8)
         ax.tick_params(axis="x", labelsize=8, top=True, labeltop=True, bottom=False, labelbottom=False)
+        if name in marked:
+            row = list(verdicts.index).index(marked[name])
+            ax.add_patch(Rectangle((0, row), verdicts.shape[1], 1, fill=False, edgecolor="black", linewidth=2.5,
+                                   clip_on=False))
+            for label in ax.get_yticklabels():
+                if label.get_text() == marked[name]:
+                    label.set_fontweight("bold")
     handles = [Patch(color=c, label=v) for v, c in colours.items()]
+    if marked:
+        handles.append(Patch(facecolor="none", edgecolor="black", linewidth=2, label="default reading"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.03, 1, 1))

@@ -6,7 +6,8 @@ the no-memory baseline each memory is compared with; tracking: clustering x targ
 kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
 distinguishable), the part that decides it (the first part with the worst verdict) by its short
 name, and that part's effect with its paired 95 % interval (claim 4a: P itself, against the
-paper's band). Writes outputs/figures/robustness.{csv,md,png} (a quick
+paper's band). The row of the readings the toolkit uses by default (the experiment's own config,
+composed without its sweep) is marked. Writes outputs/figures/robustness.{csv,md,png} (a quick
 run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
 
 `python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
@@ -14,13 +15,18 @@ run's: its own folder), then rewrites claims.md, which quotes the map, and the r
 
 from __future__ import annotations
 
+import enum
 import itertools
+import textwrap
 import math
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import pandas as pd
 
+from omegaconf import OmegaConf
+
+from ..config import compose
 from ..jobs.tree import ROBUSTNESS_STEM, figures_dir
 from . import aggregate, figures
 from . import verdicts as V
@@ -29,11 +35,15 @@ from .plots import use_theme, verdict_heatmap
 from .select import Selection, scale_line, select
 from .tables import markdown
 
+# A row's settings by config key -> their names in the map (search's baseline: the search policy
+# its memories are compared with).
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
-             "world.kinematics": "kinematics"}
+             "world.kinematics": "kinematics", "search_policy": "baseline"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
          "4a": f"4a: best P inside\n{V.BAND_TEXT}", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
 COLUMNS = {"4a": f"claim 4a (P inside {V.BAND_TEXT})"}  # robustness.md's column heads other than `claim N`
+LABEL_WIDTH = 32  # characters per line of the png's row labels
+DEFAULT_MARK = " (default)"  # after the default row's interpretation in robustness.md and the png
 SWEPT = "swept:"  # prefix of the columns holding a job's swept values as its overrides spell them
 
 
@@ -83,12 +93,34 @@ def _cells(v: V.Verdict) -> Dict[str, object]:
     return {f"claim_{v.claim}{k}": x for k, x in cells.items()}
 
 
+def default_reading(experiment: str) -> Dict[str, str]:
+    """The value of every swept key in the experiment's config composed without its sweep (a
+    group: the option chosen), as the sweep's overrides spell values; by the map's names."""
+    cfg = compose.compose([f"+experiment={experiment}"], hydra_config=True)
+    choices = cfg.hydra.runtime.choices
+    values = {}
+    for key, name in DIM_NAMES.items():
+        value = choices[key] if key in choices else OmegaConf.select(cfg, key)
+        values[name] = value.name if isinstance(value, enum.Enum) else str(value)  # as overrides spell it
+    return values
+
+
+def _same(text: str, value: str) -> bool:
+    """An override's value and a config's: equal as numbers (`1` and `1.0`) or as text."""
+    try:
+        return float(text) == float(value)
+    except ValueError:
+        return text == value
+
+
 def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
-    """The map's rows of one family: one per interpretation, the claim cells of its verdicts."""
+    """The map's rows of one family: one per interpretation, the claim cells of its verdicts, and
+    whether it is the default reading."""
     fam = FAMILIES[name]
     if sel.table is None:
         return []
     ep, order = _swept(sel)
+    default = default_reading(fam.experiment)
     dims = [k for k in order if k not in fam.axes]
     rows = []
     for values in itertools.product(*(order[k] for k in dims)):
@@ -102,7 +134,8 @@ def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
         for extra, verdicts in fam.judge(group):
             label = {**interpretation, **extra}
             rows.append({"family": name, "interpretation": ", ".join(f"{k}={v}" for k, v in label.items()),
-                         **label, "episodes": sel.episodes, "steps": sel.steps, "paper_scale": sel.paper_scale,
+                         **label, "default": all(_same(v, default[k]) for k, v in label.items()),
+                         "episodes": sel.episodes, "steps": sel.steps, "paper_scale": sel.paper_scale,
                          **{k: x for v in verdicts for k, x in _cells(v).items()}})
     return rows
 
@@ -118,6 +151,11 @@ def _cell_text(row: pd.Series, claim: str, line_break: str) -> str:
     return f"{verdict}{line_break}{part} = {row[f'claim_{claim}_estimate']}"
 
 
+def _labels(rows: pd.DataFrame) -> List[str]:
+    """The rows' interpretations, the default one marked."""
+    return [r["interpretation"] + (DEFAULT_MARK if r["default"] else "") for _, r in rows.iterrows()]
+
+
 def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
     """robustness.md: how to read it, a table per family, every part of every verdict."""
     lines = [scale_line(sels.values()), "", "# Robustness map: the paper's claims under each interpretation", "",
@@ -130,7 +168,8 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
               "name below, and that part's effect ± its 95 % interval, paired by episode seed (the same targets) "
               "unless the parts at the end say otherwise. **holds**: every part holds; **fails**: a part is "
               "contradicted beyond its interval; **not distinguishable**: nothing contradicted, but some part's "
-              "interval does not settle it.", "",
+              f"interval does not settle it. The row marked{DEFAULT_MARK} is the reading the toolkit uses by default "
+              "(its experiment's config composed without the sweep).", "",
               "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 2 is tested at every "
               "preference > 0; claim 3 uses the conditional field at 0.45 m (Fig. 4's setting); the best good range "
               "is the one of the largest mean P.", "",
@@ -143,7 +182,7 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
         if not len(rows):
             lines.append(f"No complete jobs: run `{sels[name].command()}` first.")
             continue
-        t = pd.DataFrame({"interpretation": rows["interpretation"],
+        t = pd.DataFrame({"interpretation": _labels(rows),
                           **{COLUMNS.get(c, f"claim {c}"): [_cell_text(r, c, ": ") for _, r in rows.iterrows()]
                              for c in fam.claims}})
         lines.append(markdown(t))
@@ -155,16 +194,20 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
 
 
 def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
-    panels = []
+    panels, marked = [], {}
     for name, fam in FAMILIES.items():
-        rows = rmap[rmap["family"] == name].set_index("interpretation")
+        rows = rmap[rmap["family"] == name]
         if len(rows):
+            # Wrapped: the labels' width is taken from the cells, whose part names need it.
+            rows = rows.set_axis([textwrap.fill(label, LABEL_WIDTH) for label in _labels(rows)])
             texts = pd.DataFrame({SHORT[c]: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
                                  index=rows.index)
             verdicts = rows[[f"claim_{c}" for c in fam.claims]].set_axis(texts.columns, axis=1)
-            panels.append((f"{name} ({fam.experiment})", verdicts, texts))
+            title = f"{name} ({fam.experiment})"
+            panels.append((title, verdicts, texts))
+            marked.update({title: label for label, d in zip(rows.index, rows["default"]) if d})
     return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; the deciding part, named as "
-                           "in robustness.md, and its effect)", stem)
+                           "in robustness.md, and its effect)", stem, marked)
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:

@@ -181,13 +181,13 @@ def hand_built_selections() -> dict:
 @pytest.fixture(scope="module")
 def hand_built_map(tmp_path_factory):
     """robustness.build on hand-built selections (`select` itself: test_aggregate.py's figures and,
-    on real robustness jobs, the slow test above): its result, its folder, and the panels it drew
-    the png with."""
+    on real robustness jobs, the slow test above): its result, its folder, and the panels and
+    marked rows it drew the png with."""
     sels, drawn, out = hand_built_selections(), {}, tmp_path_factory.mktemp("outputs")
 
-    def heatmap(panels, title, stem):
-        drawn.update(panels=panels)
-        return plots.verdict_heatmap(panels, title, stem)
+    def heatmap(panels, title, stem, marked=None):
+        drawn.update(panels=panels, marked=marked)
+        return plots.verdict_heatmap(panels, title, stem, marked)
 
     with pytest.MonkeyPatch.context() as mp:  # one build for the module's tests
         mp.setattr(robustness, "select", lambda agg, experiment, episodes, steps: sels[experiment])
@@ -243,6 +243,22 @@ def test_claim_4a_cells_show_p_itself_and_the_papers_band(hand_built_map):
     (_, _, texts), = [p for p in drawn["panels"] if p[0].startswith("tracking")]
     assert band in robustness.SHORT["4a"] and robustness.SHORT["4a"] in texts.columns
     assert tracking["claim_4a_parts"].str.endswith(f"P lies in {band}").all()  # as claims.md lists the parts
+
+
+def test_exactly_the_default_reading_is_marked(hand_built_map):
+    """The row of each family whose settings are its experiment's config without the sweep."""
+    res, fig, drawn = hand_built_map
+    search = compose.load(["+experiment=robustness_search"])
+    track = compose.load(["+experiment=robustness_tracking"])
+    defaults = [f"edge_pull={search.tracker.edge_pull:g}, baseline={search.search_policy.name}",
+                f"clustering={track.targets.preference:.1f}, motion=random, kinematics={track.world.kinematics.name}"]
+    rmap = pd.read_csv(fig / "robustness.csv")
+    assert list(rmap.loc[rmap["default"], "interpretation"]) == defaults
+    page = (fig / "robustness.md").read_text()
+    assert [line.split(" | ")[0] for line in page.splitlines() if line.startswith("| ") and "(default)" in line] == \
+        [f"| {d} (default)" for d in defaults]
+    assert {title: label.replace("\n", " ") for title, label in drawn["marked"].items()} == \
+        {f"{f} ({fam.experiment})": f"{d} (default)" for (f, fam), d in zip(robustness.FAMILIES.items(), defaults)}
 
 
 def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation():
