@@ -50,9 +50,10 @@ READING = {
                 "metric (P, ss_new, drift losses / all losses), a line per search policy against the measured pf; "
                 "mean ± 95 % interval over episodes.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "
-                      "column per claim, green holds, red fails, grey not distinguishable. The number in a cell is "
-                      "the effect of the part that decides the verdict ± its paired 95 % interval; robustness.md "
-                      "lists every part.",
+                      "column per claim, green holds, red fails, grey not distinguishable. A cell names the part that "
+                      "decides the verdict (its short names: robustness.md's header) and its effect ± its paired "
+                      "95 % interval (claim 4a: P itself, against the paper's band); the outlined row is the "
+                      "default reading. robustness.md lists every part.",
     "search_memory_episode.gif": "One search episode as it runs: robots by mode with their trails, the targets, and "
                                  "the team memory G as a heatmap behind them.",
     "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1); right, where the targets "
