@@ -56,9 +56,10 @@ READING = {
                 "trackers lose almost no target by drift: their three lines coincide at 0, as the panels say. "
                 "fig6.md gives each memory against none, paired by episode seed.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "
-                      "column per claim, green holds, red fails, grey not distinguishable. The number in a cell is "
-                      "the effect of the part that decides the verdict ± its paired 95 % interval; robustness.md "
-                      "lists every part.",
+                      "column per claim, green holds, red fails, grey not distinguishable. A cell names the part that "
+                      "decides the verdict (its short names: robustness.md's header) and its effect ± its paired "
+                      "95 % interval (claim 4a: P itself, against the paper's band); the outlined row is the "
+                      "default reading. robustness.md lists every part.",
     "search_memory_episode.gif": "One search episode as it runs: robots by mode with their trails, the targets, and "
                                  "the team memory G as a heatmap behind them.",
     "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1), on a colour scale "
@@ -131,7 +132,7 @@ def _claims(verdicts: Sequence[V.Verdict], rmap: Optional[pd.DataFrame]) -> List
             "<th>deciding part (paired 95 % interval)</th><th>across the robustness map</th></tr>"]
     for v in verdicts:
         d = v.decisive
-        part = f"{d.what} = {d.diff.text(V.DIGITS[v.claim])}" if d else v.note
+        part = v.describe(d) if d else v.note
         rows.append(f"<tr><td>{html.escape(v.claim)}</td><td>{html.escape(V.CLAIMS[v.claim])}</td>"
                     f'<td><span class="verdict {_VERDICT_CLASS[v.verdict]}">{html.escape(v.verdict)}</span></td>'
                     f"<td>{_inline(part)}</td><td>{_inline(map_line(rmap, v.claim).removeprefix('- '))}</td></tr>")

@@ -4,8 +4,10 @@ choices it leaves unstated, from the `robustness_search` and `robustness_trackin
 A row per interpretation: every swept key except the claim's own axes (search: the edge pull, and
 the no-memory baseline each memory is compared with; tracking: clustering x target motion x
 kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
-distinguishable), and the effect of the part that decides it (the first part with the worst
-verdict) with its paired 95 % interval. Writes outputs/figures/robustness.{csv,md,png} (a quick
+distinguishable), the part that decides it (the first part with the worst verdict) by its short
+name, and that part's effect with its paired 95 % interval (claim 4a: P itself, against the
+paper's band). The row of the readings the toolkit uses by default (the experiment's own config,
+composed without its sweep) is marked. Writes outputs/figures/robustness.{csv,md,png} (a quick
 run's: its own folder), then rewrites claims.md, which quotes the map, and the report page, which shows it.
 
 `python -m museum_lab.robustness [--outputs DIR] [--episodes N --steps N]` (its command line: commands.py)
@@ -13,13 +15,18 @@ run's: its own folder), then rewrites claims.md, which quotes the map, and the r
 
 from __future__ import annotations
 
+import enum
 import itertools
+import textwrap
 import math
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import pandas as pd
 
+from omegaconf import OmegaConf
+
+from ..config import compose
 from ..jobs.tree import ROBUSTNESS_STEM, figures_dir
 from . import aggregate, figures
 from . import verdicts as V
@@ -28,10 +35,15 @@ from .plots import use_theme, verdict_heatmap
 from .select import Selection, scale_line, select
 from .tables import markdown
 
+# A row's settings by config key -> their names in the map (search's baseline: the search policy
+# its memories are compared with).
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
-             "world.kinematics": "kinematics"}
+             "world.kinematics": "kinematics", "search_policy": "baseline"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
-         "4a": "4a: best P ≈ 4.36", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
+         "4a": f"4a: best P inside\n{V.BAND_TEXT}", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
+COLUMNS = {"4a": f"claim 4a (P inside {V.BAND_TEXT})"}  # robustness.md's column heads other than `claim N`
+LABEL_WIDTH = 32  # characters per line of the png's row labels
+DEFAULT_MARK = " (default)"  # after the default row's interpretation in robustness.md and the png
 SWEPT = "swept:"  # prefix of the columns holding a job's swept values as its overrides spell them
 
 
@@ -74,18 +86,41 @@ def _swept(sel: Selection) -> Tuple[pd.DataFrame, Dict[str, List[str]]]:
 def _cells(v: V.Verdict) -> Dict[str, object]:
     d = v.decisive
     cells = {"": v.verdict, "_effect": d.diff.est if d else math.nan, "_ci95": d.diff.half if d else math.nan,
-             "_n": d.diff.n if d else 0, "_pairing": d.diff.method if d else "", "_part": d.what if d else v.note,
-             "_parts": "; ".join(f"{p.what} = {p.diff.text(V.DIGITS[v.claim])}: {p.verdict}" for p in v.parts)
+             "_n": d.diff.n if d else 0, "_pairing": d.diff.method if d else "",
+             "_part": d.short if d else "", "_estimate": d.diff.estimate(V.DIGITS[v.claim]) if d else "",
+             "_parts": "; ".join(f"{v.describe(p)}: {p.verdict}" for p in v.parts)
              + (f"; note: {v.note}" if v.note else "")}
     return {f"claim_{v.claim}{k}": x for k, x in cells.items()}
 
 
+def default_reading(experiment: str) -> Dict[str, str]:
+    """The value of every swept key in the experiment's config composed without its sweep (a
+    group: the option chosen), as the sweep's overrides spell values; by the map's names."""
+    cfg = compose.compose([f"+experiment={experiment}"], hydra_config=True)
+    choices = cfg.hydra.runtime.choices
+    values = {}
+    for key, name in DIM_NAMES.items():
+        value = choices[key] if key in choices else OmegaConf.select(cfg, key)
+        values[name] = value.name if isinstance(value, enum.Enum) else str(value)  # as overrides spell it
+    return values
+
+
+def _same(text: str, value: str) -> bool:
+    """An override's value and a config's: equal as numbers (`1` and `1.0`) or as text."""
+    try:
+        return float(text) == float(value)
+    except ValueError:
+        return text == value
+
+
 def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
-    """The map's rows of one family: one per interpretation, the claim cells of its verdicts."""
+    """The map's rows of one family: one per interpretation, the claim cells of its verdicts, and
+    whether it is the default reading."""
     fam = FAMILIES[name]
     if sel.table is None:
         return []
     ep, order = _swept(sel)
+    default = default_reading(fam.experiment)
     dims = [k for k in order if k not in fam.axes]
     rows = []
     for values in itertools.product(*(order[k] for k in dims)):
@@ -99,21 +134,26 @@ def family_rows(name: str, sel: Selection) -> List[Dict[str, object]]:
         for extra, verdicts in fam.judge(group):
             label = {**interpretation, **extra}
             rows.append({"family": name, "interpretation": ", ".join(f"{k}={v}" for k, v in label.items()),
-                         **label, "episodes": sel.episodes, "steps": sel.steps, "paper_scale": sel.paper_scale,
+                         **label, "default": all(_same(v, default[k]) for k, v in label.items()),
+                         "episodes": sel.episodes, "steps": sel.steps, "paper_scale": sel.paper_scale,
                          **{k: x for v in verdicts for k, x in _cells(v).items()}})
     return rows
 
 
 def _cell_text(row: pd.Series, claim: str, line_break: str) -> str:
-    """`holds` + the deciding part's effect ± its interval."""
+    """`holds` + the deciding part's short name and its effect ± its interval."""
     verdict = row.get(f"claim_{claim}")
     if not isinstance(verdict, str):
         return ""
-    est, half, digits = row[f"claim_{claim}_effect"], row[f"claim_{claim}_ci95"], V.DIGITS[claim]
-    if not math.isfinite(est):
+    part = row[f"claim_{claim}_part"]
+    if not (isinstance(part, str) and part):  # not tested: no part decided it
         return verdict
-    effect = f"{est:+.{digits}f}" + (f" ± {half:.{digits}f}" if math.isfinite(half) else "")
-    return f"{verdict}{line_break}{effect}"
+    return f"{verdict}{line_break}{part} = {row[f'claim_{claim}_estimate']}"
+
+
+def _labels(rows: pd.DataFrame) -> List[str]:
+    """The rows' interpretations, the default one marked."""
+    return [r["interpretation"] + (DEFAULT_MARK if r["default"] else "") for _, r in rows.iterrows()]
 
 
 def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
@@ -124,24 +164,27 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
              "\"Robustness map\").", ""]
     lines += [f"- {name}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")
               for name, sel in sels.items()]
-    lines += ["", "Each cell: the verdict, and the effect of the part that decides it (the first part with the worst "
-              "verdict) ± its 95 % interval, paired by episode seed (the same targets) unless the parts below say "
-              "otherwise. **holds**: every part holds; **fails**: a part is contradicted beyond its interval; "
-              "**not distinguishable**: nothing contradicted, but some part's interval does not settle it.", "",
-              "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 1's gain is ss(baseline) − "
-              "ss(memory): ≈ 0 at preference 0 and larger at the highest preference than at 0 (paired difference of "
-              "gains), for local and shared memory. Claim 2 at every preference > 0. Claim 3 uses the conditional "
-              "field at 0.45 m (Fig. 4's setting). Claim 4a: the whole interval of P at the best good range within "
-              "±10 % of 4.36 (one sample, no pairing). Claim 4b: 0.45 m not distinguishable from the best good range, "
-              "and the best distinguishable from the worst."]
+    lines += ["", "Each cell: the verdict, the part that decides it (the first part with the worst verdict) by its "
+              "name below, and that part's effect ± its 95 % interval, paired by episode seed (the same targets) "
+              "unless the parts at the end say otherwise. **holds**: every part holds; **fails**: a part is "
+              "contradicted beyond its interval; **not distinguishable**: nothing contradicted, but some part's "
+              f"interval does not settle it. The row marked{DEFAULT_MARK} is the reading the toolkit uses by default "
+              "(its experiment's config composed without the sweep).", "",
+              "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 2 is tested at every "
+              "preference > 0; claim 3 uses the conditional field at 0.45 m (Fig. 4's setting); the best good range "
+              "is the one of the largest mean P.", "",
+              "The parts, as the cells name them (ss: search steps, P: targets observed):", "",
+              *[f"- claim {c}: " + "; ".join(f"**{name}**: {meaning}" for name, meaning in V.PART_NAMES[c])
+                for c in CLAIMS]]
     for name, fam in FAMILIES.items():
         rows = rmap[rmap["family"] == name]
         lines += ["", f"## {name.capitalize()} (`{fam.experiment}`)", ""]
         if not len(rows):
             lines.append(f"No complete jobs: run `{sels[name].command()}` first.")
             continue
-        t = pd.DataFrame({"interpretation": rows["interpretation"],
-                          **{f"claim {c}": [_cell_text(r, c, ": ") for _, r in rows.iterrows()] for c in fam.claims}})
+        t = pd.DataFrame({"interpretation": _labels(rows),
+                          **{COLUMNS.get(c, f"claim {c}"): [_cell_text(r, c, ": ") for _, r in rows.iterrows()]
+                             for c in fam.claims}})
         lines.append(markdown(t))
     lines += ["", "## Every part", ""]
     for _, r in rmap.iterrows():
@@ -151,17 +194,20 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection]) -> str:
 
 
 def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
-    panels = []
+    panels, marked = [], {}
     for name, fam in FAMILIES.items():
-        rows = rmap[rmap["family"] == name].set_index("interpretation")
+        rows = rmap[rmap["family"] == name]
         if len(rows):
-            cols = [f"claim_{c}" for c in fam.claims]
-            texts = pd.DataFrame({c: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
+            # Wrapped: the labels' width is taken from the cells, whose part names need it.
+            rows = rows.set_axis([textwrap.fill(label, LABEL_WIDTH) for label in _labels(rows)])
+            texts = pd.DataFrame({SHORT[c]: [_cell_text(r, c, "\n") for _, r in rows.iterrows()] for c in fam.claims},
                                  index=rows.index)
-            verdicts = rows[cols].set_axis([SHORT[c] for c in fam.claims], axis=1)
-            panels.append((f"{name} ({fam.experiment})", verdicts, texts.set_axis(verdicts.columns, axis=1)))
-    return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; effect of the deciding part)",
-                           stem)
+            verdicts = rows[[f"claim_{c}" for c in fam.claims]].set_axis(texts.columns, axis=1)
+            title = f"{name} ({fam.experiment})"
+            panels.append((title, verdicts, texts))
+            marked.update({title: label for label, d in zip(rows.index, rows["default"]) if d})
+    return verdict_heatmap(panels, "Where the paper's claims hold (paired 95 % intervals; the deciding part, named as "
+                           "in robustness.md, and its effect)", stem, marked)
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None) -> Dict[str, object]:

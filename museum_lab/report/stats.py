@@ -38,18 +38,24 @@ def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[floa
 
 
 class Diff(NamedTuple):
-    """A difference (or contrast) of means with its 95 % t half-width."""
+    """A difference (or contrast) of means with its 95 % t half-width; or, unsigned, a mean itself
+    (claim 4a's P, set against the paper's band)."""
     est: float
     half: float
     n: int  # episodes paired; unpaired: all finite values
     method: str  # "paired" | "Welch, seeds differ" | "one sample"
+    signed: bool = True  # a difference: printed with its sign
+
+    def estimate(self, digits: int = 3) -> str:
+        """`+1.250 ± 0.500` (a mean: `3.734 ± 0.030`)."""
+        if not math.isfinite(self.est):
+            return "n/a"
+        half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
+        return f"{self.est:{'+' if self.signed else ''}.{digits}f}{half}"
 
     def text(self, digits: int = 3) -> str:
         """`+1.250 ± 0.500 (paired, n = 40)`."""
-        if not math.isfinite(self.est):
-            return f"n/a ({self.method}, n = {self.n})"
-        half = f" ± {self.half:.{digits}f}" if math.isfinite(self.half) else " (no CI)"
-        return f"{self.est:+.{digits}f}{half} ({self.method}, n = {self.n})"
+        return f"{self.estimate(digits)} ({self.method}, n = {self.n})"
 
 
 def contrast(tables: Sequence[pd.DataFrame], coefs: Sequence[float], column: str) -> Diff:
