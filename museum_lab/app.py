@@ -22,7 +22,7 @@ from .config import compose, schema
 from .config.compose import CONF_DIR
 from .config.plugins import PluginError
 from .config.validate import check_launcher, to_schema
-from .jobs import batch, forking, launch, records, run, tree
+from .jobs import batch, forking, launch, progress, records, run, tree
 from .jobs.command import exit_if_user_error, guarded, or_exit
 from .jobs.launch import (check_sweep, claimed, exit_if_dry_run, job_label, listed, makeable, multirun_overrides,
                           pool_plan, prestart, recall, run_sweeps, sweep_plans, sweep_summary)
@@ -75,23 +75,29 @@ def execute(cfg: DictConfig) -> Optional[dict]:
     job_dir = Path(HydraConfig.get().runtime.output_dir)
     label = job_label(c, HydraConfig.get().job.override_dirname)
     with records.lock(job_dir) as mine:
-        verdict = batch.resume(job_dir, c, label, mine, _sweep_progress)
+        verdict = batch.resume(job_dir, c, label, mine)
         if not verdict.run:
+            if verdict.summary is not None:
+                print(f"{label}: complete, skipped{_sweep_progress()}", flush=True)
             return verdict.summary
         t0 = time.perf_counter()
-        return batch.record(job_dir, run.run(c, job_dir=job_dir), label, time.perf_counter() - t0, _sweep_progress())
+        res = run.run(c, job_dir=job_dir)
+        print(f"{batch.record(job_dir, res, label, time.perf_counter() - t0)}{_sweep_progress()}", flush=True)
+        return res.summary
 
 
 def _sweep_progress() -> str:
     """"  [i/N, ETA h:mm:ss]" for a job of a grid sweep (jobs finish roughly in their order, so
     after job i the rest take about as long per job as the first i did), "" otherwise. The
-    sweep's start and size come from the multirun.yaml Hydra writes first, under any launcher."""
+    sweep's start and size come from the multirun.yaml Hydra writes first, under any launcher.
+    Each job is a process of its own here, maybe on another machine, none seeing the others'
+    episodes: so a line per job, and no shared bar as on the pool (jobs/progress.py)."""
     hc = HydraConfig.get()
     multirun = Path(hc.sweep.dir) / "multirun.yaml"
     if hc.mode != RunMode.MULTIRUN or "BasicSweeper" not in str(hc.sweeper.get("_target_")) or not multirun.exists():
         return ""
     i, n = hc.job.num + 1, _sweep_size(str(multirun), multirun.stat().st_mtime)
-    return batch.progress(i, n, time.time() - multirun.stat().st_mtime)
+    return progress.job_counter(i, n, time.time() - multirun.stat().st_mtime)
 
 
 @functools.lru_cache(maxsize=4)

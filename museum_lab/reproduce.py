@@ -1,4 +1,4 @@
-"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--force] [--no-pictures]`: what
+"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--force] [--no-pictures] [--verbose]`: what
 `make figures` runs. The sweeps of every experiment a figure is made from, on one pool (resuming), then the
 figures, in one process. That is `python -m museum_lab.sweep +experiment=... [episodes=N steps=N]`
 followed by `python -m museum_lab.figures [--episodes N --steps N]`, the same files, but one
@@ -23,6 +23,7 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     ap.add_argument("--force", action="store_true", help="recompute every job, replacing the results of another "
                     "config in its folder (say, after an edit of a conf/ default): force=true for each sweep")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
+    commands.verbose_option(ap)
     args = ap.parse_args(argv)
     given = commands.scale(ap, args)
     overrides = [f"{key}={value}" for key, value in given.items()] + ["force=true"] * args.force
@@ -35,8 +36,8 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
         if code:
             return code
         # Ctrl-C or an error while drawing: one line, as during the sweeps (the figures stay as they were)
-        return guarded(lambda: commands.figures([*figure_args, *(["--no-pictures"] if args.no_pictures else [])]),
-                       exiting)
+        flags = [flag for flag, given in (("--no-pictures", args.no_pictures), ("--verbose", args.verbose)) if given]
+        return guarded(lambda: commands.figures([*figure_args, *flags]), exiting)
     finally:
         stop_server()  # the one the sweeps kept, or started early
 

@@ -7,7 +7,7 @@ several sweeps, on the same workers: each job's episodes are cut into pieces (`r
 a sweep of a few long jobs still keeps every worker busy to its end and a short job costs no
 process start; the tables are put together (`run.assemble`) and recorded in this process as each
 job's last piece comes in. The workers start only when a piece is submitted: a sweep whose jobs
-are all complete starts none.
+are all complete starts none. What it says meanwhile is its `progress.Display`'s.
 
 The workers are forked from a fork server (multiprocessing's forkserver) that has the kernel
 loaded from the numba cache (`jobs/server.py`): one interpreter start, import and cache load
@@ -21,19 +21,16 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import contextlib
-import datetime
 import os
 import signal
-import sys
 import threading
-import time
 from dataclasses import dataclass, field
 from multiprocessing import connection
 from pathlib import Path
 from typing import Callable, Deque, Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
 from ..config.schema import MuseumConfig
-from . import forking, records, run, twins
+from . import forking, progress, records, run, twins
 
 PIECES_PER_WORKER = 2  # per job: one job alone can occupy every worker, and the last pieces are short
 RUNNING_MAX = 256  # jobs submitted at once (each holds its lock and config); a larger sweep's wait their turn
@@ -52,55 +49,36 @@ def stop_with_the_command() -> None:
         forking.die_with(int(command))
 
 
-def progress(i: int, n: int, elapsed_s: float) -> str:
-    """"  [i/N, ETA h:mm:ss]" after the i-th of a sweep's n jobs finished `elapsed_s` after its
-    start: the rest take about as long per job as the first i did."""
-    if i >= n:
-        return f"  [{i}/{n}]"
-    return f"  [{i}/{n}, ETA {datetime.timedelta(seconds=round(elapsed_s / i * (n - i)))}]"
-
-
 class Verdict(NamedTuple):
     run: bool
     summary: Optional[dict] = None  # a complete job's summary; None when another process runs it
 
 
 def resume(job_dir: Path, c: MuseumConfig, label: str, mine: bool,
-           progress: Callable[[], str] = lambda: "") -> Verdict:
-    """Decide, holding the job's lock if `mine`, whether this job runs, and say so: a job another
-    process runs or that is complete for `c` is skipped (a complete one with its sweep's
-    `progress`); one that runs has its old results cleared."""
+           say: Callable[[str], None] = progress.say) -> Verdict:
+    """Decide, holding the job's lock if `mine`, whether this job runs: a job another process
+    runs (said) or that is complete for `c` is skipped (the caller's to say or count); one that
+    runs has its old results cleared (why, when there were any, said)."""
     if not mine:
-        print(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped",
-              flush=True)
+        say(f"{label}: already running (another process holds {job_dir / records.LOCK_FILE}), skipped")
         return Verdict(False)
     if not c.force:
         status = records.check(job_dir, c)
         if status.complete:
-            print(f"{label}: complete, skipped{progress()}", flush=True)
             return Verdict(False, status.job.record["summary"])
         if status.other_code:
-            print(f"{label}: {status.reason}, recomputing", flush=True)
+            say(f"{label}: {status.reason}, recomputing")
         elif records.has_results(job_dir):
-            print(f"{label}: incomplete ({status.reason}), recomputing", flush=True)
+            say(f"{label}: incomplete ({status.reason}), recomputing")
     records.clear_results(job_dir)
     return Verdict(True)
 
 
-def record(job_dir: Path, res: run.Results, label: str, seconds: float, progress: str = "") -> dict:
-    """Write a job's results (then drop the episodes it kept), print its headline."""
+def record(job_dir: Path, res: run.Results, label: str, seconds: float) -> str:
+    """Write a job's results (then drop the episodes it kept); its line: headline and time."""
     records.write_job(job_dir, res.config, res.episodes, res.summary, res.arrays, res.wall_s, res.cpu_s)
     run.discard_kept(job_dir)
-    print(f"{label}: {res.headline()}  {seconds:.1f} s{progress}", flush=True)
-    return res.summary
-
-
-def summary_text(computed: int, skipped: int, running: int, failed: int, seconds: float, shared: int = 0) -> str:
-    n = computed + skipped + running + failed + shared
-    return (f"sweep done: {n} jobs, {computed} computed, {skipped} skipped"
-            f"{f', {shared} shared with the same job elsewhere' if shared else ''}"
-            f"{f', {running} running elsewhere' if running else ''}"
-            f"{f', {failed} incomplete' if failed else ''}, {seconds:.1f} s")
+    return f"{label}: {res.headline()}  {seconds:.1f} s"
 
 
 @dataclass
@@ -112,23 +90,10 @@ class Job:
 
 
 @dataclass
-class _Sweep:
-    name: str
-    t0: float
-    left: int  # jobs not finished yet
-    counts: Dict[str, int] = field(default_factory=lambda: dict(computed=0, skipped=0, shared=0, running=0, failed=0))
-
-    def progress(self) -> str:
-        """The progress text of the job finishing now (jobs finish in any order: counted as they do)."""
-        n = sum(self.counts.values()) + self.left
-        return progress(n - self.left + 1, n, time.time() - self.t0)
-
-
-@dataclass
 class _Waiting:
     """A job whose twin (the same job key) this pool computes: it shares the twin's results."""
     job: Job
-    sweep: _Sweep
+    sweep: progress.Sweep
     lock: contextlib.ExitStack  # held until it is filled
     n_jobs: int
 
@@ -136,7 +101,7 @@ class _Waiting:
 @dataclass
 class _Running:
     job: Job
-    sweep: _Sweep
+    sweep: progress.Sweep
     lock: contextlib.ExitStack  # held until the job is recorded or has failed
     pieces: int
     key: str  # its job key (`twins.Twins.key`)
@@ -333,15 +298,16 @@ class Workers(concurrent.futures.Executor):
 
 
 class Pool:
-    def __init__(self, outputs: Optional[Path] = None) -> None:
+    def __init__(self, outputs: Optional[Path] = None, display: Optional[progress.Display] = None) -> None:
+        self.display = display or progress.Display()
         self._twins = twins.Twins(outputs)  # complete jobs under `outputs` a job may share (None: none)
         self._computing: Dict[str, _Running] = {}  # job key -> the job computing it
         self._recorded: Dict[str, Path] = {}  # job key -> the folder this pool recorded it in
         self._executor = None
         self._workers = 0
         self._retired: list = []  # executors of another size, running the pieces they have until `close`
-        self._futures: Dict[concurrent.futures.Future, _Running] = {}
-        self._waiting: Deque[Tuple[_Sweep, Iterator[Job], int]] = collections.deque()  # jobs not taken yet
+        self._futures: Dict[concurrent.futures.Future, Tuple[_Running, int]] = {}  # a piece: its job, episodes
+        self._waiting: Deque[Tuple[progress.Sweep, Iterator[Job], int]] = collections.deque()  # jobs not taken yet
         self._running = 0  # jobs submitted and not yet recorded or failed
         self.failed = 0
 
@@ -350,7 +316,7 @@ class Pool:
         (`_take`): each job's lock taken, whether it runs decided (`resume`) and the pieces of
         those that do submitted, without waiting for any, up to RUNNING_MAX jobs submitted at
         once; `wait` collects them and takes the rest as they finish. `n_jobs` counts workers as joblib does (-1: one per CPU)."""
-        self._waiting.append((_Sweep(name, time.time(), len(jobs)), iter(jobs), n_jobs))
+        self._waiting.append((self.display.sweep(name, len(jobs)), iter(jobs), n_jobs))
         self._take()
 
     def _take(self) -> None:
@@ -362,12 +328,12 @@ class Pool:
             else:
                 self._launch(sweep, job, n_jobs)
 
-    def _launch(self, sweep: _Sweep, job: Job, n_jobs: int) -> None:
+    def _launch(self, sweep: progress.Sweep, job: Job, n_jobs: int) -> None:
         lock = contextlib.ExitStack()
-        verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)), sweep.progress)
+        verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)), self.display.say)
         if not verdict.run:
             lock.close()
-            self._finish(sweep, "skipped" if verdict.summary is not None else "running")
+            self.display.finish(sweep, "skipped" if verdict.summary is not None else "running")
             return
         c = job.config
         key = self._twins.key(c)
@@ -386,6 +352,7 @@ class Pool:
         workers = effective_n_jobs(n_jobs)
         counts = pieces(c.episodes, workers)
         running = self._computing[key] = _Running(job, sweep, lock, len(counts), key)
+        self.display.computing(c.episodes)
         if self._executor is None:
             _compile_first()
         with forking.ctrl_c_for_this_process_only():
@@ -397,26 +364,25 @@ class Pool:
                 self._executor, self._workers = self._pool(workers), workers
             first = c.episode_offset
             for count in counts:
-                self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running
+                self._futures[self._executor.submit(run.piece, c, first, count, job.dir)] = running, count
                 first += count
         self._running += 1
 
-    def _share(self, job: Job, sweep: _Sweep, lock: contextlib.ExitStack, twin: Path) -> None:
+    def _share(self, job: Job, sweep: progress.Sweep, lock: contextlib.ExitStack, twin: Path) -> None:
         """Fill `job`'s folder with the results of its complete twin, and say so."""
         try:
             job.start()
             twins.share(twin, job.dir)
             run.discard_kept(job.dir)
         except OSError as e:
-            print(f"{job.label}: failed: cannot share the results of {self._twins.name(twin)} ({e})",
-                  file=sys.stderr, flush=True)
+            self.display.say(f"{job.label}: failed: cannot share the results of {self._twins.name(twin)} ({e})",
+                             err=True)
             self.failed += 1
             lock.close()
-            self._finish(sweep, "failed")
+            self.display.finish(sweep, "failed")
             return
-        print(f"{job.label}: same as {self._twins.name(twin)}: results shared{sweep.progress()}", flush=True)
         lock.close()
-        self._finish(sweep, "shared")
+        self.display.finish(sweep, "shared")
 
     def wait(self, meanwhile: Optional[Callable[[], None]] = None) -> bool:
         """Record every job as its last piece comes in; True when none failed. `meanwhile` runs
@@ -428,13 +394,14 @@ class Pool:
         while self._futures:
             finished, _ = concurrent.futures.wait(self._futures, return_when=concurrent.futures.FIRST_COMPLETED)
             for future in finished:
-                self._collect(self._futures.pop(future), future)
+                self._collect(*self._futures.pop(future), future)
             self._take()
         return not self.failed
 
     def close(self, keep_server: bool = False) -> None:
-        """Stop the workers, if any started, and the fork server unless `keep_server` (for what
-        this process does next: `elsewhere`). They are killed (`Workers.shutdown`)."""
+        """Close the display, stop the workers, if any started, and the fork server unless
+        `keep_server` (for what this process does next: `elsewhere`). They are killed (`Workers.shutdown`)."""
+        self.display.close()
         for executor in filter(None, [*self._retired, self._executor]):
             executor.shutdown(wait=True, cancel_futures=True)
         if not keep_server:
@@ -449,21 +416,22 @@ class Pool:
         forking.server()
         return Workers(workers)
 
-    def _collect(self, running: _Running, future: concurrent.futures.Future) -> None:
+    def _collect(self, running: _Running, episodes: int, future: concurrent.futures.Future) -> None:
         if running.failed:
             return
         error = future.exception()
         if error is not None:
             running.failed = True
             said = error if isinstance(error, WorkerDied) else f"{type(error).__name__}: {error}"
-            print(f"{running.job.label}: failed: {said}", file=sys.stderr, flush=True)
-            for other, owner in self._futures.items():
+            self.display.say(f"{running.job.label}: failed: {said}", err=True)
+            for other, (owner, _) in self._futures.items():
                 if owner is running:
                     other.cancel()
+            self.display.uncomputed(running.job.config.episodes - sum(len(done.seeds) for done in running.done))
             self.failed += 1
             self._running -= 1
             running.lock.close()
-            self._finish(running.sweep, "failed")
+            self.display.finish(running.sweep, "failed")
             del self._computing[running.key]
             for waiting in running.twins:  # each computed after all (the first; the others share it)
                 waiting.lock.close()
@@ -471,22 +439,16 @@ class Pool:
                 self._launch(waiting.sweep, waiting.job, waiting.n_jobs)
             return
         running.done.append(future.result())
+        self.display.advance(episodes)
         if len(running.done) < running.pieces:
             return
         res = run.assemble(running.job.config, running.done)
-        record(running.job.dir, res, running.job.label, res.wall_s, running.sweep.progress())
+        line = record(running.job.dir, res, running.job.label, res.wall_s)
         self._running -= 1
         running.lock.close()
-        self._finish(running.sweep, "computed")
+        self.display.finish(running.sweep, "computed", line)
         del self._computing[running.key]
         self._recorded[running.key] = running.job.dir
         for waiting in running.twins:
             self._running -= 1
             self._share(waiting.job, waiting.sweep, waiting.lock, running.job.dir)
-
-    @staticmethod
-    def _finish(sweep: _Sweep, outcome: str) -> None:
-        sweep.counts[outcome] += 1
-        sweep.left -= 1
-        if not sweep.left:
-            print(f"[{sweep.name}] {summary_text(**sweep.counts, seconds=time.time() - sweep.t0)}", flush=True)

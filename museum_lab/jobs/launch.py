@@ -12,7 +12,6 @@ import contextlib
 import functools
 import logging
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from ..config import compose
 from ..config.schema import MuseumConfig
 from ..config.validate import ConfigError, check_launcher, task_config, to_schema
-from . import batch, forking, plans, records, run
+from . import batch, forking, plans, progress, records, run
 from .command import fail, or_exit
 from .twins import Twins
 
@@ -93,9 +92,9 @@ def check_sweep(master: DictConfig) -> _Checked:
         if num < KEEP_COMPOSED and not master.dry_run:
             checked.kept[num] = job
         if time.monotonic() >= say_at:
-            print(f"[{master.name}] planning: {num + 1:,} of {total:,} jobs", file=sys.stderr, flush=True)
+            progress.say(f"[{master.name}] planning: {num + 1:,} of {total:,} jobs", err=True)
             say_at = time.monotonic() + PLANNING_EVERY_S
-    print(f"[{master.name}] {len(checked.jobs)} jobs validated", flush=True)
+    progress.say(f"[{master.name}] {len(checked.jobs)} jobs validated")
     return checked
 
 
@@ -121,7 +120,7 @@ def sweep_summary(sweep_dir: Path, t0: float) -> str:
             computed += 1
         else:
             skipped += 1
-    return batch.summary_text(computed, skipped, running, failed, time.time() - t0)
+    return progress.summary_text(computed, skipped, running, failed, time.time() - t0)
 
 
 def makeable(folder: Path) -> None:
@@ -346,7 +345,7 @@ def recall(overrides: Sequence[str]) -> Optional[Plan]:
     if not _all_complete(plan) or not {"name", "n_jobs"} <= plan.keys():
         return None
     name, n_jobs = plan["name"], plan["n_jobs"]
-    print(f"[{name}] {len(plan['jobs'])} jobs validated (unchanged since they ran)", flush=True)
+    progress.say(f"[{name}] {len(plan['jobs'])} jobs validated (unchanged since they ran)")
     return Plan(name, n_jobs, _Launched(plan["jobs"], lambda num, j: functools.partial(
         _start_anew, overrides, j["overrides"], num)))
 

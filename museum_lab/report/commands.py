@@ -49,10 +49,16 @@ def scale(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Dict[str, in
     return given
 
 
+def verbose_option(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--verbose", action="store_true", help="print the full tables too (they are in the files "
+                    "written either way)")
+
+
 def _parser(prog: str, description: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
     scale_options(ap)
+    verbose_option(ap)
     return ap
 
 
@@ -68,12 +74,13 @@ def _folder(outputs: Path, args: argparse.Namespace) -> Path:
     return tree.figures_dir(outputs, args.episodes, args.steps)
 
 
-def _make(made: tree.Made, what: str, build: Callable[[], Tuple[dict, str]]) -> int:
+def _make(made: tree.Made, what: str, build: Callable[[], Tuple[dict, str]], doing: str) -> int:
     """Build what `made` stands for unless it is up to date (`build`: its result and what to
-    print), then stamp what was written."""
+    print; `doing`: what to say first, as a build takes seconds), then stamp what was written."""
     if made.up_to_date():
         print(f"{what}: up to date (no result, source or option changed since it was built)")
         return 0
+    print(f"{doing} ...", flush=True)
     res, said = build()
     print(said)
     made.stamp(res["written"])
@@ -102,9 +109,9 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
                 ap.exit(1, f"{ap.prog}: cannot read {e.filename} ({e.strerror or e}); none of the figures was "
                         "changed\n")
             ap.exit(1, f"{ap.prog}: cannot write the figures ({e.strerror or e}: {e.filename}); none was changed\n")
-        return res, built.summary(res, made.folder)
+        return res, built.summary(res, made.folder, args.verbose)
 
-    return _make(made, str(made.folder), build)
+    return _make(made, str(made.folder), build, f"drawing the figures into {made.folder}")
 
 
 def _evaluate(args: argparse.Namespace, outputs: Path) -> int:
@@ -116,7 +123,7 @@ def _evaluate(args: argparse.Namespace, outputs: Path) -> int:
         res = built.build(outputs, args.episodes, args.steps)
         return res, built.summary(res, made.folder)
 
-    return _make(made, f"{made.folder / EVALUATE_STEM}.md", build)
+    return _make(made, f"{made.folder / EVALUATE_STEM}.md", build, f"evaluating into {made.folder}")
 
 
 def robustness(argv: Optional[Sequence[str]] = None) -> int:
@@ -127,12 +134,16 @@ def robustness(argv: Optional[Sequence[str]] = None) -> int:
     made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
 
     def build() -> Tuple[dict, str]:
+        from . import page
         from . import robustness as built
 
         res = built.build(outputs, args.episodes, args.steps)
-        return res, built.summary(res, made.folder)
+        said = built.summary(res, made.folder)
+        if not args.verbose:  # the verdicts at the defaults and the files written: its last two lines
+            said = "\n".join(said.splitlines()[-2:])
+        return res, f"{said}\n{page.said(made.folder)}"
 
-    return _make(made, f"{made.folder / ROBUSTNESS_STEM}.*", build)
+    return _make(made, f"{made.folder / ROBUSTNESS_STEM}.*", build, f"drawing the robustness map into {made.folder}")
 
 
 def _inside(path: Path, folder: Path) -> bool:

@@ -256,17 +256,21 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             "skipped": [skip for _, agg in sorted(aggs.items()) for skip in agg.skipped]}
 
 
-def summary(res: Dict[str, object], folder: Path) -> str:
-    """What a build printed: each figure's table (or why it is missing), the claims' verdicts and
-    the files written."""
+def summary(res: Dict[str, object], folder: Path, verbose: bool = False) -> str:
+    """What a build prints: the claims' verdicts, the files written and the report page; before
+    them, with `verbose`, each figure's table, else only what a figure lacks (its tables are in
+    its files either way)."""
     parts = []
     for f in FIGURES:
         t, sel = res["tables"][f.key], res["selections"][f.key]
-        parts.append(f"\n## {f.title}\n{sel.source()}")
-        if sel.missing:
-            parts.append(f"missing: {', '.join(sel.missing)}")
-        parts.append(markdown(t.drop(columns="jobs")) if t is not None else
-                     f"NO DATA: run `{sel.command()}` first; figure not drawn.")
-    parts.append("\n" + "\n".join(res["verdicts"]))
-    parts.append(f"\nwrote {len(res['written'])} files to {folder}")
+        lacks = [*([f"missing: {', '.join(sel.missing)}"] if sel.missing else []),
+                 *([] if t is not None else [f"NO DATA: run `{sel.command()}` first; figure not drawn."])]
+        if verbose:
+            table = [] if t is None else [markdown(t.drop(columns="jobs"))]
+            parts += [f"\n## {f.title}\n{sel.source()}", *lacks, *table]
+        else:
+            parts += [f"{f.key}: {line}" for line in lacks]
+    gap = "\n" if verbose else ""
+    parts += [gap + "\n".join(res["verdicts"]), f"{gap}wrote {len(res['written'])} files to {folder}",
+              page.said(folder)]
     return "\n".join(parts)

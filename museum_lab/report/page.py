@@ -158,3 +158,8 @@ def write(folder: Path, home: Path, figures: Sequence[Described], sels: Dict[str
                     "<title>museum_lab results</title>"
                     f"<style>{_CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     return page
+
+
+def said(folder: Path) -> str:
+    """The line a build ends with: where its results are read."""
+    return f"report page: {folder / PAGE}"
