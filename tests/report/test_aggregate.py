@@ -181,6 +181,13 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     assert set(t5["good_range"]) == sweep("tracking_goodrange")["tracker.good_range"]
     assert len(t6) == n_jobs("museum")
 
+    # What it prints: the verdicts and where to read them; the tables only with --verbose.
+    said = figures.summary(res, fig)
+    assert said.splitlines() == [*res["verdicts"], f"wrote {len(res['written'])} files to {fig}",
+                                 f"report page: {fig / 'index.html'}"], said
+    verbose = figures.summary(res, fig, verbose=True)
+    assert "| tracker | weighting |" in verbose and said.splitlines()[-1] == verbose.splitlines()[-1]
+
     # Compared settings as paired differences: Fig. 3 three per preference, Fig. 4 three, Fig. 5 each good
     # range against 0.45 and the best against each other (best − 0.45 once).
     d3, d4, d5 = (pd.read_csv(fig / f"fig{i}_differences.csv") for i in (3, 4, 5))
@@ -343,7 +350,11 @@ def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_pa
         assert f"NO DATA: run {run} first" in said
         page = (tree.figures_dir(tmp_path, 2, 300) / f"{FIGURES[EXPERIMENTS.index(experiment)].key}.md").read_text()
         assert f"Run {run} first." in page
+    assert said.startswith(f"drawing the figures into {tree.figures_dir(tmp_path, 2, 300)} ...\n"), said
     assert commands.robustness(["--outputs", str(tmp_path), "--episodes", "2", "--steps", "300"]) == 0
+    said = capsys.readouterr().out
+    assert said.splitlines()[-1] == f"report page: {tree.figures_dir(tmp_path, 2, 300) / 'index.html'}", said
+    assert "claims.md at the defaults: " in said and "# Robustness map" not in said, said
     page = (tree.figures_dir(tmp_path, 2, 300) / "robustness.md").read_text()
     for experiment in ("robustness_search", "robustness_tracking"):
         run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
