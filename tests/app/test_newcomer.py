@@ -52,7 +52,11 @@ def test_sweep_lines_count_the_jobs_and_dry_run_lists_them_without_running_or_wr
     first = finish_cli(start_cli([*sweep, "seed=0,1"], out))
     assert first.returncode == 0, first.stderr
     finished = [line for line in first.stdout.splitlines() if " P = " in line]
-    assert re.search(r"  \[1/2, ETA \d+:\d\d:\d\d\]$", finished[0]) and finished[1].endswith("  [2/2]"), finished
+    if launcher:  # Hydra's: each job a process of its own, counted by its sweep's jobs
+        assert re.search(r"  \[1/2, ETA \d+:\d\d:\d\d\]$", finished[0]) and finished[1].endswith("  [2/2]"), finished
+    else:  # the pool's: the command's jobs and episodes
+        assert re.search(r"  \[1/2 jobs, 1/2 episodes, ETA \d+:\d\d:\d\d\]$", finished[0]), finished
+        assert finished[1].endswith("  [2/2 jobs, 2/2 episodes]"), finished
     (out / "new" / "episodes=1,seed=1,steps=300" / records.SUMMARY_FILE).unlink()
     before = tree(out)
 

@@ -51,7 +51,7 @@ def test_an_edited_option_in_a_search_path_folder_is_seen_by_the_rerun_and_its_d
     jobs = sorted((out / "single").glob("*tracker=mine*/.hydra/config.yaml"))
     assert len(jobs) == 2 and all("good_range: 0.1\n" in j.read_text() for j in jobs)
     again = finish_cli(start_cli(sweep, out))  # composed once more (its plan is stale), then skipped
-    assert again.returncode == 0 and again.stdout.count("complete, skipped") == 2, again.stderr
+    assert again.returncode == 0 and "sweep done: 2 jobs, 0 computed, 2 skipped" in again.stdout, again.stderr
 
 
 def test_a_plan_keys_on_the_files_of_its_search_path_folders_and_of_linked_group_folders(tmp_path, monkeypatch):

@@ -192,14 +192,14 @@ def test_every_launcher_writes_the_rows_of_an_in_process_run(launched):
 def test_the_pool_says_what_hydra_jobs_say(launched):
     def said(out: str) -> list:  # but the times
         return sorted(line for line in out.splitlines() if line.startswith("[tracking_goodrange]")
-                      and not re.search(r" s(  \[\d+/\d+(, ETA [\d:]+)?\])?$", line))
+                      and not re.search(r" s(  \[\d+/\d+( jobs, [\d/,]+ episodes)?(, ETA [\d:]+)?\])?$", line))
 
     def progress(out: str) -> list:
-        return sorted(re.findall(r"  \[(\d+/\d+)(?:, ETA [\d:]+)?\]$", out, re.M))
+        return sorted(re.findall(r"  \[(\d+/\d+)(?: jobs, [\d/,]+ episodes)?(?:, ETA [\d:]+)?\]$", out, re.M))
 
     pool, joblib = launched["pool"][1], launched["joblib"][1]
     assert said(pool) == said(joblib) == ["[tracking_goodrange] 2 jobs validated"]
-    assert progress(pool) == ["1/2", "2/2"]  # every finished job: [i/N, ETA ...]
+    assert progress(pool) == ["1/2", "2/2"]  # every finished job: [i/N jobs, E/T episodes, ETA ...]
     # Hydra's joblib path numbers a job from the multirun.yaml its worker finds; once in a fresh
     # clone (cold cache, three sweeps starting at once) the first job's line came without it.
     assert progress(joblib) and set(progress(joblib)) <= {"1/2", "2/2"}
@@ -260,7 +260,8 @@ def test_complete_jobs_are_skipped_before_any_worker_starts_and_only_the_rest_is
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(no_worker))
     capsys.readouterr()
     assert app.sweeps_main(sweep) == 0
-    assert capsys.readouterr().out.count("complete, skipped") == 3
+    said = capsys.readouterr().out
+    assert "sweep done: 3 jobs, 0 computed, 3 skipped" in said and "complete, skipped" not in said  # counted
 
     (jobs[1] / records.SUMMARY_FILE).unlink()
     executor = InlineExecutor()
@@ -360,8 +361,7 @@ def test_a_sweep_with_nothing_to_do_composes_nothing_and_starts_no_worker(tmp_pa
     capsys.readouterr()
     assert app.sweeps_main(sweep) == 0
     out = capsys.readouterr().out
-    assert "2 jobs validated (unchanged since they ran)" in out and out.count("complete, skipped") == 2
-    assert "sweep done: 2 jobs, 0 computed, 2 skipped" in out
+    assert "2 jobs validated (unchanged since they ran)" in out and "sweep done: 2 jobs, 0 computed, 2 skipped" in out
 
     job = next(d for d in (tmp_path / "tracking_goodrange").iterdir() if d.is_dir())
     written = {p.name: p.read_bytes() for p in (job / ".hydra").iterdir()}

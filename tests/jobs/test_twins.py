@@ -36,8 +36,7 @@ def test_a_job_the_same_as_another_runs_once_and_both_folders_stand_alone(tmp_pa
     assert pieces and set(pieces) == {"first"}
     first, second = _job(tmp_path, "first"), _job(tmp_path, "second")
     said = capsys.readouterr().out
-    assert f"[second] {second.name}: same as {tmp_path.name}/first/{first.name}: results shared" in said, said
-    assert "[second] sweep done: 1 jobs, 0 computed, 0 skipped, 1 shared with the same job elsewhere" in said
+    assert "[second] sweep done: 1 jobs, 0 computed, 0 skipped, 1 shared with the same job elsewhere" in said, said
     assert records.read_config(second).name == "second"
     for name in (records.EPISODES_FILE, records.ARRAYS_FILE, records.SUMMARY_FILE):
         assert (second / name).read_bytes() == (first / name).read_bytes()
@@ -45,12 +44,12 @@ def test_a_job_the_same_as_another_runs_once_and_both_folders_stand_alone(tmp_pa
     # In a later command: the complete job from before is found under the outputs root.
     pieces.clear()
     assert launch.run_sweeps([launch.pool_plan([*ONE_JOB, "name=third"])]) == 0
-    assert pieces == [] and "results shared" in capsys.readouterr().out
+    assert pieces == [] and "sweep done: 1 jobs, 0 computed, 0 skipped, 1 shared" in capsys.readouterr().out
 
     shutil.rmtree(first)
     assert records.check(second).complete and records.check(_job(tmp_path, "third")).complete
     assert launch.run_sweeps([launch.pool_plan([*ONE_JOB, "name=second"])]) == 0
-    assert pieces == [] and "complete, skipped" in capsys.readouterr().out
+    assert pieces == [] and "sweep done: 1 jobs, 0 computed, 1 skipped" in capsys.readouterr().out
 
 
 def test_force_recomputes_once_and_shares_within_the_command(tmp_path, capsys, pieces):
