@@ -298,8 +298,8 @@ class Workers(concurrent.futures.Executor):
 
 
 class Pool:
-    def __init__(self, outputs: Optional[Path] = None, display: Optional[progress.Display] = None) -> None:
-        self.display = display or progress.Display()
+    def __init__(self, outputs: Optional[Path] = None) -> None:
+        self._display = progress.Display()  # the command's: one pool runs all its sweeps
         self._twins = twins.Twins(outputs)  # complete jobs under `outputs` a job may share (None: none)
         self._computing: Dict[str, _Running] = {}  # job key -> the job computing it
         self._recorded: Dict[str, Path] = {}  # job key -> the folder this pool recorded it in
@@ -316,7 +316,7 @@ class Pool:
         (`_take`): each job's lock taken, whether it runs decided (`resume`) and the pieces of
         those that do submitted, without waiting for any, up to RUNNING_MAX jobs submitted at
         once; `wait` collects them and takes the rest as they finish. `n_jobs` counts workers as joblib does (-1: one per CPU)."""
-        self._waiting.append((self.display.sweep(name, len(jobs)), iter(jobs), n_jobs))
+        self._waiting.append((self._display.sweep(name, len(jobs)), iter(jobs), n_jobs))
         self._take()
 
     def _take(self) -> None:
@@ -330,10 +330,10 @@ class Pool:
 
     def _launch(self, sweep: progress.Sweep, job: Job, n_jobs: int) -> None:
         lock = contextlib.ExitStack()
-        verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)), self.display.say)
+        verdict = resume(job.dir, job.config, job.label, lock.enter_context(records.lock(job.dir)), self._display.say)
         if not verdict.run:
             lock.close()
-            self.display.finish(sweep, "skipped" if verdict.summary is not None else "running")
+            self._display.finish(sweep, "skipped" if verdict.summary is not None else "running")
             return
         c = job.config
         key = self._twins.key(c)
@@ -352,7 +352,7 @@ class Pool:
         workers = effective_n_jobs(n_jobs)
         counts = pieces(c.episodes, workers)
         running = self._computing[key] = _Running(job, sweep, lock, len(counts), key)
-        self.display.computing(c.episodes)
+        self._display.computing(c.episodes)
         if self._executor is None:
             _compile_first()
         with forking.ctrl_c_for_this_process_only():
@@ -369,20 +369,20 @@ class Pool:
         self._running += 1
 
     def _share(self, job: Job, sweep: progress.Sweep, lock: contextlib.ExitStack, twin: Path) -> None:
-        """Fill `job`'s folder with the results of its complete twin, and say so."""
+        """Fill `job`'s folder with the results of its complete twin (counted: its sweep's line says how many)."""
         try:
             job.start()
             twins.share(twin, job.dir)
             run.discard_kept(job.dir)
         except OSError as e:
-            self.display.say(f"{job.label}: failed: cannot share the results of {self._twins.name(twin)} ({e})",
+            self._display.say(f"{job.label}: failed: cannot share the results of {self._twins.name(twin)} ({e})",
                              err=True)
             self.failed += 1
             lock.close()
-            self.display.finish(sweep, "failed")
+            self._display.finish(sweep, "failed")
             return
         lock.close()
-        self.display.finish(sweep, "shared")
+        self._display.finish(sweep, "shared")
 
     def wait(self, meanwhile: Optional[Callable[[], None]] = None) -> bool:
         """Record every job as its last piece comes in; True when none failed. `meanwhile` runs
@@ -401,7 +401,7 @@ class Pool:
     def close(self, keep_server: bool = False) -> None:
         """Close the display, stop the workers, if any started, and the fork server unless
         `keep_server` (for what this process does next: `elsewhere`). They are killed (`Workers.shutdown`)."""
-        self.display.close()
+        self._display.close()
         for executor in filter(None, [*self._retired, self._executor]):
             executor.shutdown(wait=True, cancel_futures=True)
         if not keep_server:
@@ -423,15 +423,15 @@ class Pool:
         if error is not None:
             running.failed = True
             said = error if isinstance(error, WorkerDied) else f"{type(error).__name__}: {error}"
-            self.display.say(f"{running.job.label}: failed: {said}", err=True)
+            self._display.say(f"{running.job.label}: failed: {said}", err=True)
             for other, (owner, _) in self._futures.items():
                 if owner is running:
                     other.cancel()
-            self.display.uncomputed(running.job.config.episodes - sum(len(done.seeds) for done in running.done))
+            self._display.uncomputed(running.job.config.episodes - sum(len(done.seeds) for done in running.done))
             self.failed += 1
             self._running -= 1
             running.lock.close()
-            self.display.finish(running.sweep, "failed")
+            self._display.finish(running.sweep, "failed")
             del self._computing[running.key]
             for waiting in running.twins:  # each computed after all (the first; the others share it)
                 waiting.lock.close()
@@ -439,14 +439,14 @@ class Pool:
                 self._launch(waiting.sweep, waiting.job, waiting.n_jobs)
             return
         running.done.append(future.result())
-        self.display.advance(episodes)
+        self._display.advance(episodes)
         if len(running.done) < running.pieces:
             return
         res = run.assemble(running.job.config, running.done)
         line = record(running.job.dir, res, running.job.label, res.wall_s)
         self._running -= 1
         running.lock.close()
-        self.display.finish(running.sweep, "computed", line)
+        self._display.finish(running.sweep, "computed", line)
         del self._computing[running.key]
         self._recorded[running.key] = running.job.dir
         for waiting in running.twins:

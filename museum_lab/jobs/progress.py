@@ -102,7 +102,7 @@ class Display:
         self._episodes += episodes
         if self._computing_since is None:
             self._computing_since = time.time()
-            if self._want_bar:  # smoothing=0: the rate of all episodes so far, as `counter`'s
+            if self._want_bar:  # smoothing=0: the rate of all episodes so far, as `_counter`'s
                 self._bar = tqdm(total=self._episodes, file=self._err, desc="episodes", unit="ep", smoothing=0,
                                  dynamic_ncols=True)
         elif self._bar is not None:
@@ -129,12 +129,12 @@ class Display:
         self._counts[outcome] += 1
         self._finished += 1
         if line is not None and self._lines:
-            self.say(f"{line}{self.counter()}")
+            self.say(f"{line}{self._counter()}")
         self._postfix()
         if not sweep.left:
             self.say(f"[{sweep.name}] {summary_text(**sweep.counts, seconds=time.time() - sweep.t0)}")
 
-    def counter(self) -> str:
+    def _counter(self) -> str:
         """"  [i/N jobs, E/T episodes, ETA h:mm:ss]": the command's jobs finished and known, its
         episodes computed and to compute, the rest at the rate of those done so far."""
         text = f"  [{self._finished}/{self._jobs} jobs, {self._episodes_done:,}/{self._episodes:,} episodes"

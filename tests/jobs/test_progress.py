@@ -21,7 +21,11 @@ def on_pool(tmp_path, monkeypatch, InlineExecutor):
     and the same jobs named `second` (shared, jobs/twins.py)."""
     monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path))  # (app: its config resolvers)
     monkeypatch.setattr(batch.Pool, "_pool", staticmethod(lambda workers: InlineExecutor()))
-    return lambda: app.launch.run_sweeps([app.launch.pool_plan([*TWO_JOBS, f"name={name}"]) for name in ("first", "second")])
+
+    def run() -> int:
+        return app.launch.run_sweeps([app.launch.pool_plan([*TWO_JOBS, f"name={name}"]) for name in ("first", "second")])
+
+    return run
 
 
 def test_off_a_terminal_each_computed_job_has_a_line_and_the_rest_are_counted(on_pool, capsys):
@@ -32,8 +36,9 @@ def test_off_a_terminal_each_computed_job_has_a_line_and_the_rest_are_counted(on
     # Both sweeps' jobs are known from the start; each computed job's twin is shared once it is recorded.
     assert re.search(r" s  \[1/4 jobs, [23]/4 episodes, ETA \d+:\d\d:\d\d\]$", computed[0]), lines
     assert computed[1].endswith(" s  [3/4 jobs, 4/4 episodes]"), lines
-    assert "[first] sweep done: 2 jobs, 2 computed, 0 skipped" in "\n".join(lines)
-    assert "[second] sweep done: 2 jobs, 0 computed, 0 skipped, 2 shared with the same job elsewhere" in "\n".join(lines)
+    said = "\n".join(lines)
+    assert "[first] sweep done: 2 jobs, 2 computed, 0 skipped" in said
+    assert "[second] sweep done: 2 jobs, 0 computed, 0 skipped, 2 shared with the same job elsewhere" in said
     assert re.fullmatch(r"4 jobs: 2 computed, 2 shared, 0 skipped, [\d.]+ s", lines[-1]), lines
     assert not [line for line in lines if "results shared" in line], "a shared job is counted, not listed"
 
@@ -47,7 +52,8 @@ def test_off_a_terminal_each_computed_job_has_a_line_and_the_rest_are_counted(on
 
 def test_on_a_terminal_one_bar_counts_every_sweeps_episodes_and_jobs(on_pool, monkeypatch):
     out, err = io.StringIO(), io.StringIO()
-    monkeypatch.setattr(progress, "Display", functools.partial(progress.Display, bar=True, lines=False, out=out, err=err))
+    terminal = functools.partial(progress.Display, bar=True, lines=False, out=out, err=err)
+    monkeypatch.setattr(progress, "Display", terminal)
     assert on_pool() == 0
     bar = err.getvalue()
     assert re.search(r"episodes: 100%.* 4/4 \[[^]]*jobs 4/4\]", bar), bar  # the jobs of both sweeps
