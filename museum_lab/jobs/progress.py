@@ -31,13 +31,19 @@ from tqdm import tqdm
 OUTCOMES = ("computed", "skipped", "shared", "running", "failed")
 
 
+class _Bar(tqdm):
+    # No monitor thread: after the sweeps the figures stage forks its drawing processes, and a
+    # fork copies no other thread, only the locks it may hold.
+    monitor_interval = 0
+
+
 def say(line: str, err: bool = False) -> None:
     """Print a line on stdout (stderr with `err`) above any live bar."""
     _write(line, sys.stderr if err else sys.stdout)
 
 
 def _write(line: str, file: TextIO) -> None:
-    tqdm.write(line, file=file)
+    _Bar.write(line, file=file)
     file.flush()
 
 
@@ -79,7 +85,7 @@ class Display:
         self._out, self._err = out or sys.stdout, err or sys.stderr
         self._want_bar = self._err.isatty() if bar is None else bar
         self._lines = not self._out.isatty() if lines is None else lines
-        self._bar: Optional[tqdm] = None
+        self._bar: Optional[_Bar] = None
         self._t0 = time.time()
         self._computing_since: Optional[float] = None  # the first job to compute was submitted
         self._sweeps = 0
@@ -103,7 +109,7 @@ class Display:
         if self._computing_since is None:
             self._computing_since = time.time()
             if self._want_bar:  # smoothing=0: the rate of all episodes so far, as `_counter`'s
-                self._bar = tqdm(total=self._episodes, file=self._err, desc="episodes", unit="ep", smoothing=0,
+                self._bar = _Bar(total=self._episodes, file=self._err, desc="episodes", unit="ep", smoothing=0,
                                  dynamic_ncols=True)
         elif self._bar is not None:
             self._bar.total = self._episodes

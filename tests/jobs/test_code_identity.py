@@ -46,9 +46,9 @@ def cli(repo: Path, out: Path, *args: str, pythonpath: str = "", jit: bool = Fal
     return done
 
 
-def written(job_dir: Path, c) -> None:
-    """A complete job of `c` in `job_dir`, as a sweep writes it."""
-    res = run.run(c, progress=False)
+def written(job_dir: Path, c, ran=None) -> None:
+    """A complete job of `c` in `job_dir`, as a sweep writes it, with the episodes of `ran` (default `c`)."""
+    res = run.run(c if ran is None else ran, progress=False)
     records.write_job(job_dir, c, res.episodes, res.summary, res.arrays, res.wall_s)
     (job_dir / ".hydra").mkdir()
     (job_dir / ".hydra" / "config.yaml").write_text(json.dumps(records.config_dict(c)))  # JSON is YAML
@@ -96,7 +96,9 @@ def test_a_plug_in_edit_makes_its_jobs_other_code(tmp_path, monkeypatch):
     rule.write_text(PLUG_IN)
     monkeypatch.syspath_prepend(str(tmp_path))
     c = compose.load([*ARGS, "tracker.impl=my_rules:weight"])
-    written(tmp_path / "job", c)
+    # The numbers of the config without the plug-in: what is checked is the record's code, and
+    # running the plug-in would compile its kernel variant here (the CLI test below does, slow).
+    written(tmp_path / "job", c, ran=compose.load(ARGS))
     assert records.check(tmp_path / "job", c).complete
     edit(rule, "else 0.5", "else 0.25")
     identity._plugin.cache_clear()  # a process reads a plug-in once; this test edits it in between

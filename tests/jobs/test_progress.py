@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import io
 import re
+import threading
 
 import pytest
 
@@ -51,6 +52,8 @@ def test_off_a_terminal_each_computed_job_has_a_line_and_the_rest_are_counted(on
 
 
 def test_on_a_terminal_one_bar_counts_every_sweeps_episodes_and_jobs(on_pool, monkeypatch):
+    """... and leaves no thread behind: the figures stage forks next."""
+    threads = threading.active_count()
     out, err = io.StringIO(), io.StringIO()
     terminal = functools.partial(progress.Display, bar=True, lines=False, out=out, err=err)
     monkeypatch.setattr(progress, "Display", terminal)
@@ -60,6 +63,7 @@ def test_on_a_terminal_one_bar_counts_every_sweeps_episodes_and_jobs(on_pool, mo
     said = out.getvalue()
     assert " P = " not in said and "[second] sweep done: 2 jobs, 0 computed, 0 skipped, 2 shared" in said
     assert said.splitlines()[-1].startswith("4 jobs: 2 computed, 2 shared, 0 skipped"), said
+    assert threading.active_count() == threads
 
 
 def test_the_eta_comes_from_the_episodes_done(monkeypatch):
