@@ -12,6 +12,8 @@ import pytest
 
 from museum_lab.config.schema import METRIC_NAMES
 
+pytestmark = pytest.mark.xdist_group("test_cli")  # one worker: `short_run` (module scope) is made once
+
 
 @pytest.fixture(scope="module")
 def short_run(finish_cli, start_cli, tmp_path_factory):

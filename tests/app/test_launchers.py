@@ -11,6 +11,8 @@ import pytest
 from museum_lab import app
 from museum_lab.config import compose
 
+pytestmark = pytest.mark.xdist_group("test_launchers")  # one worker: `sweeps` (module scope) is made once
+
 
 
 def sweep(good_ranges: str = "0.2,0.45", *extra: str) -> list:

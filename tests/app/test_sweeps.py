@@ -17,6 +17,8 @@ from museum_lab.config import compose
 from museum_lab.config.validate import task_config, without_hydra
 from museum_lab.jobs import records, run
 
+pytestmark = pytest.mark.xdist_group("test_sweeps")  # one worker: `launched` (module scope) is made once
+
 
 @pytest.mark.parametrize("overrides", [
     ["episodes=5", "steps=400"],

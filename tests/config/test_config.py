@@ -13,6 +13,8 @@ from museum_lab import app
 from museum_lab.config import compose, schema
 from museum_lab.config.validate import ConfigError, to_schema
 
+pytestmark = pytest.mark.xdist_group("test_config")  # one worker: `cli_rejections` (module scope) is made once
+
 CONF = Path(compose.CONF_DIR)
 GROUP_FILES = sorted(p.relative_to(CONF) for p in CONF.rglob("*.yaml") if p.parent != CONF)
 

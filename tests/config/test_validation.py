@@ -326,6 +326,7 @@ def cli_runs(finish_cli, start_cli, tmp_path_factory):
     return {case: (finish_cli(proc), out) for case, (proc, out) in started.items()}
 
 
+@pytest.mark.xdist_group("validation_cli")  # one worker: `cli_runs` (module scope) starts them all once
 @pytest.mark.parametrize("case", list(CLI))
 def test_cli_exits_nonzero_naming_the_key_and_writes_nothing(case, cli_runs):
     done, outputs = cli_runs[case]

@@ -30,6 +30,8 @@ from museum_lab.jobs import records, run, tree
 from museum_lab.report import aggregate
 from museum_lab.jobs.records import ARRAYS_FILE, EPISODES_FILE, SUMMARY_FILE
 
+pytestmark = pytest.mark.xdist_group("test_resume")  # one worker: `tiny` (module scope) is made once
+
 RESULT_FILES = (EPISODES_FILE, ARRAYS_FILE, SUMMARY_FILE)
 TEMP_FILE = re.compile(r"^\.(episodes\.csv|arrays\.npz|metrics\.json)\..+\.tmp$")
 HYDRA_FILES = {".hydra", "museum_lab.log", records.LOCK_FILE}

@@ -25,6 +25,8 @@ from museum_lab.jobs import tree
 from museum_lab.report import aggregate, commands, figures
 from museum_lab.report.stats import lincomb
 
+pytestmark = pytest.mark.xdist_group("test_aggregate")  # one worker: `tiny` (module scope) is made once
+
 CONF = Path(__file__).resolve().parents[2] / "conf"
 FIGURES = list(figures.FIGURES)
 EXPERIMENTS = ["search_memory", "tracking_algorithms", "tracking_goodrange", "museum"]
@@ -239,6 +241,7 @@ def _noted(events: list, event: str, function, *args):
     return function(*args)
 
 
+@pytest.mark.slow  # two builds, one with the pictures; the default suite builds the figures in test_figures_write_*
 def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(tiny, tmp_path, monkeypatch):
     """With the pictures, the figures' plots are drawn by the pictures' processes as their tables
     are made (the tables' process is the figures stage's longest); the files are the ones this

@@ -23,6 +23,8 @@ from museum_lab.config import schema
 from museum_lab.jobs import records, run
 from museum_lab.report import aggregate, pictures, trajectory
 
+pytestmark = pytest.mark.xdist_group("test_aggregation_safety")  # one worker: `a_job` (module scope) is made once
+
 
 class Planted:
     """Unpickling this creates the marker file: proof that someone loaded a pickle."""

@@ -23,6 +23,8 @@ from museum_lab.jobs.run import run
 from museum_lab.model.params import Mode
 from museum_lab.config.validate import to_schema
 
+pytestmark = pytest.mark.xdist_group("test_pictures")  # one worker: `tiny_outputs` (module scope) is made once
+
 
 
 @pytest.fixture(scope="session")  # a helper over session fixtures

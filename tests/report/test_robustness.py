@@ -20,6 +20,8 @@ from museum_lab.report import aggregate, claims, figures, plots, robustness
 from museum_lab.report import verdicts as V
 from museum_lab.report.select import Selection
 
+pytestmark = pytest.mark.xdist_group("test_robustness")  # one worker: `tiny_map` (module scope) is made once
+
 EPISODES, STEPS = 2, 300
 TINY = {"robustness_search": ["targets.preference=0.0,0.7"],
         "robustness_tracking": ["targets.preference=0.0,0.3", "tracker=pure,weighted,conditional_040,conditional"]}
