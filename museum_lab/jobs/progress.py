@@ -5,7 +5,7 @@ covers all the command's sweeps together: on a terminal (stderr) one live tqdm b
 episodes of the jobs that are computed, advanced as each piece of episodes comes back, its ETA
 from the episodes done, the jobs done out of all in its postfix; the per-job lines are left out
 there (a sweep of a hundred jobs would push the bar's context off the screen). Where stdout is
-no terminal (a log, CI, `make figures > log`) each computed job gets one line, its `[experiment]`
+no terminal (a log, CI, `make figures > log`), or no bar can be seen, each computed job gets one line, its `[experiment]`
 label first, with the command's `[i/N jobs, E/T episodes, ETA ...]`. Skipped and shared jobs
 are counted, not listed: each sweep ends with one line of its counts, the command with one of
 all of them. Errors go to stderr at once.
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import datetime
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -45,6 +46,15 @@ def say(line: str, err: bool = False) -> None:
 def _write(line: str, file: TextIO) -> None:
     _Bar.write(line, file=file)
     file.flush()
+
+
+def _terminal(f: TextIO) -> bool:
+    """A terminal a bar can be drawn on: tqdm draws nothing on one that reports no columns (a pty
+    nobody sized, as `script` makes)."""
+    try:
+        return f.isatty() and os.get_terminal_size(f.fileno()).columns > 0
+    except (OSError, ValueError):  # no file descriptor (a StringIO), or not a terminal after all
+        return False
 
 
 def _eta(seconds: float) -> str:
@@ -83,8 +93,9 @@ class Display:
     def __init__(self, bar: Optional[bool] = None, lines: Optional[bool] = None,
                  out: Optional[TextIO] = None, err: Optional[TextIO] = None) -> None:
         self._out, self._err = out or sys.stdout, err or sys.stderr
-        self._want_bar = self._err.isatty() if bar is None else bar
-        self._lines = not self._out.isatty() if lines is None else lines
+        self._want_bar = _terminal(self._err) if bar is None else bar
+        # Lines wherever the bar is not seen: into a log, or on a terminal when there is no bar.
+        self._lines = (not _terminal(self._out) or not self._want_bar) if lines is None else lines
         self._bar: Optional[_Bar] = None
         self._t0 = time.time()
         self._computing_since: Optional[float] = None  # the first job to compute was submitted

@@ -79,3 +79,21 @@ def test_the_eta_comes_from_the_episodes_done(monkeypatch):
     display.finish(sweep, "computed", "[s] short: P = 1")
     # 5 episodes in 10 s: 15 to go take 30 s (the first job's time per job would say 10 s)
     assert out.getvalue() == "[s] short: P = 1  [1/2 jobs, 5/20 episodes, ETA 0:00:30]\n"
+
+
+class _Pty(io.StringIO):
+    """A terminal that reports no size (as a pty nobody sized): no bar can be drawn on it."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_terminal_without_columns_gets_the_lines_instead_of_a_bar():
+    out, err = _Pty(), _Pty()
+    display = progress.Display(out=out, err=err)
+    sweep = display.sweep("s", 1)
+    display.computing(2)
+    display.advance(2)
+    display.finish(sweep, "computed", "[s] job: P = 1")
+    display.close()
+    assert out.getvalue().startswith("[s] job: P = 1  [1/1 jobs, 2/2 episodes]\n") and err.getvalue() == ""
