@@ -5,8 +5,8 @@ covers all the command's sweeps together: on a terminal (stderr) one live tqdm b
 episodes of the jobs that are computed, advanced as each piece of episodes comes back, its ETA
 from the episodes done, the jobs done out of all in its postfix; the per-job lines are left out
 there (a sweep of a hundred jobs would push the bar's context off the screen). Where stdout is
-no terminal (a log, CI, `make figures > log`), or no bar can be seen, each computed job gets one line, its `[experiment]`
-label first, with the command's `[i/N jobs, E/T episodes, ETA ...]`. Skipped and shared jobs
+no terminal (a log, CI, `make figures > log`), or no bar can be seen, each computed job gets one
+line, its `[experiment]` label first, with the command's `[i/N jobs, E/T episodes, ETA ...]`. Skipped and shared jobs
 are counted, not listed: each sweep ends with one line of its counts, the command with one of
 all of them. Errors go to stderr at once.
 
