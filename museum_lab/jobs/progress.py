@@ -6,9 +6,9 @@ episodes of the jobs that are computed, advanced as each piece of episodes comes
 from the episodes done, the jobs done out of all in its postfix; the per-job lines are left out
 there (a sweep of a hundred jobs would push the bar's context off the screen). Where stdout is
 no terminal (a log, CI, `make figures > log`), or no bar can be seen, each computed job gets one
-line, its `[experiment]` label first, with the command's `[i/N jobs, E/T episodes, ETA ...]`. Skipped and shared jobs
-are counted, not listed: each sweep ends with one line of its counts, the command with one of
-all of them. Errors go to stderr at once.
+line, its `[experiment]` label first, with the command's `[i/N jobs, E/T episodes, ETA ...]`.
+Skipped and shared jobs are counted, not listed: each sweep ends with one line of its counts, the
+command with one of all of them. Errors go to stderr at once.
 
 On the Hydra-app path (other launchers: each job in a process of its own, maybe on another
 machine) no process sees the others' episodes, so there is no shared bar: each job's line
