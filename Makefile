@@ -8,11 +8,13 @@ EXTRAS ?= dev
 
 # `make figures EPISODES=4 STEPS=3000` runs a quick, smaller version (separate output dirs);
 # FORCE=1 recomputes every job (replacing another config's results in its folder);
-# VERBOSE=1 prints the figures' full tables too (they are in the files either way).
+# VERBOSE=1 prints the figures' full tables too (they are in the files either way);
+# MARGIN=0.1 sets the claims' equivalence margin (a fraction of the baseline's mean; default 0.05).
 EPISODES ?=
 STEPS    ?=
 FORCE    ?=
 VERBOSE  ?=
+MARGIN   ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
 ROBUSTNESS  := robustness_search robustness_tracking
 
@@ -49,11 +51,11 @@ test-cluster:  ## Ray launcher + Optuna sweeper tests in .venv-cluster (installs
 # museum_lab +experiment=E $(SMALL) -m` would run it (same job folders and files), then `python -m
 # museum_lab.figures`, in one process: one start-up and one pool instead of one per sweep and figures.
 figures: $(STAMP)  ## the paper's three sweeps and Fig. 6's (resuming; FORCE=1 recomputes), then Fig. 3-6 and claims.md in outputs/figures
-	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(FORCE),--force) $(if $(VERBOSE),--verbose)
+	$(BIN)/python -m museum_lab.reproduce $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(FORCE),--force) $(if $(MARGIN),--equivalence-margin $(MARGIN)) $(if $(VERBOSE),--verbose)
 
 robustness: $(STAMP)  ## the claims under each interpretation (resuming; FORCE=1 recomputes): outputs/figures/robustness.{csv,md,png}
 	$(BIN)/python -m museum_lab.sweep $(addprefix +experiment=,$(ROBUSTNESS)) $(SMALL) $(if $(FORCE),force=true)
-	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(VERBOSE),--verbose)
+	$(BIN)/python -m museum_lab.robustness $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(MARGIN),--equivalence-margin $(MARGIN)) $(if $(VERBOSE),--verbose)
 
 bench: $(STAMP)  ## kernel benchmark table (python -m museum_lab.bench)
 	$(BIN)/python -m museum_lab.bench

@@ -1,9 +1,10 @@
-"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--force] [--no-pictures] [--verbose]`: what
-`make figures` runs. The sweeps of every experiment a figure is made from, on one pool (resuming), then the
-figures, in one process. That is `python -m museum_lab.sweep +experiment=... [episodes=N steps=N]`
-followed by `python -m museum_lab.figures [--episodes N --steps N]`, the same files, but one
-interpreter start instead of two, and the figures' libraries are imported while the workers run
-instead of after them. The outputs root is $MUSEUM_LAB_OUTPUTS or <repo>/outputs, as for both."""
+"""`python -m museum_lab.reproduce [--episodes N] [--steps N] [--force] [--no-pictures]
+[--equivalence-margin F] [--verbose]`: what `make figures` runs. The sweeps of every experiment a
+figure is made from, on one pool (resuming), then the figures, in one process. That is `python -m
+museum_lab.sweep +experiment=... [episodes=N steps=N]` followed by `python -m museum_lab.figures
+[--episodes N --steps N]`, the same files, but one interpreter start instead of two, and the
+figures' libraries are imported while the workers run instead of after them. The outputs root is
+$MUSEUM_LAB_OUTPUTS or <repo>/outputs, as for both."""
 
 from __future__ import annotations
 
@@ -23,11 +24,13 @@ def main(argv: Optional[Sequence[str]] = None, exiting: bool = False) -> int:
     ap.add_argument("--force", action="store_true", help="recompute every job, replacing the results of another "
                     "config in its folder (say, after an edit of a conf/ default): force=true for each sweep")
     ap.add_argument("--no-pictures", action="store_true", help="skip the animation and memory pictures")
+    commands.margin_option(ap)
     commands.verbose_option(ap)
     args = ap.parse_args(argv)
     given = commands.scale(ap, args)
+    figure_args = ["--equivalence-margin", str(commands.margin(ap, args))]  # refused before the sweeps run
     overrides = [f"{key}={value}" for key, value in given.items()] + ["force=true"] * args.force
-    figure_args = [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
+    figure_args += [arg for key, value in given.items() for arg in (f"--{key}", str(value))]
     try:
         code = sweeps_main([*(f"+experiment={e}" for e in commands.FIGURE_EXPERIMENTS), *overrides],
                            meanwhile=commands.load_figure_libraries, exiting=exiting,

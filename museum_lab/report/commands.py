@@ -54,10 +54,30 @@ def verbose_option(ap: argparse.ArgumentParser) -> None:
                     "written either way)")
 
 
+# verdicts.MARGIN, named here so that a command line need not import the report's libraries for it
+# (tested equal).
+EQUIVALENCE_MARGIN = 0.05
+
+
+def margin_option(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--equivalence-margin", type=float, default=EQUIVALENCE_MARGIN, metavar="F",
+                    help="a claimed difference of 0 holds when equivalent within ±F × the baseline's mean "
+                    f"(TOST; default {EQUIVALENCE_MARGIN})")
+
+
+def margin(ap: argparse.ArgumentParser, args: argparse.Namespace) -> float:
+    """The --equivalence-margin given, refused with exit 2 unless 0 < F < 1."""
+    if not 0 < args.equivalence_margin < 1:
+        ap.exit(2, f"{ap.prog}: --equivalence-margin must be > 0 and < 1 (a fraction of the baseline's mean), "
+                f"got {args.equivalence_margin}\n")
+    return args.equivalence_margin
+
+
 def _parser(prog: str, description: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument("--outputs", help="outputs root (default: $MUSEUM_LAB_OUTPUTS or <repo>/outputs)")
     scale_options(ap)
+    margin_option(ap)
     verbose_option(ap)
     return ap
 
@@ -66,6 +86,7 @@ def _parse(ap: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> Tuple[
     args = ap.parse_args(argv)
     outputs = outputs_arg(ap, args.outputs)
     scale(ap, args)
+    margin(ap, args)
     return args, outputs
 
 
@@ -97,13 +118,15 @@ def figures(argv: Optional[Sequence[str]] = None) -> int:
     args, outputs = _parse(ap, argv)
     if args.evaluate:
         return _evaluate(args, outputs)
-    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, args.no_pictures)
+    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, args.no_pictures,
+                     args.equivalence_margin)
 
     def build() -> Tuple[dict, str]:
         from . import figures as built
 
         try:
-            res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures)
+            res = built.build(outputs, args.episodes, args.steps, pictures=not args.no_pictures,
+                              margin=args.equivalence_margin)
         except OSError as e:  # build() left the previous figures as they were
             if e.filename is not None and not _inside(Path(e.filename), made.folder):  # a job's file, say
                 ap.exit(1, f"{ap.prog}: cannot read {e.filename} ({e.strerror or e}); none of the figures was "
@@ -131,13 +154,14 @@ def robustness(argv: Optional[Sequence[str]] = None) -> int:
                  "The robustness map (beyond the paper): the paper's claims under every interpretation of the "
                  "choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.")
     args, outputs = _parse(ap, argv)
-    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
+    made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, args.equivalence_margin,
+                     stamp=ROBUSTNESS_STAMP)
 
     def build() -> Tuple[dict, str]:
         from . import page
         from . import robustness as built
 
-        res = built.build(outputs, args.episodes, args.steps)
+        res = built.build(outputs, args.episodes, args.steps, args.equivalence_margin)
         said = built.summary(res, made.folder)
         if not args.verbose:  # the verdicts at the defaults and the files written: its last two lines
             said = "\n".join(said.splitlines()[-2:])

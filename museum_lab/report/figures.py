@@ -78,10 +78,10 @@ def _selected(agg: aggregate.Aggregate, f: Figure, episodes: Optional[int], step
     return sel, f.table(sel.table) if len(sel.jobs) else None
 
 
-def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]]
-                 ) -> Tuple[Path, List[V.Verdict]]:
+def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],
+                 margin: float = V.MARGIN) -> Tuple[Path, List[V.Verdict]]:
     """claims.md from the claim figures and, when `make robustness` wrote it, the robustness map."""
-    text, verdicts = claims.document(sels, tables, claims.read_map(out))
+    text, verdicts = claims.document(sels, tables, claims.read_map(out), margin)
     (out / "claims.md").write_text(text)
     return out / "claims.md", verdicts
 
@@ -91,28 +91,30 @@ def write_page(out: Path, home: Path, sels: Dict[str, Selection], verdicts: List
     return page.write(out, home, FIGURES, sels, verdicts, claims.read_map(out))
 
 
-def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None, steps: Optional[int] = None
-            ) -> Tuple[List[Path], List[str]]:
+def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
+            margin: float = V.MARGIN) -> Tuple[List[Path], List[str]]:
     """Rewrite only claims.md and the report page in `out` (e.g. after the robustness map
     changed), figures untouched; return them and the verdicts' lines."""
     agg = aggregate.collect(outputs, list(dict.fromkeys(f.experiment for f in FIGURES)))
     picked = {f.key: _selected(agg, f, episodes, steps) for f in FIGURES}
     sels = {k: sel for k, (sel, _) in picked.items()}
-    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES})
+    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES},
+                                       margin)
     return [claims_md, write_page(out, home, sels, verdicts)], [claims.line(v) for v in verdicts]
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
-          pictures: bool = True) -> Dict[str, object]:
+          pictures: bool = True, margin: float = V.MARGIN) -> Dict[str, object]:
     """Write fig3-6.{png,pdf,csv,md} (and fig*_differences.csv), claims.md, (with `pictures`)
     the episode animation and memory/trajectory pictures, and the report page index.html in the
     scale's figures folder; return the tables,
     selections, verdicts and the files written. All or nothing: everything is rendered into a copy of the folder first
     and moved in only once all of it was written, so a full disk or a kill half-way leaves the
-    previous figures as they were, never some new and some old or missing."""
+    previous figures as they were, never some new and some old or missing. `margin`: the claims'
+    equivalence margin (verdicts.MARGIN)."""
     figures = tree.figures_dir(outputs, episodes, steps)
     with staged(figures) as stage:
-        res = _render(Path(outputs), stage, episodes, steps, pictures)
+        res = _render(Path(outputs), stage, episodes, steps, pictures, margin)
         res["written"].append(write_page(stage, figures, res["selections"], res.pop("claims")))  # pictures drawn
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
     return res
@@ -182,10 +184,10 @@ def _commit(stage: Path, figures: Path, copied: Set[Path]) -> None:
 
 
 def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
-            pictures: bool) -> Dict[str, object]:
+            pictures: bool, margin: float) -> Dict[str, object]:
     use_theme()
     if not pictures:
-        return _tables_and_plots(outputs, out, episodes, steps)
+        return _tables_and_plots(outputs, out, episodes, steps, margin)
     from . import pictures as pics
 
     scale = " ".join(f"{k}={v}" for k, v in (("episodes", episodes), ("steps", steps)) if v is not None)
@@ -212,12 +214,12 @@ def _render(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[i
     # Each process dies with this one, however it ends (a `kill` of the command mid-drawing).
     with ProcessPoolExecutor(2 + len(FIGURES), mp_context=multiprocessing.get_context("fork"),
                              initializer=forking.die_with, initargs=(os.getpid(),)) as pool:
-        res = _tables_and_plots(outputs, out, episodes, steps, pool, draw_pictures)
+        res = _tables_and_plots(outputs, out, episodes, steps, margin, pool, draw_pictures)
         res["written"] += [path for drawn in pictures_drawn for path in drawn.result()]
     return res
 
 
-def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int],
+def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int], margin: float,
                       pool: Optional[ProcessPoolExecutor] = None,
                       drawing: Callable[[], None] = lambda: None) -> Dict[str, object]:
     """Each figure's table, differences, page and plot (drawn by `pool` if given), and claims.md;
@@ -252,7 +254,8 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
         written.append([stem.with_suffix(".md")])
     drawing()
-    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES})
+    claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES},
+                                       margin)
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},

@@ -13,7 +13,7 @@ import pandas as pd
 from .paper import POLICY_ORDER, TRACKER_ORDER, ordered
 from .select import Selection, scale_line
 from .stats import mean_ci, paired
-from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range
+from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range, same_as
 
 
 def _jobs(g: pd.DataFrame) -> str:
@@ -61,10 +61,8 @@ def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for gr, g in ep.groupby(GOOD):
         sensor = float(g["world.sensor_range"].iloc[0])
-        # A good range reaching the sensor range holds every sensed target: the conditional tracker
-        # is then the weighted one, episode for episode.
         rows.append({"good_range": gr, "good_range_fraction": gr / sensor,
-                     "same_as": "weighted" if gr >= sensor else None, **_estimate(g, "P", "P_mean"),
+                     "same_as": same_as(gr, sensor), **_estimate(g, "P", "P_mean"),
                      "n_episodes": len(g), "jobs": _jobs(g)})
     return pd.DataFrame(rows).sort_values("good_range", ignore_index=True)
 

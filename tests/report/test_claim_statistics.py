@@ -1,6 +1,8 @@
 """Paired statistics and the claims' rules (report/stats.py, report/verdicts.py) on hand-built
-episode tables: a hand-computed paired interval, pairing by seed rather than by row, the Welch
-fallback, and each claim holding, failing or undecided where it should."""
+episode tables: a hand-computed paired interval and TOST interval, pairing by seed rather than by
+row, the Welch fallback, Holm's step-down, a claimed null holding only when equivalence is shown,
+claim 4b's best chosen on other episodes than it is tested on, and each claim holding, failing or
+undecided where it should."""
 
 from __future__ import annotations
 
@@ -11,14 +13,17 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from museum_lab.report import commands
+from museum_lab.report import robustness
 from museum_lab.report import verdicts as V
-from museum_lab.report.stats import contrast, lincomb, paired
+from museum_lab.report.stats import (Diff, contrast, equivalence_interval, equivalent, holm, lincomb, p_differs,
+                                     p_inside, paired)
 
 
 def table(values, seeds=None, **config) -> pd.DataFrame:
     """An episode table: one row per value, the seeds s0, s1, ... unless given, config columns."""
     seeds = seeds if seeds is not None else [f"s{i}" for i in range(len(values))]
-    return pd.DataFrame({"episode_seed": seeds, "x": values, **config})
+    return pd.DataFrame({"episode": range(len(values)), "episode_seed": seeds, "x": values, **config})
 
 
 def test_paired_difference_matches_a_hand_computed_example():
@@ -119,3 +124,126 @@ def test_the_t_quantile_is_scipy_stats_own():
 
     for df in (1, 2.5, 9, 47.3, 300):
         assert t_quantile(0.975, df) == stats.t.ppf(0.975, df)
+
+
+def test_tost_interval_matches_a_hand_computed_example():
+    diffs = [1.0, 2.0, 3.0, 4.0]  # per-episode differences: mean 2.5, sd 1.290994
+    d = paired(table([11.0, 13.0, 15.0, 17.0]), table([10.0, 11.0, 12.0, 13.0]), "x")
+    assert stats.t.ppf(0.95, 3) == pytest.approx(2.353363, abs=1e-6)
+    half = 2.353363 * 1.290994 / 2  # t(0.95, 3) * sd / sqrt(4) = 1.5190: the 90 % interval
+    assert equivalence_interval(d) == pytest.approx((2.5 - half, 2.5 + half), abs=1e-5)
+    # Both one-sided tests at 5 % reject exactly when that interval lies inside ±margin (its top: 4.0190).
+    assert equivalent(d, 4.02) and not equivalent(d, 4.01)
+    for margin in (4.0, 4.5, 6.0):  # TOST's p: the larger one-sided p, as scipy's one-sided t-tests give them
+        lower = stats.ttest_1samp(diffs, -margin, alternative="greater").pvalue
+        upper = stats.ttest_1samp(diffs, margin, alternative="less").pvalue
+        assert p_inside(d, -margin, margin) == pytest.approx(max(lower, upper))
+    assert p_differs(d) == pytest.approx(stats.ttest_1samp(diffs, 0.0).pvalue)
+
+
+def _diff(differences) -> Diff:
+    """The paired difference whose per-episode differences are these."""
+    return paired(table(np.asarray(differences, dtype=float)), table(np.zeros(len(differences))), "x")
+
+
+def test_a_claimed_null_holds_only_when_equivalence_is_shown():
+    wide = _diff([-30.0, 25.0, -10.0, 20.0, -5.0, 2.0])
+    assert wide.est - wide.half < 0 < wide.est + wide.half  # the interval contains 0: it "held" before
+    assert V.null("w", wide, "w", margin=5.0).verdict == V.UNCLEAR
+    assert V.null("w", wide, "w", margin=50.0).verdict == V.HOLDS  # a margin its 90 % interval fits in
+    narrow = V.null("n", _diff([-0.5, 0.5, 0.2, -0.1, 0.3, -0.4]), "n", margin=5.0)
+    assert narrow.verdict == V.HOLDS and narrow.p < 0.05
+    # A difference shown fails, however small against the margin.
+    assert V.null("d", _diff([1.0, 2.0, 3.0, 4.0]), "d", margin=10.0).verdict == V.FAILS
+    # In claim 1: no gain without preference, but a noisy one: not distinguishable at 5 % of ss(none)
+    # (300 steps: ±15), holding at 50 %.
+    rng = np.random.default_rng(4)
+    noisy = search_table(lambda p, pref: 50.0 * pref, rng)
+    at0 = noisy["targets.preference"] == 0
+    noisy.loc[at0, "ss_mean"] += rng.normal(0, 40, at0.sum())
+    gains = [p for p in V.memory_claims(noisy, "none")[0].parts if p.short.startswith("gain at 0")]
+    assert [p.verdict for p in gains] == [V.UNCLEAR, V.UNCLEAR]
+    assert all(p.diff.est - p.diff.half < 0 < p.diff.est + p.diff.half for p in gains)
+    assert gains[0].margin == pytest.approx(0.05 * noisy.loc[at0 & (noisy["search_policy.name"] == "none"),
+                                                              "ss_mean"].mean())
+    assert "its 90 % interval" in V.memory_claims(noisy, "none")[0].describe(gains[0])
+    wider = [p for p in V.memory_claims(noisy, "none", margin=0.5)[0].parts if p.short.startswith("gain at 0")]
+    assert [p.verdict for p in wider] == [V.HOLDS, V.HOLDS]
+
+
+def goodrange_table(p, n=20, ranges=(0.30, 0.35, 0.40, 0.45, 0.50)) -> pd.DataFrame:
+    """Conditional-tracker episodes at these good ranges (sensor 0.5 m): P = p(good range, episode)."""
+    return pd.concat([pd.DataFrame({"episode": range(n), "episode_seed": [f"s{i}" for i in range(n)],
+                                    "P": [p(g, e) for e in range(n)], "tracker.good_range": g,
+                                    "tracker.weighting": "farther", "world.sensor_range": 0.5}) for g in ranges],
+                     ignore_index=True)
+
+
+def test_claim_4b_chooses_the_best_on_the_even_episodes_and_tests_it_on_the_odd():
+    # 0.30 m leads by 0.2 on the even episodes only (the chance lead that makes it best in-sample);
+    # on the odd ones every good range is the same.
+    lead = goodrange_table(lambda g, e: 3.6 + 0.01 * e + (0.2 if g == 0.30 and e % 2 == 0 else 0.0))
+    v4b = V.goodrange_claims(lead)[1]
+    assert "0.30 m" in v4b.note and "10 even episodes" in v4b.note and "10 odd" in v4b.note
+    worst, paper = v4b.parts
+    assert (worst.diff.n, paper.diff.n) == (10, 10) and worst.diff.est == paper.diff.est == 0
+    # In-sample 0.45 m would be 0.1 behind the best (a fail) and the best ahead of the worst.
+    assert (worst.verdict, paper.verdict, v4b.verdict) == (V.UNCLEAR, V.HOLDS, V.UNCLEAR)
+    # Many equal, noisy good ranges: in-sample the best leads the worst by far; held out, by nothing.
+    rng = np.random.default_rng(5)
+    ranges = tuple(np.round(np.arange(0.05, 0.51, 0.05), 2))
+    in_sample, held_out = [], []
+    for _ in range(40):
+        noise = rng.normal(0, 0.05, (len(ranges), 40))
+        ep = goodrange_table(lambda g, e: 3.6 + noise[ranges.index(g), e], n=40, ranges=ranges)
+        means = ep.groupby("tracker.good_range")["P"].mean()
+        in_sample.append(means.max() - means.min())
+        held_out.append(V.goodrange_claims(ep)[1].parts[0].diff.est)
+    assert np.mean(in_sample) > 0.015  # a range of 10 means, each of sd 0.05 / sqrt(40) = 0.008: ≈ 0.024
+    assert abs(np.mean(held_out)) < 3 * np.std(held_out) / np.sqrt(len(held_out))
+
+
+def test_a_good_range_reaching_the_sensor_range_is_marked_as_the_weighted_tracker():
+    rising = goodrange_table(lambda g, e: 3.0 + g + 0.01 * e)  # best: 0.50 m, the sensor range
+    v4a, v4b = V.goodrange_claims(rising)
+    assert v4a.parts[0].what == "P at the best good range 0.50 m = weighted"
+    assert v4b.parts[0].what == "P(best 0.50 m = weighted) − P(worst 0.30 m)"
+    assert v4b.parts[1].what.startswith("P(best 0.50 m = weighted) − P(0.45 m) (claimed 0 within ±5 % of P(best))")
+    assert (V.same_as(0.45, 0.5), V.same_as(0.5, 0.5)) == (None, "weighted")
+
+
+def test_holm_steps_down_over_the_whole_family():
+    assert holm([0.01, 0.04, 0.03, 0.005]) == [True, False, False, True]  # 0.005 <= .05/4, 0.01 <= .05/3, 0.03 > .05/2
+    assert holm([0.03]) == [True] and holm([0.03, math.nan]) == [False, False]  # an undecided cell counts in m
+    assert holm([0.01, math.nan]) == [True, False]
+
+
+def test_the_maps_holm_column_and_header_name_the_verdicts_it_changes():
+    rmap = pd.DataFrame({"family": "tracking", "interpretation": ["r1", "r2", "r3", "r4"],
+                         "claim_3": [V.HOLDS, V.HOLDS, V.FAILS, V.UNCLEAR], "claim_3_p": [0.001, 0.03, 0.02, math.nan]})
+    out = robustness.with_holm(rmap)
+    # m = 4: 0.001 <= .05/4 stands; 0.02 > .05/3 stops the step-down.
+    assert list(out["claim_3_holm"]) == [V.HOLDS, V.UNCLEAR, V.UNCLEAR, V.UNCLEAR]
+    line = robustness.holm_line(out)
+    assert "the map makes 4 decisions" in line and "(3 of them hold or fail)" in line
+    assert "1 of the 3 stand and 2 become not distinguishable" in line
+    assert line.endswith("tracking r2: claim 3 holds; tracking r3: claim 3 fails.")
+
+
+def test_a_verdicts_p_is_its_parts_intersection_or_union():
+    def part(verdict, p):
+        return V.Part("x", Diff(1.0, 0.5, 10, "paired"), verdict, "x", p)
+
+    assert V._verdict("3", [part(V.HOLDS, 0.01), part(V.HOLDS, 0.04)]).p == 0.04  # every part must hold
+    fails = V._verdict("2", [part(V.HOLDS, 0.01), part(V.FAILS, 0.02), part(V.FAILS, 0.004)])
+    assert fails.verdict == V.FAILS and fails.p == pytest.approx(3 * 0.004)  # any of the three may fail
+    assert math.isnan(V._verdict("3", [part(V.HOLDS, 0.01), part(V.UNCLEAR, math.nan)]).p)
+
+
+def test_the_report_commands_refuse_a_margin_outside_0_1_before_any_work(tmp_path, capsys):
+    assert commands.EQUIVALENCE_MARGIN == V.MARGIN
+    for command in (commands.figures, commands.robustness):
+        with pytest.raises(SystemExit) as e:
+            command(["--outputs", str(tmp_path), "--equivalence-margin", "0"])
+        assert e.value.code == 2
+        assert "--equivalence-margin must be > 0 and < 1" in capsys.readouterr().err

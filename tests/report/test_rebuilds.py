@@ -95,6 +95,9 @@ def test_what_is_made_from_the_outputs_is_rebuilt_only_when_something_it_is_made
     assert rebuilt() and not rebuilt()
     (tree.figures_dir(tmp_path, 2, 300) / "claims.md").write_text("rewritten by another build")  # both write it
     assert rebuilt() and not rebuilt()
+    args += ["--equivalence-margin", "0.1"]  # another margin: other verdicts, stated in claims.md
+    assert rebuilt() and not rebuilt()
+    assert "inside the margin ±10 % of the baseline's mean" in (tree.figures_dir(tmp_path, 2, 300) / "claims.md").read_text()
     args[3] = "3"  # other options (--episodes): other figures
     assert rebuilt()
 

@@ -119,7 +119,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
 
 
 # -- the map's logic on hand-built episode tables ---------------------------------------------------
-SEEDS = [11, 12, 13, 14]  # every arm of an interpretation on the same seeds: paired differences
+SEEDS = [11, 12, 13, 14, 15, 16, 17, 18]  # every arm of an interpretation on the same seeds: paired differences
 TRACKERS = {"pure": ("none", None), "weighted": ("farther", None), "conditional_040": ("farther", 0.40),
             "conditional": ("farther", 0.45)}
 POLICIES = {"none": "none", "walk": "none", "local": "local", "shared": "shared"}
@@ -139,7 +139,7 @@ def _selection(experiment: str, jobs: list, missing: list) -> Selection:
 
 
 def hand_built_selections() -> dict:
-    noise = np.array([0.0, 0.6, -0.4, 0.2])  # shared by the arms of a seed (the same targets)
+    noise = np.array([0.0, 0.6, -0.4, 0.2, 0.3, -0.5, 0.1, -0.3])  # shared by the arms of a seed (the same targets)
     wobble = np.random.default_rng(7).normal(0.0, 0.05, (200, len(SEEDS)))  # each job's own
     search = []
     for edge in ("0", "1"):
@@ -221,7 +221,9 @@ def test_every_cell_names_the_part_that_decides_it(hand_built_map):
             expected = [f"{r[f'claim_{c}']}: {r[f'claim_{c}_part']} = {r[f'claim_{c}_estimate']}"
                         for _, r in rows.iterrows()]
             md_col, = [col for col in table.columns if col.startswith(f"claim {c}")]
-            assert list(table[md_col]) == expected, (family, c)
+            # robustness.md also marks the cells whose verdict Holm's correction changes
+            assert list(table[md_col]) == [e + (f" (Holm: {V.UNCLEAR})" if r[f"claim_{c}_holm"] != r[f"claim_{c}"] else "")
+                                           for e, (_, r) in zip(expected, rows.iterrows())], (family, c)
             assert list(texts[robustness.SHORT[c]]) == [e.replace(": ", "\n", 1) for e in expected], (family, c)
     for c, names in V.PART_NAMES.items():  # each name's pattern defined in the header
         for name, meaning in names:
@@ -288,7 +290,8 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_pat
         for c in claims_:
             for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
                 assert f"claim_{c}{suffix}" in rmap.columns
-            assert (rows[f"claim_{c}_n"] == len(SEEDS)).all(), (family, c)
+            # claim 4b is tested on the odd episodes, its best chosen on the even ones
+            assert (rows[f"claim_{c}_n"] == len(SEEDS) // (2 if c == "4b" else 1)).all(), (family, c)
         others = [c for c in robustness.CLAIMS if c not in claims_]
         assert rows[[f"claim_{c}" for c in others]].isna().all().all()
     verdict = rmap.set_index("interpretation")
@@ -308,7 +311,11 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_pat
     assert "quick run, NOT the paper's scale" in page and page.count("| clustering=") == 8
     assert "Missing: targets.preference=0.1,targets=random" in page
 
+    # The equivalence margin (the default) in both headers, and the map's count of its comparisons.
+    assert "inside the margin ±5 % of the baseline's mean" in page and "`--equivalence-margin 0.05`" in page
+    assert "Multiple comparisons: the map makes 32 decisions, one per tested cell" in page
     claims_md = (fig / "claims.md").read_text()
+    assert "inside the margin ±5 % of the baseline's mean" in claims_md and "`--equivalence-margin 0.05`" in claims_md
     assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
     assert "holds under 7 of 8; fails under 1 of 8 (" in claims_md
     assert "fails under 1 of 8 (clustering=0.3 and motion=stopgo and kinematics=differential)" in claims_md
