@@ -142,12 +142,13 @@ def line(v: V.Verdict) -> str:
 def equivalence_rule(margin: float) -> str:
     """How a part claiming a difference of 0 is decided, with the margin's value (claims.md's and
     robustness.md's headers)."""
-    return (f"A part claiming a difference of 0 (claim 1's \"useless without preference\", claim 4b's \"as good as "
-            f"the best\") **holds** only when equivalence is shown: two one-sided t-tests at "
-            f"{V.percent(V.ALPHA)} (TOST), i.e. its {V.percent(1 - 2 * V.ALPHA)} interval inside the margin "
-            f"±{V.percent(margin)} of the "
-            f"baseline's mean (claim 1: of ss(baseline) at that preference; claim 4b: of P at the best; "
-            f"`--equivalence-margin {margin:g}`); it **fails** when its 95 % interval excludes 0. Claim 4b's best "
+    return (f"A part claiming no difference (claim 1's \"useless without preference\", claim 4b's \"as good as the "
+            f"best\") **holds** only when that is shown: claim 1 by two one-sided t-tests at {V.percent(V.ALPHA)} "
+            f"(TOST), i.e. its {V.percent(1 - 2 * V.ALPHA)} interval inside the margin ±{V.percent(margin)} of the "
+            f"baseline's mean, ss(baseline) at that preference; claim 4b by the upper one alone (non-inferiority: "
+            f"P(best) − P(0.45 m) below +{V.percent(margin)} of P at the best; 0.45 m better than the best does not "
+            f"contradict it); `--equivalence-margin {margin:g}`. Such a part **fails** when its 95 % interval "
+            "excludes 0 (4b: lies above 0), and is **not distinguishable** otherwise. Claim 4b's best "
             "and worst good ranges are chosen on the even episodes and compared on the odd ones, paired by seed; a "
             "good range reaching the sensor range is marked \"= weighted\" (it is that tracker).")
 

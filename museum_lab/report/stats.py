@@ -123,10 +123,16 @@ def equivalence_interval(d: Diff, alpha: float = ALPHA) -> Tuple[float, float]:
     return d.interval(1 - 2 * alpha)
 
 
+def inside(d: Diff, lo: float, hi: float, alpha: float = ALPHA) -> bool:
+    """lo < mean < hi shown by two one-sided t-tests at `alpha` (TOST; lo = −inf: the upper one alone,
+    non-inferiority)."""
+    low, high = equivalence_interval(d, alpha)
+    return lo < low and high < hi
+
+
 def equivalent(d: Diff, margin: float, alpha: float = ALPHA) -> bool:
     """Equivalence within ±margin shown by two one-sided t-tests at `alpha` (TOST)."""
-    lo, hi = equivalence_interval(d, alpha)
-    return -margin < lo and hi < margin
+    return inside(d, -margin, margin, alpha)
 
 
 def _above(d: Diff, x: float) -> float:

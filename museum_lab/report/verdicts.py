@@ -4,7 +4,8 @@
 A claim is split into parts; each part is a difference of means, paired by episode seed (every
 policy and tracker faces the same targets for the same seed, `stats.contrast`), and holds, fails
 or is not distinguishable at 95 %. A part claiming a difference of 0 holds only when equivalence
-within a margin is shown (TOST), fails when its 95 % interval excludes 0. A claim holds when
+within a margin is shown (TOST; claim 4b's "as good as the best": not worse by more than the
+margin), fails when its 95 % interval contradicts it. A claim holds when
 every part holds, fails when any part fails, and is otherwise not distinguishable. Claim 4 has two
 statements, kept apart: 4a the level P ≈ 4.36, 4b the best good range ≈ 90 % of the sensor range,
 that best chosen on the even episodes and compared on the odd ones (the in-sample best is biased
@@ -21,8 +22,8 @@ import numpy as np
 import pandas as pd
 
 from .paper import PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P
-from .stats import (ALPHA, Diff, contrast, equivalence_interval, equivalent, mean_ci, one_sample, p_differs,
-                    p_inside, p_outside, paired, sign)
+from .stats import (ALPHA, Diff, contrast, equivalence_interval, inside, mean_ci, one_sample, p_differs, p_inside,
+                    p_outside, paired, sign)
 
 HOLDS, FAILS, UNCLEAR, UNTESTED = "holds", "fails", "not distinguishable", "not tested"
 _RANK = {FAILS: 0, UNCLEAR: 1, HOLDS: 2}
@@ -59,7 +60,7 @@ PART_NAMES = {
     "4b": [("best − worst", "P at the best good range − P at the worst, both chosen on the even episodes and "
                             "compared on the odd ones, claimed > 0"),
            ("best − g", f"P at that best good range − P at g = {PAPER_BEST_GOOD_FRACTION:.0%} of the sensor range, "
-                        "on the odd episodes, claimed 0: within ±margin × P(best)")],
+                        "on the odd episodes, claimed ≤ 0 (as good as the best): below +margin × P(best)")],
 }
 
 POLICY, PREF = "search_policy.name", "targets.preference"
@@ -73,7 +74,7 @@ class Part:
     verdict: str
     short: str  # its name in a map cell, a pattern of PART_NAMES: e.g. "gain at 0 (local)"
     p: float = math.nan  # the p-value of the verdict's decision (holds or fails); nan when none was made
-    margin: float = math.nan  # a claimed-0 part's equivalence margin, in the difference's unit
+    bounds: Tuple[float, float] = (math.nan, math.nan)  # a claimed-0 part's equivalence margins, in its unit
 
 
 @dataclass(frozen=True)
@@ -102,15 +103,17 @@ class Verdict:
 
     def describe(self, part: Part) -> str:
         """`what = estimate ± half (pairing, n = ..)`, the part as claims.md and the map list it; a
-        claimed-0 part adds its TOST interval against the margin."""
+        claimed-0 part adds its TOST interval against the margins."""
         digits = DIGITS[self.claim]
         text = f"{part.what} = {part.diff.text(digits)}"
-        if math.isnan(part.margin):
+        low, high = part.bounds
+        if math.isnan(high):
             return text
         lo, hi = equivalence_interval(part.diff)
-        inside = "inside" if equivalent(part.diff, part.margin) else "not inside"
-        return (text + f"; its {percent(1 - 2 * ALPHA)} interval [{lo:+.{digits}f}, {hi:+.{digits}f}] {inside} the "
-                f"margin ±{part.margin:.{digits}f}")
+        shown = "inside" if inside(part.diff, low, high) else "not inside"
+        margin = f"±{high:.{digits}f}" if low == -high else f"below +{high:.{digits}f}"
+        return (text + f"; its {percent(1 - 2 * ALPHA)} interval [{lo:+.{digits}f}, {hi:+.{digits}f}] {shown} the "
+                f"margin {margin}")
 
 
 def _verdict(claim: str, parts: Sequence[Part], note: str = "") -> Verdict:
@@ -129,18 +132,23 @@ def greater(what: str, d: Diff, short: str) -> Part:
     return Part(what, d, verdict, short, p_differs(d) if verdict != UNCLEAR else math.nan)
 
 
-def null(what: str, d: Diff, short: str, margin: float) -> Part:
+def null(what: str, d: Diff, short: str, margin: float, either_way: bool = True) -> Part:
     """A part claiming a difference of 0: fails when its 95 % interval excludes 0 (a difference is
     shown), holds when equivalence within ±margin is (TOST: both one-sided tests at ALPHA, i.e. the
     90 % interval inside ±margin), and is not distinguishable otherwise: an interval merely
-    containing 0 may be too wide to say anything."""
-    if sign(d.est, d.half) in ("higher", "lower"):
+    containing 0 may be too wide to say anything. Not `either_way`: a claim that the difference is
+    not above 0 (claim 4b: the paper's good range as good as the best), which only a difference
+    above 0 contradicts and which non-inferiority shows (the 90 % interval below +margin: TOST's
+    upper test; the lower one asks whether it is better, which the claim does not deny)."""
+    bounds = (-margin if either_way else -math.inf, margin)
+    s = sign(d.est, d.half)
+    if s == "higher" or (s == "lower" and either_way):
         verdict, p = FAILS, p_differs(d)
-    elif equivalent(d, margin):
-        verdict, p = HOLDS, p_inside(d, -margin, margin)
+    elif inside(d, *bounds):
+        verdict, p = HOLDS, p_inside(d, *bounds)
     else:
         verdict, p = UNCLEAR, math.nan
-    return Part(what, d, verdict, short, p, margin)
+    return Part(what, d, verdict, short, p, bounds)
 
 
 def at(ep: pd.DataFrame, **where) -> pd.DataFrame:
@@ -228,7 +236,7 @@ def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict,
     good range of the largest mean P over all episodes, against the paper's band. 4b: the best and
     the worst good range by their mean P on the even episodes, compared on the odd ones (chosen and
     compared on the same episodes, the best's lead would be biased up by the choice); the best
-    claimed equivalent to 90 % of the sensor range within ±margin × P(best) there."""
+    claimed no better there than 90 % of the sensor range by more than margin × P(best)."""
     if not len(ep) or ep[GOOD].isna().all():
         return untested("4a", "needs conditional episodes"), untested("4b", "needs conditional episodes")
     sensor = float(ep["world.sensor_range"].iloc[0])
@@ -238,11 +246,11 @@ def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict,
                        signed=False)
     lo, hi = BAND
     m, half = level.est, level.half
-    inside = (HOLDS if lo <= m - half and m + half <= hi else FAILS if m + half < lo or m - half > hi else UNCLEAR)
-    inside = inside if np.isfinite(half) else UNCLEAR
+    placed = (HOLDS if lo <= m - half and m + half <= hi else FAILS if m + half < lo or m - half > hi else UNCLEAR)
+    placed = placed if np.isfinite(half) else UNCLEAR
     # Its 95 % interval inside (outside) the band is two one-sided tests at ALPHA / 2 each: p doubled.
-    p = {HOLDS: 2 * p_inside(level, lo, hi), FAILS: 2 * p_outside(level, lo, hi)}.get(inside, math.nan)
-    v4a = _verdict("4a", [Part(f"P at the best good range {_range(top, sensor)}", level, inside,
+    p = {HOLDS: 2 * p_inside(level, lo, hi), FAILS: 2 * p_outside(level, lo, hi)}.get(placed, math.nan)
+    v4a = _verdict("4a", [Part(f"P at the best good range {_range(top, sensor)}", level, placed,
                                f"P at {top:.2f} m", min(p, 1.0))],
                    f"holds when the whole 95 % interval of P lies in {BAND_TEXT}")
     chosen, tested = halves(ep)
@@ -256,12 +264,14 @@ def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict,
     bound = margin * mean_ci(arm[best]["P"])[0]
     v4b = _verdict("4b", [greater(f"P(best {_range(best, sensor)}) − P(worst {_range(worst, sensor)})",
                                   paired(arm[best], arm[worst], "P"), "best − worst"),
-                          null(f"P(best {_range(best, sensor)}) − P({_range(paper, sensor)}) (claimed 0 within "
-                               f"±{percent(margin)} of P(best))", paired(arm[best], arm[paper], "P"),
-                               f"best − {paper:.2f} m", bound)],
+                          null(f"P(best {_range(best, sensor)}) − P({_range(paper, sensor)}) (claimed ≤ 0 within "
+                               f"+{percent(margin)} of P(best))", paired(arm[best], arm[paper], "P"),
+                               f"best − {paper:.2f} m", bound, either_way=False)],
                    f"best good range {best:.2f} m = {best / sensor:.0%} of the {sensor:g} m sensor range, chosen "
                    f"with the worst on the {len(set(chosen[EPISODE]))} even episodes and compared on the "
-                   f"{len(set(tested[EPISODE]))} odd ones, paired by seed")
+                   f"{len(set(tested[EPISODE]))} odd ones, paired by seed"
+                   + ("; the best is the paper's good range itself: its second part is 0 by construction"
+                      if best == paper else ""))
     return v4a, v4b
 
 

@@ -155,6 +155,13 @@ def test_a_claimed_null_holds_only_when_equivalence_is_shown():
     assert narrow.verdict == V.HOLDS and narrow.p < 0.05
     # A difference shown fails, however small against the margin.
     assert V.null("d", _diff([1.0, 2.0, 3.0, 4.0]), "d", margin=10.0).verdict == V.FAILS
+    assert V.null("d", _diff([-1.0, -2.0, -3.0, -4.0]), "d", margin=10.0).verdict == V.FAILS
+    # "As good as the best" (claim 4b): only a best above the paper's range contradicts it; below the
+    # margin it holds, the paper's range better than the best included.
+    assert V.null("b", _diff([1.0, 2.0, 3.0, 4.0]), "b", margin=10.0, either_way=False).verdict == V.FAILS
+    better = V.null("b", _diff([-1.0, -2.0, -3.0, -4.0]), "b", margin=1.0, either_way=False)
+    assert better.verdict == V.HOLDS and better.bounds == (-math.inf, 1.0)
+    assert V.null("b", wide, "b", margin=5.0, either_way=False).verdict == V.UNCLEAR
     # In claim 1: no gain without preference, but a noisy one: not distinguishable at 5 % of ss(none)
     # (300 steps: ±15), holding at 50 %.
     rng = np.random.default_rng(4)
@@ -164,7 +171,7 @@ def test_a_claimed_null_holds_only_when_equivalence_is_shown():
     gains = [p for p in V.memory_claims(noisy, "none")[0].parts if p.short.startswith("gain at 0")]
     assert [p.verdict for p in gains] == [V.UNCLEAR, V.UNCLEAR]
     assert all(p.diff.est - p.diff.half < 0 < p.diff.est + p.diff.half for p in gains)
-    assert gains[0].margin == pytest.approx(0.05 * noisy.loc[at0 & (noisy["search_policy.name"] == "none"),
+    assert gains[0].bounds[1] == -gains[0].bounds[0] == pytest.approx(0.05 * noisy.loc[at0 & (noisy["search_policy.name"] == "none"),
                                                               "ss_mean"].mean())
     assert "its 90 % interval" in V.memory_claims(noisy, "none")[0].describe(gains[0])
     wider = [p for p in V.memory_claims(noisy, "none", margin=0.5)[0].parts if p.short.startswith("gain at 0")]
@@ -185,6 +192,8 @@ def test_claim_4b_chooses_the_best_on_the_even_episodes_and_tests_it_on_the_odd(
     lead = goodrange_table(lambda g, e: 3.6 + 0.01 * e + (0.2 if g == 0.30 and e % 2 == 0 else 0.0))
     v4b = V.goodrange_claims(lead)[1]
     assert "0.30 m" in v4b.note and "10 even episodes" in v4b.note and "10 odd" in v4b.note
+    assert "by construction" not in v4b.note and "by construction" in V.goodrange_claims(
+        goodrange_table(lambda g, e: 3.6 - abs(g - 0.45)))[1].note  # the best is 0.45 m itself
     worst, paper = v4b.parts
     assert (worst.diff.n, paper.diff.n) == (10, 10) and worst.diff.est == paper.diff.est == 0
     # In-sample 0.45 m would be 0.1 behind the best (a fail) and the best ahead of the worst.
@@ -208,7 +217,7 @@ def test_a_good_range_reaching_the_sensor_range_is_marked_as_the_weighted_tracke
     v4a, v4b = V.goodrange_claims(rising)
     assert v4a.parts[0].what == "P at the best good range 0.50 m = weighted"
     assert v4b.parts[0].what == "P(best 0.50 m = weighted) − P(worst 0.30 m)"
-    assert v4b.parts[1].what.startswith("P(best 0.50 m = weighted) − P(0.45 m) (claimed 0 within ±5 % of P(best))")
+    assert v4b.parts[1].what == "P(best 0.50 m = weighted) − P(0.45 m) (claimed ≤ 0 within +5 % of P(best))"
     assert (V.same_as(0.45, 0.5), V.same_as(0.5, 0.5)) == (None, "weighted")
 
 
