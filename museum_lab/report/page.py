@@ -59,7 +59,8 @@ READING = {
                       "column per claim, green holds, red fails, grey not distinguishable. A cell names the part that "
                       "decides the verdict (its short names: robustness.md's header) and its effect ± its paired "
                       "95 % interval (claim 4a: P itself, against the paper's band); the outlined row is the "
-                      "default reading. robustness.md lists every part.",
+                      "default reading. The cells are uncorrected: robustness.md's header says which verdicts "
+                      "Holm's correction over the whole map changes, and lists every part.",
     "search_memory_episode.gif": "One search episode as it runs: robots by mode with their trails, the targets, and "
                                  "the team memory G as a heatmap behind them.",
     "search_memory_memory_vs_visits.png": "Left, the team memory G at episode end (Eq. 1), on a colour scale "
@@ -160,8 +161,9 @@ def write(folder: Path, home: Path, figures: Sequence[Described], sels: Dict[str
     body = ["<h1>museum_lab: the reproduction's results</h1>", scale,
             "<p>Intervals are 95 % t-intervals over episodes; settings compared at one setting of everything else "
             "are paired by episode seed. A claim <strong>holds</strong> when every part's interval supports it, "
-            "<strong>fails</strong> when one contradicts it, and is <strong>not distinguishable</strong> otherwise "
-            "(claims.md has every part).</p>",
+            "<strong>fails</strong> when one contradicts it, and is <strong>not distinguishable</strong> otherwise; "
+            "a part claiming no difference holds only when equivalence within the margin claims.md states is "
+            "shown (claims.md has every part).</p>",
             "<h2>The paper's claims</h2>", *_claims(verdicts, rmap),
             "<h2>Figures</h2>", *_pictures(folder, figures, sels),
             "<h2>Metric definitions</h2>", "<dl>", *definitions, "</dl>",

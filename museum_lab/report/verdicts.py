@@ -110,8 +110,8 @@ class Verdict:
         if math.isnan(high):
             return text
         lo, hi = equivalence_interval(part.diff)
-        shown = "inside" if inside(part.diff, low, high) else "not inside"
-        margin = f"±{high:.{digits}f}" if low == -high else f"below +{high:.{digits}f}"
+        where, margin = ("inside", f"±{high:.{digits}f}") if low == -high else ("below", f"+{high:.{digits}f}")
+        shown = where if inside(part.diff, low, high) else f"not {where}"
         return (text + f"; its {percent(1 - 2 * ALPHA)} interval [{lo:+.{digits}f}, {hi:+.{digits}f}] {shown} the "
                 f"margin {margin}")
 

@@ -219,6 +219,7 @@ def test_a_good_range_reaching_the_sensor_range_is_marked_as_the_weighted_tracke
     assert v4b.parts[0].what == "P(best 0.50 m = weighted) − P(worst 0.30 m)"
     assert v4b.parts[1].what == "P(best 0.50 m = weighted) − P(0.45 m) (claimed ≤ 0 within +5 % of P(best))"
     assert (V.same_as(0.45, 0.5), V.same_as(0.5, 0.5)) == (None, "weighted")
+    assert v4b.describe(v4b.parts[1]).endswith("below the margin +0.180")  # 5 % of P(0.50 m): 3.60 on the odd ones
 
 
 def test_holm_steps_down_over_the_whole_family():
