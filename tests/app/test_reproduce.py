@@ -108,6 +108,24 @@ def test_a_scale_below_one_is_refused_before_anything_runs(tmp_path, monkeypatch
     assert not (tmp_path / "outputs").exists()
 
 
+def test_the_equivalence_margin_is_refused_before_anything_runs_and_else_passed_to_the_figures(
+        tmp_path, monkeypatch, capsys):
+    from museum_lab import app
+
+    monkeypatch.setattr(app.launch, "OUTPUTS_DIR", str(tmp_path / "outputs"))
+    with pytest.raises(SystemExit) as stop:
+        reproduce.main(["--equivalence-margin", "1.5"])
+    assert stop.value.code == 2
+    assert "--equivalence-margin must be > 0 and < 1 (a fraction of the baseline's mean), got 1.5" in capsys.readouterr().err
+    assert not (tmp_path / "outputs").exists()
+    monkeypatch.setattr(app, "sweeps_main", lambda argv, **options: 0)  # the sweeps are done
+    drawn = []
+    monkeypatch.setattr(commands, "figures", lambda argv: drawn.append(argv) or 0)
+    assert reproduce.main([*QUICK, "--equivalence-margin", "0.1"]) == 0
+    (argv,) = drawn
+    assert argv[argv.index("--equivalence-margin") + 1] == "0.1"
+
+
 def test_ctrl_c_while_the_figures_are_drawn_ends_it_with_one_line(monkeypatch, capsys):
     from museum_lab import app
 
