@@ -1,6 +1,6 @@
 """Interval estimates for the report: 95 % t-intervals over episodes, the paired difference of two
 settings (episodes matched by seed), the Welch interval of a linear combination of means, the sign
-an interval gives a difference, equivalence within a margin (TOST), the p-values of these
+an interval gives a difference, equivalence within margins (TOST), the p-values of these
 decisions and Holm's correction of a family of them."""
 
 from __future__ import annotations
@@ -27,13 +27,8 @@ def mean_ci(v) -> Tuple[float, float, int]:
     return s["mean"], s["ci"], s["n"]
 
 
-def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> Tuple[float, float]:
-    """Estimate and Welch t half-width of sum(c_i * mean_i) over independent samples."""
-    d = _welch(samples, coefs)
-    return d.est, d.half
-
-
-def _welch(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> "Diff":
+def lincomb(samples: Sequence[np.ndarray], coefs: Sequence[float]) -> "Diff":
+    """sum(c_i * mean_i) over independent samples with its Welch t-interval."""
     samples = [np.asarray(s, dtype=float) for s in samples]
     samples = [s[np.isfinite(s)] for s in samples]
     n = int(sum(s.size for s in samples))
@@ -91,7 +86,7 @@ def contrast(tables: Sequence[pd.DataFrame], coefs: Sequence[float], column: str
     if all(s.is_unique for s in seeds) and all(set(s) == set(seeds[0]) for s in seeds):
         frame = pd.concat(series, axis=1, keys=range(len(series))).dropna()
         return one_sample(frame.to_numpy() @ np.asarray(coefs, dtype=float), "paired")
-    return _welch([s.to_numpy() for s in series], coefs)
+    return lincomb([s.to_numpy() for s in series], coefs)
 
 
 def one_sample(values, method: str, signed: bool = True) -> Diff:
@@ -130,17 +125,12 @@ def inside(d: Diff, lo: float, hi: float, alpha: float = ALPHA) -> bool:
     return lo < low and high < hi
 
 
-def equivalent(d: Diff, margin: float, alpha: float = ALPHA) -> bool:
-    """Equivalence within ±margin shown by two one-sided t-tests at `alpha` (TOST)."""
-    return inside(d, -margin, margin, alpha)
-
-
 def _above(d: Diff, x: float) -> float:
     """One-sided p of the mean > x: P(T > (est − x) / se) under mean = x."""
     if not math.isfinite(d.se) or not d.df > 0:
         return math.nan
-    if d.se == 0:
-        return 0.0 if d.est > x else 1.0
+    if d.se == 0:  # no spread: the estimate is the mean
+        return 0.0 if d.est > x else 1.0 if d.est < x else 0.5
     return float(stdtr(d.df, -(d.est - x) / d.se))
 
 

@@ -377,9 +377,10 @@ def test_report_clis_refuse_an_outputs_folder_that_does_not_exist(tmp_path, comm
 def test_welch_interval():
     rng = np.random.default_rng(0)
     a, b = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 2.0, 30)
-    est, half = lincomb([a, b], [1, -1])
-    lo, hi = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
-    assert (est - half, est + half) == pytest.approx((lo, hi))
+    d = lincomb([a, b], [1, -1])
+    welch = stats.ttest_ind(a, b, equal_var=False)
+    assert (d.est - d.half, d.est + d.half) == pytest.approx(welch.confidence_interval(0.95))
+    assert d.interval(0.90) == pytest.approx(welch.confidence_interval(0.90))  # TOST's interval, Welch's df
 
 
 def test_aggregate_cli_writes_tables_but_never_loose_files_in_outputs(tiny, tmp_path, capsys):

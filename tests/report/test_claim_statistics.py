@@ -16,7 +16,7 @@ from scipy import stats
 from museum_lab.report import commands
 from museum_lab.report import robustness
 from museum_lab.report import verdicts as V
-from museum_lab.report.stats import (Diff, contrast, equivalence_interval, equivalent, holm, lincomb, p_differs,
+from museum_lab.report.stats import (Diff, contrast, equivalence_interval, holm, inside, lincomb, p_differs,
                                      p_inside, paired)
 
 
@@ -47,7 +47,7 @@ def test_pairing_removes_the_episode_variance_settings_share():
     a, b = table(3.65 + shared + rng.normal(0, 0.01, 30)), table(3.6 + shared + rng.normal(0, 0.01, 30))
     d = paired(a, b, "x")
     welch = lincomb([a["x"], b["x"]], [1, -1])
-    assert d.est == pytest.approx(welch[0]) and d.half < welch[1] / 20
+    assert d.est == pytest.approx(welch.est) and d.half < welch.half / 20
     lo, hi = stats.ttest_rel(a["x"], b["x"]).confidence_interval(0.95)
     assert (d.est - d.half, d.est + d.half) == pytest.approx((lo, hi))
     # A contrast of four settings pairs the same way: (a - b) - (b - a) per episode.
@@ -58,7 +58,7 @@ def test_settings_on_different_seeds_fall_back_to_welch_and_say_so():
     a, b = table([1.0, 2.0, 3.0, 5.0]), table([0.0, 1.0, 1.5], seeds=["s0", "s1", "t9"])
     d = paired(a, b, "x")
     assert d.method.startswith("Welch") and "Welch" in d.text() and d.n == 7
-    assert (d.est, d.half) == pytest.approx(lincomb([a["x"], b["x"]], [1, -1]))
+    assert d == lincomb([a["x"], b["x"]], [1, -1])
 
 
 def search_table(gain, rng, n=20, prefs=(0.0, 0.7)) -> pd.DataFrame:
@@ -133,12 +133,14 @@ def test_tost_interval_matches_a_hand_computed_example():
     half = 2.353363 * 1.290994 / 2  # t(0.95, 3) * sd / sqrt(4) = 1.5190: the 90 % interval
     assert equivalence_interval(d) == pytest.approx((2.5 - half, 2.5 + half), abs=1e-5)
     # Both one-sided tests at 5 % reject exactly when that interval lies inside ±margin (its top: 4.0190).
-    assert equivalent(d, 4.02) and not equivalent(d, 4.01)
+    assert inside(d, -4.02, 4.02) and not inside(d, -4.01, 4.01)
     for margin in (4.0, 4.5, 6.0):  # TOST's p: the larger one-sided p, as scipy's one-sided t-tests give them
         lower = stats.ttest_1samp(diffs, -margin, alternative="greater").pvalue
         upper = stats.ttest_1samp(diffs, margin, alternative="less").pvalue
         assert p_inside(d, -margin, margin) == pytest.approx(max(lower, upper))
     assert p_differs(d) == pytest.approx(stats.ttest_1samp(diffs, 0.0).pvalue)
+    same = paired(table([1.0, 2.0, 3.0]), table([1.0, 2.0, 3.0]), "x")  # no spread: 0 exactly, no difference
+    assert p_differs(same) == 1.0 and inside(same, -0.1, 0.1) and p_inside(same, -0.1, 0.1) == 0.0
 
 
 def _diff(differences) -> Diff:
