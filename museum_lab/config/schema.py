@@ -37,6 +37,22 @@ class TieBreak(IntEnum):
     index = 1  # lowest grid index
 
 
+# Readings of Section 1.2.1's update rule (docs/model.md, "Searching"); the first of each is the default.
+class Found(IntEnum):
+    cell = 0  # "target is found" in grid ij: a sensed target is in grid ij
+    any = 1  # any sensed target: every observable grid of the robot counts as found
+
+
+class Update(IntEnum):
+    always = 0  # every robot every step ("F is updated in each simulation step")
+    searching = 1  # only robots in search mode
+
+
+class Credit(IntEnum):
+    observed = 0  # every observation of a target credits
+    search_find = 1  # only the step a search ends on a target credits; other sightings count as none found
+
+
 class SpeedLaw(IntEnum):
     proportional = 0  # v_max * min(1, |F|) along F: slows down as the forces balance
     constant = 1  # v_max whenever |F| > 0
@@ -136,6 +152,9 @@ class SearchPolicyConfig:
     preference_sub: float = 0.05
     communication: bool = True  # shared memory without communication falls back to local
     tie_break: TieBreak = TieBreak.nearest
+    found: Found = Found.cell  # which observable grids a sensed target credits
+    update: Update = Update.always  # which robots update F
+    credit: Credit = Credit.observed  # which sightings credit F
     reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
     baseline: Baseline = Baseline.waypoint  # what memory=none searches by

@@ -9,9 +9,9 @@ import math
 import numpy as np
 
 from ..config.schema import Baseline, Memory, TieBreak
-from ..model.params import F, I, Mode
+from ..model.params import F, I, Mode, Reading
 from .jit import leaf, stage
-from .rules import argmax_cell, eq1, local_score, memory_update, u01, walk
+from .rules import argmax_cell, eq1, grid_found, local_score, memory_reading, memory_update, u01, walk
 from .space import cell_box
 
 
@@ -42,12 +42,17 @@ def observe(i, x, y, fp, ip, mem):
 def update_memory(t, fp, ip, rob, mem):
     """Section 1.2.1 on each robot's observable grids only (kept from step to step while the
     robot cannot have changed them). With shared memory the grids whose F changed are marked:
-    G, a function of F alone, is brought up to date when it is read."""
+    G, a function of F alone, is brought up to date when it is read. The reading of the rule
+    (memory_reading) is decided per robot, so the grid loop only applies it."""
     tau = float(t + 1)
     add, sub = fp[F.ADD], fp[F.SUB]
     shared = ip[I.MEMORY] == Memory.shared
     F1, F2 = mem.F1, mem.F2
     for i in range(rob.x.shape[0]):
+        reading = memory_reading(rob.mode[i], rob.phase_start[i], t, rob.nsensed[i], ip[I.FOUND], ip[I.UPDATE],
+                                 ip[I.CREDIT])
+        if reading == Reading.SKIP:
+            continue
         x, y = rob.x[i], rob.y[i]
         dx, dy = x - mem.obs_x[i], y - mem.obs_y[i]
         if not dx * dx + dy * dy < mem.obs_r2[i]:
@@ -55,7 +60,7 @@ def update_memory(t, fp, ip, rob, mem):
         for k in range(mem.n_obs[i]):
             c = mem.obs_cells[i, k]
             f1, f2 = F1[i, c], F2[i, c]
-            F1[i, c] = memory_update(f1, f2, mem.seen[i, c] == t, add, sub, tau)
+            F1[i, c] = memory_update(f1, f2, grid_found(reading, mem.seen[i, c] == t), add, sub, tau)
             F2[i, c] = tau
             if shared and mem.stale[c] == 0:
                 mem.stale[c] = 1

@@ -20,7 +20,8 @@ F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY
                     EDGE PAUSE_PROB PAUSE_MEAN TURN_MAX WALK_TURN""", start=0)  # float parameters
 # integer parameters; the codes stored in them are the config enums' values
 I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
-                    TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE""", start=0)  # noqa: E741
+                    TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE
+                    FOUND UPDATE CREDIT""", start=0)  # noqa: E741
 M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
 # Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
 # robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
@@ -36,6 +37,14 @@ class Mode(IntEnum):
     """A robot's state (paper 1.1: a robot that senses a target tracks it)."""
     SEARCH = 0
     TRACK = 1
+
+
+class Reading(IntEnum):
+    """How one robot updates F in one step (model/rules.py: memory_reading)."""
+    SKIP = 0  # not at all
+    EMPTY = 1  # every observable grid as "no target found"
+    TARGETS = 2  # the grids holding a target it senses as found, the others not
+    EVERY = 3  # every observable grid as found
 
 
 class Loss(IntEnum):
@@ -128,6 +137,7 @@ def pack(c: MuseumConfig) -> KernelParams:
     ip[I.PR0], ip[I.PR1], ip[I.PC0], ip[I.PC1] = r0, r1, c0, c1
     ip[I.SPEED_LAW], ip[I.KINEMATICS] = w.speed_law, w.kinematics
     ip[I.LEGS], ip[I.BASELINE] = t.legs, s.baseline
+    ip[I.FOUND], ip[I.UPDATE], ip[I.CREDIT] = s.found, s.update, s.credit
 
     return KernelParams(
         fp=fp,

@@ -19,10 +19,10 @@ import numpy as np
 
 from ..config.schema import Baseline, Memory, TieBreak
 from . import metrics, motion
-from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Where,
+from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Reading, Where,
                      n_frames)
-from .rules import (argmax_cell, eq1, eq2_term, goal_pull, local_score, memory_update, repulsion, tracking_drive,
-                    weight, within_good_range)
+from .rules import (argmax_cell, eq1, eq2_term, goal_pull, grid_found, local_score, memory_reading, memory_update,
+                    repulsion, tracking_drive, weight, within_good_range)
 from .stream import MASK, u01
 
 
@@ -135,16 +135,21 @@ class Episode:
                     yield row * g + col
 
     def update_memory(self, t: int, sensed) -> None:
-        """Section 1.2.1 for every robot and observable grid; then Eq. 1 on the grids touched."""
+        """Section 1.2.1 for every robot that updates (under the configured reading) and each of its
+        observable grids; then Eq. 1 on the grids touched."""
         tau = float(t + 1)
-        add, sub = self.fp[F.ADD], self.fp[F.SUB]
-        for i in range(self.R):
-            found = [self.locate(self.tgt.x[j], self.tgt.y[j]) for j, _, _, _ in sensed[i]]
+        add, sub, ip = self.fp[F.ADD], self.fp[F.SUB], self.ip
+        readings = [memory_reading(self.mode[i], self.phase_start[i], t, len(sensed[i]), ip[I.FOUND], ip[I.UPDATE],
+                                   ip[I.CREDIT]) for i in range(self.R)]
+        updating = [i for i in range(self.R) if readings[i] != Reading.SKIP]
+        for i in updating:
+            there = [self.locate(self.tgt.x[j], self.tgt.y[j]) for j, _, _, _ in sensed[i]]
             for c in self.observable_cells(i):
-                self.F1[i, c] = memory_update(self.F1[i, c], self.F2[i, c], c in found, add, sub, tau)
+                found = grid_found(readings[i], c in there)
+                self.F1[i, c] = memory_update(self.F1[i, c], self.F2[i, c], found, add, sub, tau)
                 self.F2[i, c] = tau
         if self.ip[I.MEMORY] == Memory.shared:
-            for i in range(self.R):
+            for i in updating:
                 for c in self.observable_cells(i):
                     if self.g_stamp[c] != t:
                         self.g_stamp[c] = t

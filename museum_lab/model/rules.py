@@ -1,5 +1,6 @@
 """The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight and term, the
-conditional rule of Section 1.3, the memory update of Section 1.2.1, the selection score of 1.2.2,
+conditional rule of Section 1.3, the memory update of Section 1.2.1 and its readings, the selection
+score of 1.2.2,
 Eq. 1 and the argmax with its tie rule.
 
 Plain Python on purpose: the reference model calls them directly and the engine compiles the very
@@ -10,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-from ..config.schema import Weighting
+from ..config.schema import Credit, Found, Update, Weighting
+from .params import Mode, Reading
 
 
 def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float, edge: float) -> float:
@@ -99,6 +101,24 @@ def memory_update(f1: float, f2: float, found: bool, add: float, sub: float, tau
     """Section 1.2.1, one observable grid: f1 <- (+add if a target is found there, else -sub)
     + f1 * f2 / t; the caller then sets f2 <- t."""
     return (add if found else -sub) + f1 * f2 / tau
+
+
+def memory_reading(mode: int, tracking_since: int, t: int, nsensed: int, found: int, update: int,
+                   credit: int) -> int:
+    """How a robot updates F at step t (a params.Reading), under the readings search_policy.found,
+    update and credit: `mode` and `tracking_since` are its state after this step's switch, so a
+    robot in search mode senses nothing and `tracking_since == t` is the step its search ended."""
+    if update == Update.searching and mode != Mode.SEARCH:
+        return Reading.SKIP
+    if nsensed == 0 or (credit == Credit.search_find and tracking_since != t):
+        return Reading.EMPTY
+    return Reading.EVERY if found == Found.any else Reading.TARGETS
+
+
+def grid_found(reading: int, target_there: bool) -> bool:
+    """Whether one observable grid counts as "target is found" for a robot updating by `reading`
+    (`target_there`: a target the robot senses is in the grid)."""
+    return reading == Reading.EVERY or (reading == Reading.TARGETS and target_there)
 
 
 def eq1(F1, F2, c: int) -> float:

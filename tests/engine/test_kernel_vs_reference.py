@@ -1,6 +1,6 @@
 """The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics, visits,
 memory and every recorded step of the trajectories, over 2000+ steps, for the four trackers, the
-three search policies on door targets, and with obstacles."""
+three search policies on door targets, each reading of the memory rule, and with obstacles."""
 
 from __future__ import annotations
 
@@ -40,6 +40,11 @@ CASES = {
     "doors,walk baseline,stop-and-go": (*SEARCH, "search_policy=walk", "targets.pause_prob=0.5",
                                         "targets.pause_mean=50"),
 }
+# the readings of the memory rule (docs/model.md, "Searching"), each alone, last override the reading
+READINGS = {f"doors,{memory},{key}={value}": (*SEARCH, f"search_policy={memory}", f"search_policy.{key}={value}")
+            for memory in ("local", "shared")
+            for key, value in (("found", "any"), ("update", "searching"), ("credit", "search_find"))}
+CASES.update(READINGS)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -60,3 +65,11 @@ def test_kernel_matches_reference_bit_for_bit(make_params, case):
         assert ker["metrics"][params.M.N_SEARCHES] > 3
     if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10
+
+
+@pytest.mark.parametrize("case", sorted(READINGS))
+def test_each_reading_changes_the_episode(make_params, run_kernel, case):
+    """So that the reading cases above compare what the reading does, not two runs ignoring it."""
+    reading = run_kernel(make_params(*READINGS[case]))["memory"]
+    default = run_kernel(make_params(*READINGS[case][:-1]))["memory"]
+    assert not np.array_equal(reading, default)

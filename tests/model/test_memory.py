@@ -181,3 +181,42 @@ def test_shared_without_communication_is_local_memory(make_params, run_kernel):
 def test_no_memory_policy_keeps_no_table(make_params, run_kernel):
     out = run_kernel(make_params(*SEARCH_DOORS, "search_policy=none", "metrics.trajectory_every=50"))
     assert not out["memory"].any() and not out["traj_memory"].any()
+
+
+# -- the readings of the update rule (search_policy.found / update / credit, docs/model.md) ---------
+def step_memory(ep: reference.Episode, t: int) -> None:
+    """Step t up to the memory update: sense, switch modes (what the readings look at), update."""
+    sensed, _, _ = ep.sense(t)
+    ep.switch_modes(t, sensed)
+    ep.update_memory(t, sensed)
+
+
+@pytest.mark.parametrize("found,credited", [("cell", {22}), ("any", HOME_CELLS)])
+def test_found_any_credits_every_observable_grid_when_a_target_is_sensed(hand_episode, found, credited):
+    ep = hand_episode("search_policy=local", f"search_policy.found={found}", robots=[HOME],
+                      targets=[(1.3, 1.2, IN)])
+    step_memory(ep, 9)
+    add, sub = ep.fp[params.F.ADD], ep.fp[params.F.SUB]
+    assert {c: ep.F1[0][c] for c in HOME_CELLS} == {c: add if c in credited else -sub for c in HOME_CELLS}
+
+
+@pytest.mark.parametrize("update,tracker_updates", [("always", True), ("searching", False)])
+def test_update_searching_leaves_a_tracking_robots_F_untouched(hand_episode, update, tracker_updates):
+    ep = hand_episode("search_policy=shared", f"search_policy.update={update}", robots=[HOME, (3.75, 3.75)],
+                      targets=[(1.3, 1.2, IN)])
+    step_memory(ep, 9)
+    assert ep.mode == [params.Mode.TRACK, params.Mode.SEARCH]
+    assert (np.count_nonzero(ep.F2[0]) > 0) == tracker_updates
+    assert np.count_nonzero(ep.F2[1]) == 5  # the searching robot updates its 5 observable grids
+
+
+@pytest.mark.parametrize("credit,tracking_gain", [("observed", True), ("search_find", False)])
+def test_credit_search_find_credits_only_the_step_a_search_ends(hand_episode, credit, tracking_gain):
+    ep = hand_episode("search_policy=local", f"search_policy.credit={credit}", robots=[HOME],
+                      targets=[(1.3, 1.2, IN)])
+    add, sub = ep.fp[params.F.ADD], ep.fp[params.F.SUB]
+    step_memory(ep, 9)  # the search ends on the target: credited under both
+    assert ep.F1[0][22] == add
+    step_memory(ep, 19)  # still sensed, now while tracking
+    assert ep.mode == [params.Mode.TRACK]
+    assert ep.F1[0][22] == pytest.approx((add if tracking_gain else -sub) + add * 10.0 / 20.0, abs=1e-15)
