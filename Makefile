@@ -14,7 +14,7 @@ STEPS    ?=
 FORCE    ?=
 VERBOSE  ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
-ROBUSTNESS  := robustness_search robustness_tracking
+ROBUSTNESS  := robustness_search robustness_readings robustness_tracking
 
 .PHONY: help venv test test-full test-cluster figures robustness bench clean-cache clean-outputs clean
 

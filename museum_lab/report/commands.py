@@ -129,7 +129,8 @@ def _evaluate(args: argparse.Namespace, outputs: Path) -> int:
 def robustness(argv: Optional[Sequence[str]] = None) -> int:
     ap = _parser("python -m museum_lab.robustness",
                  "The robustness map (beyond the paper): the paper's claims under every interpretation of the "
-                 "choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.")
+                 "choices it leaves unstated, from the `robustness_search`, `robustness_readings` and "
+                 "`robustness_tracking` sweeps.")
     args, outputs = _parse(ap, argv)
     made = tree.Made(outputs, _folder(outputs, args), args.episodes, args.steps, stamp=ROBUSTNESS_STAMP)
 

@@ -1,10 +1,11 @@
 """The robustness map (beyond the paper): the paper's claims under every interpretation of the
-choices it leaves unstated, from the `robustness_search` and `robustness_tracking` sweeps.
+choices it leaves unstated, from the `robustness_search`, `robustness_readings` and
+`robustness_tracking` sweeps.
 
 A row per interpretation: every swept key except the claim's own axes (search: the edge pull, and
-the no-memory baseline each memory is compared with; tracking: clustering x target motion x
-kinematics). A column per claim: its verdict by verdicts.py's rules (holds / fails / not
-distinguishable), the part that decides it (the first part with the worst verdict) by its short
+the no-memory baseline each memory is compared with; readings: the memory rule's reading, and the
+baseline; tracking: clustering x target motion x kinematics). A column per claim: its verdict by
+verdicts.py's rules (holds / fails / not distinguishable), the part that decides it (the first part with the worst verdict) by its short
 name, and that part's effect with its paired 95 % interval (claim 4a: P itself, against the
 paper's band). The row of the readings the toolkit uses by default (the experiment's own config,
 composed without its sweep) is marked. Writes outputs/figures/robustness.{csv,md,png} (a quick
@@ -38,7 +39,7 @@ from .tables import markdown
 # A row's settings by config key -> their names in the map (search's baseline: the search policy
 # its memories are compared with).
 DIM_NAMES = {"tracker.edge_pull": "edge_pull", "targets.preference": "clustering", "targets": "motion",
-             "world.kinematics": "kinematics", "search_policy": "baseline"}
+             "world.kinematics": "kinematics", "search_policy": "baseline", "memory_reading": "reading"}
 SHORT = {"1": "1: memory gain grows\nwith preference", "2": "2: shared < local\n< none", "3": "3: conditional >\nweighted > pure",
          "4a": f"4a: best P inside\n{V.BAND_TEXT}", "4b": "4b: best good range\n≈ 90 % of sensor"}  # heatmap column labels
 COLUMNS = {"4a": f"claim 4a (P inside {V.BAND_TEXT})"}  # robustness.md's column heads other than `claim N`
@@ -65,8 +66,10 @@ def _tracking(ep: pd.DataFrame) -> List[Tuple[Dict[str, str], List[V.Verdict]]]:
 
 
 FAMILIES = {"search": Family("robustness_search", ("search_policy", "targets.preference"), ("1", "2"), _search),
+            # the memory rule's readings, each once at the default edge pull (not crossed with it)
+            "readings": Family("robustness_readings", ("search_policy", "targets.preference"), ("1", "2"), _search),
             "tracking": Family("robustness_tracking", ("tracker",), ("3", "4a", "4b"), _tracking)}
-CLAIMS = [c for f in FAMILIES.values() for c in f.claims]
+CLAIMS = list(dict.fromkeys(c for f in FAMILIES.values() for c in f.claims))
 
 
 def _swept(sel: Selection) -> Tuple[pd.DataFrame, Dict[str, List[str]]]:

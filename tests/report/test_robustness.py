@@ -1,12 +1,14 @@
 """The robustness map: its experiments compose to the intended jobs; the map's logic (a row per
 interpretation, a column per claim, the verdicts, the page, claims.md quoting it) on hand-built
 episode tables whose verdicts are known; and (slow, `make test-full`) a tiny real run of both
-sweeps (two of the four clustering levels and four of the seven trackers) through the same map."""
+sweeps (two of the four clustering levels, two of the four memory readings and four of the seven trackers)
+through the same map."""
 
 from __future__ import annotations
 
 import re
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ import pandas as pd
 import pytest
 
 from museum_lab.config import compose
+from museum_lab.config.schema import Credit, Found, Update
 from museum_lab.config.validate import to_schema
 from museum_lab.jobs import records, tree
 from museum_lab.report import aggregate, claims, figures, plots, robustness
@@ -22,9 +25,11 @@ from museum_lab.report.select import Selection
 
 EPISODES, STEPS = 2, 300
 TINY = {"robustness_search": ["targets.preference=0.0,0.7"],
+        "robustness_readings": ["targets.preference=0.0,0.7", "memory_reading=found_any,search_find"],
         "robustness_tracking": ["targets.preference=0.0,0.3", "tracker=pure,weighted,conditional_040,conditional"]}
 SEARCH_ROWS = ["edge_pull=0, baseline=none", "edge_pull=0, baseline=walk",
                "edge_pull=1, baseline=none", "edge_pull=1, baseline=walk"]
+READING_ROWS = [f"reading={r}, baseline={b}" for r in ("found_any", "search_find") for b in ("none", "walk")]
 TRACKING_ROWS = [f"clustering={c}, motion={m}, kinematics={k}" for c in ("0.0", "0.3")
                  for m in ("random", "stopgo") for k in ("holonomic", "differential")]
 
@@ -34,8 +39,8 @@ def _map_written(fig: Path) -> pd.DataFrame:
     for ext in (".csv", ".md", ".png", ".pdf"):
         assert (fig / f"robustness{ext}").stat().st_size > 0, ext
     rmap = pd.read_csv(fig / "robustness.csv")
-    assert list(rmap["interpretation"]) == SEARCH_ROWS + TRACKING_ROWS
-    assert list(rmap["family"]) == ["search"] * 4 + ["tracking"] * 8
+    assert list(rmap["interpretation"]) == SEARCH_ROWS + READING_ROWS + TRACKING_ROWS
+    assert list(rmap["family"]) == ["search"] * 4 + ["readings"] * 4 + ["tracking"] * 8
     assert set(rmap[rmap["family"] == "tracking"]["motion"]) == {"random", "stopgo"}
     return rmap
 
@@ -57,10 +62,25 @@ def _first_tracking_row_checked(rmap, res):
 
 def test_robustness_experiments_compose_to_the_intended_jobs():
     search = compose.sweep_jobs(["+experiment=robustness_search"])
+    readings = compose.sweep_jobs(["+experiment=robustness_readings"])
     tracking = compose.sweep_jobs(["+experiment=robustness_tracking"])
-    assert len(search) == 2 * 4 * 4 and len(tracking) == 4 * 2 * 2 * 7
+    assert len(search) == 2 * 4 * 4 and len(readings) == 4 * 4 * 4 and len(tracking) == 4 * 2 * 2 * 7
     s = compose.load(search[0])
     assert (s.world.robots, s.world.sensor_range, s.targets.count, s.episodes, s.steps) == (4, 0.8, 8, 50, 30000)
+    # each reading job = the search default row's job (held edge pull) with its one reading changed
+    changed = {"found_any": {"found": Found.any}, "update_searching": {"update": Update.searching},
+               "search_find": {"credit": Credit.search_find}, "on_arrival": {"reselect_every": 0}}
+    with compose.session():
+        sweeps = {e: compose.Sweep(compose.multirun_config([f"+experiment={e}"]))
+                  for e in ("robustness_search", "robustness_readings")}
+        held = {(c.search_policy.name, c.targets.preference): c
+                for c in (to_schema(sweeps["robustness_search"].config(job)) for job in search)
+                if c.tracker.edge_pull == 1.0}
+        for job in readings:
+            reading, c = job[0].split("=")[1], to_schema(sweeps["robustness_readings"].config(job))
+            default = held[(c.search_policy.name, c.targets.preference)]
+            assert c == replace(default, name="robustness_readings",
+                                search_policy=replace(default.search_policy, **changed[reading])), job
     # Each job as the pool (and `select`, which matches the map's jobs) composes it: Hydra once per
     # tracker, not once per job; the first and last job checked against a full compose.
     with compose.session():
@@ -97,7 +117,7 @@ def test_tiny_map_has_a_row_per_interpretation_and_a_column_per_claim(tiny_map):
     fig = tree.figures_dir(tiny_map, EPISODES, STEPS)
     rmap = _map_written(fig)
     verdicts = {V.HOLDS, V.FAILS, V.UNCLEAR}
-    for family, claims in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
+    for family, claims in (("search", ["1", "2"]), ("readings", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
         for c in claims:
             for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
@@ -154,6 +174,18 @@ def hand_built_selections() -> dict:
                                        "targets.preference": float(pref)},
                                # no job's own noise without preference: gains there exactly 0
                                {"ss_mean": ss + 10 * noise + (pref != "0.0") * wobble[len(search)]}))
+    readings = []
+    for reading in ("found_any", "search_find"):
+        for policy, memory in POLICIES.items():
+            for pref in ("0.0", "0.7"):
+                # found_any: memory hurts without preference (claim 1 fails); both: shared best (claim 2 holds).
+                hurt = reading == "found_any" and pref == "0.0" and memory != "none"
+                ss = 130.0 if hurt else 100.0 if pref == "0.0" or memory == "none" else \
+                    {"local": 80.0, "shared": 60.0}[policy]
+                label = f"memory_reading={reading},search_policy={policy},targets.preference={pref}"
+                readings.append((label, {"search_policy.name": policy, "search_policy.memory": memory,
+                                         "targets.preference": float(pref)},
+                                 {"ss_mean": ss + 10 * noise + (pref != "0.0" or hurt) * wobble[50 + len(readings)]}))
     tracking = []
     for pref in ("0.0", "0.3"):
         for motion in ("random", "stopgo"):
@@ -173,6 +205,7 @@ def hand_built_selections() -> dict:
                                              "world.kinematics": kin},
                                      {"P": p + 0.1 * noise + wobble[100 + len(tracking)]}))
     return {"robustness_search": _selection("robustness_search", search, []),
+            "robustness_readings": _selection("robustness_readings", readings, []),
             "robustness_tracking": _selection("robustness_tracking", tracking,
                                               ["targets.preference=0.1,targets=random,world.kinematics=holonomic,"
                                                "tracker=pure"])}
@@ -257,8 +290,9 @@ def test_exactly_the_default_reading_is_marked(hand_built_map):
     page = (fig / "robustness.md").read_text()
     assert [line.split(" | ")[0] for line in page.splitlines() if line.startswith("| ") and "(default)" in line] == \
         [f"| {d} (default)" for d in defaults]
+    marked = {"search": defaults[0], "tracking": defaults[1]}  # no reading is the default: none of its rows
     assert {title: label.replace("\n", " ") for title, label in drawn["marked"].items()} == \
-        {f"{f} ({fam.experiment})": f"{d} (default)" for (f, fam), d in zip(robustness.FAMILIES.items(), defaults)}
+        {f"{f} ({robustness.FAMILIES[f].experiment})": f"{d} (default)" for f, d in marked.items()}
 
 
 def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation():
@@ -283,7 +317,7 @@ def test_claims_md_counts_the_maps_verdicts_without_listing_every_interpretation
 def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_path):
     res, fig, drawn = hand_built_map
     rmap = _map_written(fig)
-    for family, claims_ in (("search", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
+    for family, claims_ in (("search", ["1", "2"]), ("readings", ["1", "2"]), ("tracking", ["3", "4a", "4b"])):
         rows = rmap[rmap["family"] == family]
         for c in claims_:
             for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
@@ -295,6 +329,8 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_pat
     assert list(verdict.loc[SEARCH_ROWS, "claim_1"]) == [V.HOLDS] * 4
     assert list(verdict.loc[SEARCH_ROWS, "claim_2"]) == [V.HOLDS, V.HOLDS, V.FAILS, V.FAILS]
     assert verdict.at[SEARCH_ROWS[2], "claim_2_part"] == "local − shared at 0.7"
+    assert list(verdict.loc[READING_ROWS, "claim_1"]) == [V.FAILS, V.FAILS, V.HOLDS, V.HOLDS]
+    assert list(verdict.loc[READING_ROWS, "claim_2"]) == [V.HOLDS] * 4
     reversed_row = "clustering=0.3, motion=stopgo, kinematics=differential"
     assert verdict.at[reversed_row, "claim_3"] == verdict.at[reversed_row, "claim_4b"] == V.FAILS
     assert "best good range 0.40 m = 80% of the 0.5 m sensor range" in verdict.at[reversed_row, "claim_4b_parts"]
