@@ -357,7 +357,7 @@ def test_a_figure_or_map_without_data_names_the_sweep_of_its_scale_to_run(tmp_pa
     assert said.splitlines()[-1] == f"report page: {tree.figures_dir(tmp_path, 2, 300) / 'index.html'}", said
     assert "claims.md at the defaults: " in said and "# Robustness map" not in said, said
     page = (tree.figures_dir(tmp_path, 2, 300) / "robustness.md").read_text()
-    for experiment in ("robustness_search", "robustness_tracking"):
+    for experiment in ("robustness_search", "robustness_readings", "robustness_tracking"):
         run = f"`python -m museum_lab +experiment={experiment} episodes=2 steps=300 -m`"
         assert f"No complete jobs: run {run} first." in page
 
