@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from museum_lab.engine import kernel
 from museum_lab.model import reference
 from museum_lab.model.params import M, Where, pack
-from museum_lab.config.schema import Memory, MuseumConfig, TargetKind, TieBreak, TimeDistribution, Weighting
+from museum_lab.config.schema import (Credit, Found, Memory, MuseumConfig, TargetKind, TieBreak, TimeDistribution, Update,
+                                      Weighting)
 from museum_lab.config.validate import validate
 
 # Pushing a point out of an obstacle puts it on the rim up to rounding; the rim counts as outside.
@@ -96,6 +97,7 @@ def configs(draw) -> MuseumConfig:
     s.memory = draw(st.sampled_from(Memory))
     s.communication = draw(st.booleans())
     s.tie_break = draw(st.sampled_from(TieBreak))
+    s.found, s.update, s.credit = (draw(st.sampled_from(e)) for e in (Found, Update, Credit))
     s.reselect_every = draw(st.integers(0, 50))  # 0 = only on arrival
     s.arrive_radius = draw(st.none() | _frac(0.05, 1.0))
     c.metrics.trajectory_every = 1  # every step, so the invariants are checked at every step
