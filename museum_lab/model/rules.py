@@ -1,7 +1,6 @@
 """The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight and term, the
 conditional rule of Section 1.3, the memory update of Section 1.2.1 and its readings, the selection
-score of 1.2.2,
-Eq. 1 and the argmax with its tie rule.
+score of 1.2.2, Eq. 1 and the argmax with its tie rule.
 
 Plain Python on purpose: the reference model calls them directly and the engine compiles the very
 same source (engine/jit.py), so each rule of the paper is written down exactly once.
