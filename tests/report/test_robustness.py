@@ -351,7 +351,8 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_pat
 
     # The equivalence margin (the default) in both headers, and the map's count of its comparisons.
     assert "inside the margin ±5 % of the baseline's mean" in page and "`--equivalence-margin 0.05`" in page
-    assert "Multiple comparisons: the map makes 32 decisions, one per tested cell" in page
+    cells = 2 * len(SEARCH_ROWS + READING_ROWS) + 3 * len(TRACKING_ROWS)  # claims 1, 2; 3, 4a, 4b
+    assert f"Multiple comparisons: the map makes {cells} decisions, one per tested cell" in page
     claims_md = (fig / "claims.md").read_text()
     assert "inside the margin ±5 % of the baseline's mean" in claims_md and "`--equivalence-margin 0.05`" in claims_md
     assert claims_md.count("- Robustness map (robustness.md, quick run") == 5
