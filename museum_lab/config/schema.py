@@ -165,6 +165,12 @@ METRIC_NAMES = (
     "drift_fraction",  # losses_drift / all losses
     "track_phase_mean",  # mean steps of the completed track phases
     "first_find_mean",  # mean step of each robot's first sensed target (robots that found one)
+    # search diagnostics, over searching robot-steps (model/metrics.py)
+    "fresh_rate",  # grids entering a searching robot's range unseen by it > metrics.fresh_after steps, per 100
+    "trail_goal_share",  # memory goal choices on a grid where the robot sensed a target in its last track phase
+    "wall_time_share",  # share of searching robot-steps within 0.5 m of a wall
+    "door_time_share",  # share of searching robot-steps within 0.7 m of a door centre
+    "search_speed",  # mean speed of searching robots / v_max
 )
 
 
@@ -174,6 +180,7 @@ class MetricsConfig:
     record: List[str] = field(default_factory=lambda: list(METRIC_NAMES))
     ci_level: float = 0.95
     trajectory_every: int = 0  # record positions every k steps for plots (0 = off)
+    fresh_after: int = 1000  # steps: a grid not in a robot's range for longer is fresh ground again (fresh_rate)
 
 
 class ObservedMemory(IntEnum):

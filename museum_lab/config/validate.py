@@ -280,6 +280,8 @@ def validate(c: MuseumConfig) -> None:
         _fail("metrics.ci_level", f"must be in (0, 1), got {m.ci_level}")
     if m.trajectory_every < 0:
         _fail("metrics.trajectory_every", f"must be >= 0, got {m.trajectory_every}")
+    if m.fresh_after < 1:
+        _fail("metrics.fresh_after", f"must be >= 1 step, got {m.fresh_after}")
 
     e = c.env
     for key, most in (("max_targets", MAX_TARGETS), ("max_robots", MAX_ROBOTS - 1)):
@@ -354,9 +356,9 @@ def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
     frames = 0 if every == 0 else (c.steps - 1) // every + 1  # as params.n_frames
     box = 2 * int(w.sensor_range / (w.size / w.grid)) + 3  # cells a robot may observe, per side
     reach = max(w.sensor_range, c.tracker.rr2, 2.0 * w.robot_radius)
-    grids = 8 * (w.robots * (3 * C + box * box) + 7 * C)
+    grids = 8 * (w.robots * (4 * C + box * box) + 7 * C + box * box)
     need = {
-        # F1, F2, seen per robot and cell, the observable-cell lists; ~7 arrays per cell
+        # F1, F2, seen, looked per robot and cell, the observable-cell lists; ~7 arrays per cell
         "memory grids (world.robots x world.grid^2)": grids,
         # robot cells a reach wide: a list, then an array (counted also where small swarms skip it)
         "robot neighbour grid ((world.size / sensor or repulsion reach)^2)": 16 * int(w.size / reach) ** 2,

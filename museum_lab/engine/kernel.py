@@ -18,13 +18,13 @@ import sys
 import numba
 
 from ..config.schema import Memory
-from ..model.params import F, I, KernelParams
+from ..model.params import F, I, KernelParams, Mode
 from . import memory, robots, space
 from .cache import recover
 from .jit import compiled_functions, entry, leaf, stage
-from .memory import select_goals, team_memory, update_memory
+from .memory import look, select_goals, team_memory, update_memory
 from .robots import drive_force, robot_pairs, sense
-from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, step_robot,
+from .rules import (boundary_force, finish, move_targets, place_robots, place_targets, search_step, step_robot,
                     switch_modes)
 from .space import NEIGHBOURS_AUTO, bin_robots
 from .state import new_state
@@ -54,7 +54,8 @@ def begin(fp, ip, obstacles, starts, rng, trng, rob, tgt):
 
 @stage
 def perceive(t, fp, ip, rng, nb, rob, tgt, mem, out):
-    """Step t up to the forces: sense, switch modes, record, update memory, choose search goals."""
+    """Step t up to the forces: sense, switch modes, record, the observable grids (fresh ground),
+    update memory, choose search goals."""
     if nb.n > 1:
         bin_robots(rob, nb)
     sense(t, fp, ip, nb, rob, tgt, mem, out.acc)
@@ -63,15 +64,17 @@ def perceive(t, fp, ip, rng, nb, rob, tgt, mem, out):
     every = ip[I.TRAJ_EVERY]
     if every > 0 and t % every == 0:
         record(t // every, ip, rob, tgt, mem, out)
+    look(t, fp, ip, rob, mem, out.acc)
     if ip[I.MEMORY] != Memory.none:
         update_memory(t, fp, ip, rob, mem)
-    select_goals(t, fp, ip, rng, rob, mem)
+    select_goals(t, fp, ip, rng, rob, mem, out.acc)
 
 
 @stage
 def act(t, fp, ip, doors, obstacles, trng, nb, rob, tgt, out):
     """The rest of step t: each robot's drive (its configured rule, or the action it was given),
-    robot repulsion, walls and obstacles, the move; then the targets move."""
+    robot repulsion, walls and obstacles, the move (a searching robot's counted: search_step);
+    then the targets move."""
     L = fp[F.SIZE]
     for i in range(rob.x.shape[0]):
         if rob.acting[i] == 1:
@@ -83,13 +86,15 @@ def act(t, fp, ip, doors, obstacles, trng, nb, rob, tgt, out):
         x, y = rob.x[i], rob.y[i]
         fx, fy = boundary_force(x, y, rob.fx[i], rob.fy[i], fp[F.RR1], fp[F.RR2], L, obstacles)
         rob.x[i], rob.y[i], rob.th[i] = step_robot(x, y, rob.th[i], fx, fy, ip, fp, obstacles)
+        if rob.mode[i] == Mode.SEARCH:
+            search_step(x, y, rob.x[i], rob.y[i], L, fp[F.VMAX], doors, out.acc, out.speed)
     move_targets(t + 1, fp, ip, doors, obstacles, trng, tgt)
 
 
 @stage
 def end(ip, rob, mem, out):
     """The episode's results: metrics, visits per grid, the team memory G."""
-    finish(ip, out.acc, out.min_d2[0], rob.mode, rob.search_start, rob.first_find, mem.visits, out.metrics)
+    finish(ip, out.acc, out.min_d2[0], out.speed, rob.mode, rob.search_start, rob.first_find, mem.visits, out.metrics)
     for c in range(mem.visits.shape[0]):
         out.visits[c] = mem.visits[c]
     if ip[I.MEMORY] != Memory.none:

@@ -11,7 +11,7 @@ import numpy as np
 from ..config.schema import Baseline, Memory, TieBreak
 from ..model.params import F, I, Mode
 from .jit import leaf, stage
-from .rules import argmax_cell, eq1, local_score, memory_update, u01, walk
+from .rules import argmax_cell, chose_goal, entered, eq1, local_score, memory_update, u01, walk
 from .space import cell_box
 
 
@@ -36,6 +36,44 @@ def observe(i, x, y, fp, ip, mem):
     mem.n_obs[i] = n
     mem.obs_x[i], mem.obs_y[i] = x, y
     mem.obs_r2[i] = slack * slack if slack > 0.0 else -1.0
+
+
+@leaf
+def _contains(cells, n, c):
+    for k in range(n):
+        if cells[k] == c:
+            return True
+    return False
+
+
+@leaf
+def reobserve(t, i, x, y, fp, ip, rob, mem, acc):
+    """Robot i's observable grids recomputed at step t: the grids that left its range were last
+    in it at t - 1; those that entered are counted as fresh ground (model/metrics.entered)."""
+    n_was = mem.n_obs[i]
+    for k in range(n_was):
+        mem.was_obs[k] = mem.obs_cells[i, k]
+    observe(i, x, y, fp, ip, mem)
+    cells, n = mem.obs_cells[i], mem.n_obs[i]
+    for k in range(n_was):
+        c = mem.was_obs[k]
+        if not _contains(cells, n, c):
+            mem.looked[i, c] = t - 1
+    for k in range(n):
+        c = cells[k]
+        if not _contains(mem.was_obs, n_was, c):
+            entered(t, mem.looked[i, c], rob.mode[i] == Mode.SEARCH, ip[I.FRESH_AFTER], acc)
+
+
+@stage
+def look(t, fp, ip, rob, mem, acc):
+    """Keep every robot's observable grids current (what `update_memory` reads), counting the
+    grids entering its range; recomputed only once the robot may have changed them."""
+    for i in range(rob.x.shape[0]):
+        x, y = rob.x[i], rob.y[i]
+        dx, dy = x - mem.obs_x[i], y - mem.obs_y[i]
+        if not dx * dx + dy * dy < mem.obs_r2[i]:
+            reobserve(t, i, x, y, fp, ip, rob, mem, acc)
 
 
 @stage
@@ -74,7 +112,7 @@ def refresh_shared(mem):
 
 
 @stage
-def select_goals(t, fp, ip, rng, rob, mem):
+def select_goals(t, fp, ip, rng, rob, mem, acc):
     memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], ip[I.GRID]
     if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
         for i in range(rob.x.shape[0]):
@@ -119,6 +157,8 @@ def select_goals(t, fp, ip, rng, rob, mem):
                 c = argmax_cell(mem.score, rob.x[i], rob.y[i], cell, g, nearest)
             rob.gx[i] = (c % g + 0.5) * cell
             rob.gy[i] = (c // g + 0.5) * cell
+            # the last step it sensed a target in c falls in its last track phase: a trail grid
+            chose_goal(mem.seen[i, c] >= rob.phase_start[i], acc)
         rob.next_select[i] = t + ip[I.RESELECT]
 
 

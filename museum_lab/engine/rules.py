@@ -20,3 +20,4 @@ boundary_force, step_robot, walk = _motion.boundary_force, _motion.step_robot, _
 
 _metrics = compile_rules(metrics, stages=("switch_modes",))
 note_sensed, switch_modes, finish = _metrics.note_sensed, _metrics.switch_modes, _metrics.finish
+entered, chose_goal, search_step = _metrics.entered, _metrics.chose_goal, _metrics.search_step

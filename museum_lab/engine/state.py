@@ -81,6 +81,8 @@ class Tables(NamedTuple):
     obs_x: np.ndarray
     obs_y: np.ndarray
     obs_r2: np.ndarray
+    looked: np.ndarray  # (R, C) last step the grid was in the robot's range before it left (-1: never)
+    was_obs: np.ndarray  # scratch: a robot's observable grids before they are recomputed
     score: np.ndarray  # scratch for local-memory goal selection
     visits: np.ndarray  # target-steps per grid
     inv_cell: float  # 1 / cell
@@ -104,6 +106,7 @@ class Outputs(NamedTuple):
     traj_targets: np.ndarray
     traj_memory: np.ndarray
     acc: np.ndarray  # step sums, slots params.A
+    speed: np.ndarray  # (1,) searching robots' speeds / v_max, summed
     min_d2: np.ndarray
 
 
@@ -139,12 +142,13 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
                   y0=f(T), y1=f(T), paused=i(T), who=index(), wd=f(), wdx=f(), wdy=f())
     # Quotients up to the far side of a sensor box come from the table; beyond it floor_div divides.
     n_edges = g + int(p.fp[F.SENSOR] / cell) + 3
+    K = (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2  # observable grids at most: the sensor's box
     mem = Tables(F1=np.zeros((R, C)), F2=np.zeros((R, C)), seen=np.full((R, C), -1, np.int64),
                  G=f(C), stale=i(C), stale_list=index(C), n_stale=i(1),
-                 obs_cells=index((R, (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2)),
-                 n_obs=i(), obs_x=f(), obs_y=f(), obs_r2=np.full(R, -1.0), score=f(C), visits=i(C),
+                 obs_cells=index((R, K)), n_obs=i(), obs_x=f(), obs_y=f(), obs_r2=np.full(R, -1.0),
+                 looked=np.full((R, C), -1, np.int64), was_obs=index(K), score=f(C), visits=i(C),
                  inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges))
     out = Outputs(metrics=np.full(N_METRICS, np.nan), visits=i(C), memory=f(C),
                   traj_robots=np.zeros((nf, R, 3)), traj_targets=np.zeros((nf, T, 3)),
-                  traj_memory=np.zeros((nf, C)), acc=i(N_ACC), min_d2=np.full(1, np.inf))
+                  traj_memory=np.zeros((nf, C)), acc=i(N_ACC), speed=f(1), min_d2=np.full(1, np.inf))
     return rng, trng, nb, rob, tgt, mem, out

@@ -130,7 +130,8 @@ def targets_of(n, b):
 def tables_of(n, b):
     return Tables(F1=b.F1[n], F2=b.F2[n], seen=b.seen[n], G=b.G[n], stale=b.stale[n], stale_list=b.stale_list[n],
                   n_stale=b.n_stale[n], obs_cells=b.obs_cells[n], n_obs=b.n_obs[n], obs_x=b.obs_x[n],
-                  obs_y=b.obs_y[n], obs_r2=b.obs_r2[n], score=b.score[n], visits=b.visits[n],
+                  obs_y=b.obs_y[n], obs_r2=b.obs_r2[n], looked=b.looked[n], was_obs=b.was_obs[n],
+                  score=b.score[n], visits=b.visits[n],
                   inv_cell=b.inv_cell, edges=b.edges)
 
 
@@ -142,7 +143,8 @@ def neighbours_of(n, b):
 @stage
 def outputs_of(n, b):
     return Outputs(metrics=b.metrics[n], visits=b.visits[n], memory=b.memory[n], traj_robots=b.traj_robots[n],
-                   traj_targets=b.traj_targets[n], traj_memory=b.traj_memory[n], acc=b.acc[n], min_d2=b.min_d2[n])
+                   traj_targets=b.traj_targets[n], traj_memory=b.traj_memory[n], acc=b.acc[n], speed=b.speed[n],
+                   min_d2=b.min_d2[n])
 
 
 @stage

@@ -39,7 +39,8 @@ def tail(p, state):
     rng, trng, nb, rob, tgt, mem, out = state
     fp, ip, obstacles = p.fp, p.ip, p.obstacles
     v = float(fp[F.SIZE])  # any float
-    return [(rules.finish, (ip, out.acc, v, rob.mode, rob.search_start, rob.first_find, mem.visits, out.metrics)),
+    return [(rules.finish, (ip, out.acc, v, out.speed, rob.mode, rob.search_start, rob.first_find, mem.visits,
+                            out.metrics)),
             (rules.duration, (trng, v, 0, v)),
             (rules.step_robot, (v, v, v, v, v, ip, fp, obstacles)),
             (rules.boundary_force, (v, v, v, v, v, v, v, obstacles)),

@@ -1,11 +1,16 @@
-"""What an episode measures: the search/track state machine that the search metrics count, and
-the formulas turning the step sums (params.A) into the per-episode results (params.M)."""
+"""What an episode measures: the search/track state machine that the search metrics count, the
+search diagnostics (fresh ground, trail goals, time near walls and doors, speed), and the
+formulas turning the step sums (params.A) into the per-episode results (params.M)."""
 
 from __future__ import annotations
 
 import math
 
 from .params import A, I, Loss, M, Mode, Where
+
+# m: a searching robot this close to a wall, to a door's centre, counts towards wall_time_share,
+# door_time_share (the distances the trail diagnosis of issue 31 measured at)
+NEAR_WALL, NEAR_DOOR = 0.5, 0.7
 
 
 def note_sensed(i, j, t, mode, phase, saw_step, saw_phase, fresh) -> None:
@@ -61,13 +66,42 @@ def switch_modes(t, nsensed, fresh, mode, search_start, next_select, phase, phas
             acc[A.TRACKING] += 1
 
 
+def entered(t, last, searching, after, acc) -> None:
+    """A grid enters a robot's sensor range at step t, last in it at step `last` (-1: never):
+    fresh ground when the robot is searching and has not seen it for more than `after` steps."""
+    if searching and (last < 0 or t - last > after):
+        acc[A.FRESH] += 1
+
+
+def chose_goal(on_trail, acc) -> None:
+    """A searching robot's memory goal choice; `on_trail`: the goal grid held a target it sensed
+    in its last track phase (the departed target's trail)."""
+    acc[A.GOALS] += 1
+    if on_trail:
+        acc[A.TRAIL_GOALS] += 1
+
+
+def search_step(x, y, nx, ny, size, vmax, doors, acc, speed) -> None:
+    """A searching robot's move from (x, y) to (nx, ny): near a wall, near a door, its speed / v_max."""
+    if min(x, y, size - x, size - y) < NEAR_WALL:
+        acc[A.NEAR_WALL] += 1
+    for k in range(doors.shape[0]):
+        dx, dy = x - doors[k, 0], y - doors[k, 1]
+        if dx * dx + dy * dy < NEAR_DOOR * NEAR_DOOR:
+            acc[A.NEAR_DOOR] += 1
+            break
+    dx, dy = nx - x, ny - y
+    speed[0] += math.sqrt(dx * dx + dy * dy) / vmax
+
+
 def _ratio(num, den):
     return num / den if den > 0 else math.nan
 
 
-def finish(ip, acc, min_d2, mode, search_start, first_find, visits, m) -> None:
+def finish(ip, acc, min_d2, speed, mode, search_start, first_find, visits, m) -> None:
     """Write the episode's results into `m` (NaN where undefined: a mean over no events, pf with
-    no target-steps, the minimum distance of a single robot)."""
+    no target-steps, the minimum distance of a single robot). `speed`: the searching robots'
+    speeds / v_max summed over their steps (search_step)."""
     R, T, g, steps = ip[I.ROBOTS], ip[I.TARGETS], ip[I.GRID], ip[I.STEPS]
     m[M.P] = acc[A.OBSERVED] / steps
     m[M.A] = m[M.P] / T
@@ -100,6 +134,12 @@ def finish(ip, acc, min_d2, mode, search_start, first_find, visits, m) -> None:
     m[M.DRIFT_FRACTION] = _ratio(acc[A.LOSSES_DRIFT], acc[A.LOSSES_EXIT] + acc[A.LOSSES_DRIFT])
     m[M.TRACK_PHASE_MEAN] = _ratio(acc[A.PHASE_STEPS], acc[A.PHASES])
     m[M.FIRST_FIND_MEAN] = _ratio(found_sum, n_found)
+    searching = steps * R - acc[A.TRACKING]  # robot-steps
+    m[M.FRESH_RATE] = _ratio(100 * acc[A.FRESH], searching)
+    m[M.TRAIL_GOAL_SHARE] = _ratio(acc[A.TRAIL_GOALS], acc[A.GOALS])
+    m[M.WALL_TIME_SHARE] = _ratio(acc[A.NEAR_WALL], searching)
+    m[M.DOOR_TIME_SHARE] = _ratio(acc[A.NEAR_DOOR], searching)
+    m[M.SEARCH_SPEED] = speed[0] / searching if searching > 0 else math.nan  # a float: not _ratio's types
     # pf: visit frequency of the preferred grids over their uniform expectation (paper 3.2).
     total = 0
     for c in range(g * g):

@@ -20,15 +20,17 @@ F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY
                     EDGE PAUSE_PROB PAUSE_MEAN TURN_MAX WALK_TURN""", start=0)  # float parameters
 # integer parameters; the codes stored in them are the config enums' values
 I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
-                    TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE""", start=0)  # noqa: E741
+                    TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE FRESH_AFTER""", start=0)  # noqa: E741
 M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
 # Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
 # robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
 # diameter, steps and count of the completed searches, of those ending on a new target, of those
-# begun by an exit; re-acquisitions; losses by cause; steps and count of completed track phases.
+# begun by an exit; re-acquisitions; losses by cause; steps and count of completed track phases;
+# fresh grids entering searching robots' ranges, memory goal selections and those on the last
+# track phase's trail, searching robot-steps near a wall and near a door.
 A = IntEnum("A", """OBSERVED INSIDE SENSED TRACKING CLOSE SEARCH_STEPS SEARCHES NEW_STEPS NEW_SEARCHES
-                    EXIT_STEPS EXIT_SEARCHES REACQUISITIONS LOSSES_EXIT LOSSES_DRIFT PHASE_STEPS PHASES""",
-            start=0)
+                    EXIT_STEPS EXIT_SEARCHES REACQUISITIONS LOSSES_EXIT LOSSES_DRIFT PHASE_STEPS PHASES
+                    FRESH GOALS TRAIL_GOALS NEAR_WALL NEAR_DOOR""", start=0)
 N_FP, N_IP, N_METRICS, N_ACC = len(F), len(I), len(M), len(A)
 
 
@@ -128,6 +130,7 @@ def pack(c: MuseumConfig) -> KernelParams:
     ip[I.PR0], ip[I.PR1], ip[I.PC0], ip[I.PC1] = r0, r1, c0, c1
     ip[I.SPEED_LAW], ip[I.KINEMATICS] = w.speed_law, w.kinematics
     ip[I.LEGS], ip[I.BASELINE] = t.legs, s.baseline
+    ip[I.FRESH_AFTER] = m.fresh_after
 
     return KernelParams(
         fp=fp,

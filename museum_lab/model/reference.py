@@ -1,7 +1,7 @@
 """Plain-Python reference model of one episode: the test oracle for the engine.
 
 Written for reading, not speed: Python lists and floats, one method per stage of the paper's step,
-named as the engine's stages (sense, switch_modes, record, update_memory, select_goals,
+named as the engine's stages (sense, switch_modes, record, look, update_memory, select_goals,
 drive_force, robot_pairs, boundary_force, step_robot, move_targets, finish). The rules themselves
 (model/rules, stream, motion, metrics) are the very functions the engine compiles; what the
 reference states plainly is what the engine does cleverly: sensing robot by robot rather than
@@ -57,6 +57,10 @@ class Episode:
         self.fresh, self.phase, self.phase_start = [0] * R, [0] * R, [0] * R
         self.cause, self.first_find = [Loss.START] * R, [-1] * R
         self.saw_step, self.saw_phase = np.full((R, T), -1, np.int64), np.full((R, T), -1, np.int64)
+        self.in_range = [set() for _ in range(R)]  # each robot's observable grids at the last step
+        self.looked = [[-1] * C for _ in range(R)]  # the last step a grid was in it before it left
+        self.trail = [set() for _ in range(R)]  # grids of the targets it sensed in its last track phase
+        self.speed = [0.0]  # searching robots' speeds / v_max, summed
 
         self.tgt = SimpleNamespace(x=[0.0] * T, y=[0.0] * T, vx=[0.0] * T, vy=[0.0] * T,
                                    state=[Where.OUTSIDE] * T, leg_end=[0] * T, life_end=[0] * T,
@@ -106,9 +110,27 @@ class Episode:
         return sensed, count, dmin
 
     def switch_modes(self, t: int, sensed) -> None:
+        """The mode switch (model/metrics.py); a tracking robot's trail gains its targets' grids,
+        a new track phase starts a new trail."""
         metrics.switch_modes(t, [len(s) for s in sensed], self.fresh, self.mode, self.search_start,
                              self.next_select, self.phase, self.phase_start, self.cause, self.first_find,
                              self.saw_step, self.tgt.state, self.acc)
+        for i in range(self.R):
+            if self.mode[i] == Mode.TRACK:
+                if self.phase_start[i] == t:
+                    self.trail[i] = set()
+                self.trail[i].update(self.locate(self.tgt.x[j], self.tgt.y[j]) for j, _, _, _ in sensed[i])
+
+    def look(self, t: int) -> None:
+        """The grids entering each robot's range this step (fresh ground: model/metrics.entered)
+        and the last step of those that left it."""
+        for i in range(self.R):
+            now = set(self.observable_cells(i))
+            for c in now - self.in_range[i]:
+                metrics.entered(t, self.looked[i][c], self.mode[i] == Mode.SEARCH, self.ip[I.FRESH_AFTER], self.acc)
+            for c in self.in_range[i] - now:
+                self.looked[i][c] = t - 1
+            self.in_range[i] = now
 
     def record(self, frame: int, traj_r, traj_t, traj_g) -> None:
         tgt = self.tgt
@@ -191,6 +213,7 @@ class Episode:
                     c = self.argmax_cell(score, self.rx[i], self.ry[i])
                 self.gx[i] = (c % g + 0.5) * cell
                 self.gy[i] = (c // g + 0.5) * cell
+                metrics.chose_goal(c in self.trail[i], self.acc)
             self.next_select[i] = t + ip[I.RESELECT]
 
     def drive_force(self, i: int, sensed, count, dmin):
@@ -244,9 +267,15 @@ class Episode:
                                       self.obstacles) for i, (fx, fy) in enumerate(forces)]
 
     def step_robots(self, forces) -> None:
+        """Every robot's move; a searching robot's is counted (model/metrics.search_step)."""
+        fp = self.fp
         for i, (fx, fy) in enumerate(forces):
-            self.rx[i], self.ry[i], self.th[i] = motion.step_robot(self.rx[i], self.ry[i], self.th[i], fx, fy,
-                                                                   self.ip, self.fp, self.obstacles)
+            x, y = self.rx[i], self.ry[i]
+            self.rx[i], self.ry[i], self.th[i] = motion.step_robot(x, y, self.th[i], fx, fy, self.ip, fp,
+                                                                   self.obstacles)
+            if self.mode[i] == Mode.SEARCH:
+                metrics.search_step(x, y, self.rx[i], self.ry[i], fp[F.SIZE], fp[F.VMAX], self.doors, self.acc,
+                                    self.speed)
 
     def perceive(self, t: int, traj=None) -> None:
         """Step t up to the forces (what the engine's `perceive` does)."""
@@ -255,6 +284,7 @@ class Episode:
         every = self.ip[I.TRAJ_EVERY]
         if traj is not None and every > 0 and t % every == 0:
             self.record(t // every, *traj)
+        self.look(t)
         if self.ip[I.MEMORY] != Memory.none:
             self.update_memory(t, self.sensed[0])
         self.select_goals(t)
@@ -270,8 +300,8 @@ class Episode:
 
     def finish(self) -> np.ndarray:
         out = np.full(N_METRICS, np.nan)
-        metrics.finish(self.ip, self.acc, self.min_d2, self.mode, self.search_start, self.first_find, self.visits,
-                       out)
+        metrics.finish(self.ip, self.acc, self.min_d2, self.speed, self.mode, self.search_start, self.first_find,
+                       self.visits, out)
         return out
 
 

@@ -136,6 +136,7 @@ BAD = {
     "unknown headline": (["metrics.headline=Q"], ["metrics.headline", "allowed:"]),
     "ci level of 1": (["metrics.ci_level=1.0"], ["metrics.ci_level", "(0, 1)"]),
     "negative trajectory period": (["metrics.trajectory_every=-1"], ["metrics.trajectory_every", ">= 0"]),
+    "fresh ground after 0 steps": (["metrics.fresh_after=0"], ["metrics.fresh_after", ">= 1"]),
     "name with a slash": (["name=a/b"], ["name", "directory name"]),
     # what museum_lab.env observes
     "negative target cap": (["env.max_targets=-1"], ["env.max_targets", ">= 0"]),
@@ -209,6 +210,12 @@ def test_the_memory_limit_is_not_part_of_what_a_job_simulates(compose_cfg):
     """Not hashed, so results computed before the key existed, or under another limit, still count."""
     default, raised = to_schema(compose_cfg()), to_schema(compose_cfg("max_memory_gb=64"))
     assert records.config_hash(default) == records.config_hash(raised)
+
+
+def test_the_fresh_ground_period_is_part_of_what_a_job_computes(compose_cfg):
+    """metrics.fresh_after changes fresh_rate: a job under another period is another job."""
+    default, longer = to_schema(compose_cfg()), to_schema(compose_cfg("metrics.fresh_after=2000"))
+    assert records.config_hash(default) != records.config_hash(longer)
 
 
 def test_the_printed_headline_is_not_part_of_what_a_job_simulates(compose_cfg):

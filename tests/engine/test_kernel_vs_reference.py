@@ -1,6 +1,6 @@
-"""The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics, visits,
-memory and every recorded step of the trajectories, over 2000+ steps, for the four trackers, the
-three search policies on door targets, and with obstacles."""
+"""The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics (the
+search diagnostics among them), visits, memory and every recorded step of the trajectories, over
+2000+ steps, for the four trackers, the three search policies on door targets, and with obstacles."""
 
 from __future__ import annotations
 
@@ -58,5 +58,7 @@ def test_kernel_matches_reference_bit_for_bit(make_params, case):
     if "doors" in case:
         assert set(np.unique(states)) == {params.Where.OUTSIDE, params.Where.INSIDE, params.Where.EXITING}
         assert ker["metrics"][params.M.N_SEARCHES] > 3
+        assert ker["metrics"][params.M.FRESH_RATE] > 0 and ker["metrics"][params.M.DOOR_TIME_SHARE] > 0
     if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10
+        assert ker["metrics"][params.M.TRAIL_GOAL_SHARE] > 0
