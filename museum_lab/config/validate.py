@@ -306,7 +306,7 @@ def validate(c: MuseumConfig) -> None:
         _fail("seed", f"must be >= 0, got {c.seed}")
     for key, value in (("steps", c.steps), ("episodes", c.episodes), ("episode_offset", c.episode_offset),
                        ("search_policy.reselect_every", s.reselect_every),
-                       ("metrics.trajectory_every", m.trajectory_every)):
+                       ("metrics.trajectory_every", m.trajectory_every), ("metrics.fresh_after", m.fresh_after)):
         if value >= MAX_COUNT:
             _fail(key, f"must be < 2**62, got {value}")
     lower = c.name.lower()  # case-insensitive file systems
@@ -356,9 +356,9 @@ def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
     frames = 0 if every == 0 else (c.steps - 1) // every + 1  # as params.n_frames
     box = 2 * int(w.sensor_range / (w.size / w.grid)) + 3  # cells a robot may observe, per side
     reach = max(w.sensor_range, c.tracker.rr2, 2.0 * w.robot_radius)
-    grids = 8 * (w.robots * (4 * C + box * box) + 7 * C + box * box)
+    grids = 8 * (w.robots * (5 * C + box * box) + 7 * C + box * box)
     need = {
-        # F1, F2, seen, looked per robot and cell, the observable-cell lists; ~7 arrays per cell
+        # F1, F2, seen, looked, held per robot and cell, the observable-cell lists; ~7 arrays per cell
         "memory grids (world.robots x world.grid^2)": grids,
         # robot cells a reach wide: a list, then an array (counted also where small swarms skip it)
         "robot neighbour grid ((world.size / sensor or repulsion reach)^2)": 16 * int(w.size / reach) ** 2,

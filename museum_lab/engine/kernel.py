@@ -6,7 +6,8 @@ forces, move the robots, move the targets. It makes the same floating-point oper
 order as the reference (model/reference.py), so both give identical bits on the same streams.
 That call allocates nothing, so it is compiled without numba's reference counting (atomic
 increments and decrements on every array handed between stages were most of the run time), and
-its stages are inlined, so a step makes no calls but on rare paths (a new observable set, goal
+its stages are inlined (a new observable set too: recomputed every few steps per robot for the
+fresh-ground count, a call was most of its cost), so a step makes no calls but on rare paths (goal
 choice, a trajectory frame) and with the neighbour grid. docs/performance.md has the measurements.
 No fastmath (it would break bit-identity), no prange (streams must reproduce).
 """

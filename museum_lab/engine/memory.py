@@ -15,7 +15,7 @@ from .rules import argmax_cell, chose_goal, entered, eq1, local_score, memory_up
 from .space import cell_box
 
 
-@leaf
+@stage
 def observe(i, x, y, fp, ip, mem):
     """Robot i's observable grids from (x, y) (centre within sensor range, box order as in the
     reference), and how far it may move before that set can change: less than every box grid's
@@ -38,31 +38,27 @@ def observe(i, x, y, fp, ip, mem):
     mem.obs_r2[i] = slack * slack if slack > 0.0 else -1.0
 
 
-@leaf
-def _contains(cells, n, c):
-    for k in range(n):
-        if cells[k] == c:
-            return True
-    return False
-
-
-@leaf
+@stage
 def reobserve(t, i, x, y, fp, ip, rob, mem, acc):
     """Robot i's observable grids recomputed at step t: the grids that left its range were last
-    in it at t - 1; those that entered are counted as fresh ground (model/metrics.entered)."""
+    in it at t - 1; those that entered are counted as fresh ground (model/metrics.entered).
+    held[i, c] = the recomputation in which c was last observable: the set differences in one
+    pass over each list, not one search of a list per grid."""
     n_was = mem.n_obs[i]
     for k in range(n_was):
-        mem.was_obs[k] = mem.obs_cells[i, k]
+        rob.was_obs[k] = mem.obs_cells[i, k]
     observe(i, x, y, fp, ip, mem)
-    cells, n = mem.obs_cells[i], mem.n_obs[i]
+    rob.obs_gen[i] += 1
+    now = rob.obs_gen[i]
+    for k in range(mem.n_obs[i]):
+        c = mem.obs_cells[i, k]
+        if rob.held[i, c] != now - 1:
+            entered(t, rob.looked[i, c], rob.mode[i] == Mode.SEARCH, ip[I.FRESH_AFTER], acc)
+        rob.held[i, c] = now
     for k in range(n_was):
-        c = mem.was_obs[k]
-        if not _contains(cells, n, c):
-            mem.looked[i, c] = t - 1
-    for k in range(n):
-        c = cells[k]
-        if not _contains(mem.was_obs, n_was, c):
-            entered(t, mem.looked[i, c], rob.mode[i] == Mode.SEARCH, ip[I.FRESH_AFTER], acc)
+        c = rob.was_obs[k]
+        if rob.held[i, c] != now:
+            rob.looked[i, c] = t - 1
 
 
 @stage

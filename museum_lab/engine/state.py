@@ -43,6 +43,11 @@ class Robots(NamedTuple):
     first_find: np.ndarray  # step of the first sensed target (-1: none yet)
     saw_step: np.ndarray  # (R, T) last step the robot sensed the target
     saw_phase: np.ndarray  # (R, T) the track phase in which it last sensed it
+    # what fresh_rate counts (engine/memory.py: reobserve); kept out of Tables, which leaf calls copy
+    looked: np.ndarray  # (R, C) last step the grid was in the robot's range before it left (-1: never)
+    held: np.ndarray  # (R, C) the robot's recomputation of its observable grids that last held the grid
+    obs_gen: np.ndarray  # (R,) recomputations of its observable grids so far
+    was_obs: np.ndarray  # scratch: a robot's observable grids before they are recomputed
     acting: np.ndarray  # 1 = the drive force is (ux, uy), an environment's action (0 in a job's episode)
     ux: np.ndarray
     uy: np.ndarray
@@ -81,8 +86,6 @@ class Tables(NamedTuple):
     obs_x: np.ndarray
     obs_y: np.ndarray
     obs_r2: np.ndarray
-    looked: np.ndarray  # (R, C) last step the grid was in the robot's range before it left (-1: never)
-    was_obs: np.ndarray  # scratch: a robot's observable grids before they are recomputed
     score: np.ndarray  # scratch for local-memory goal selection
     visits: np.ndarray  # target-steps per grid
     inv_cell: float  # 1 / cell
@@ -131,23 +134,23 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
     nb = Neighbours(n=n, inv=n / float(p.fp[F.SIZE]), reach2=float(reach * reach),
                     start=np.array([0] * (n * n) + [R], np.int64), order=np.arange(R, dtype=np.uint64),
                     cell=i())
+    K = (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2  # observable grids at most: the sensor's box
     rob = Robots(x=f(), y=f(), gx=f(), gy=f(), mode=i(value=Mode.SEARCH), search_start=i(),
                  next_select=i(), nsensed=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
                  ax=f(), ay=f(), fx=f(), fy=f(), due=i(), th=f(), hx=f(), hy=f(), fresh=i(), phase=i(),
                  phase_start=i(), cause=i(value=Loss.START), first_find=i(value=-1),
                  saw_step=np.full((R, T), -1, np.int64), saw_phase=np.full((R, T), -1, np.int64),
-                 acting=i(), ux=f(), uy=f())
+                 looked=np.full((R, C), -1, np.int64), held=np.full((R, C), -1, np.int64), obs_gen=i(),
+                 was_obs=index(K), acting=i(), ux=f(), uy=f())
     tgt = Targets(x=f(T), y=f(T), vx=f(T), vy=f(T), state=i(T, Where.OUTSIDE), leg_end=i(T),
                   life_end=i(T), cell=index(T), x0=np.full(T, np.inf), x1=f(T),
                   y0=f(T), y1=f(T), paused=i(T), who=index(), wd=f(), wdx=f(), wdy=f())
     # Quotients up to the far side of a sensor box come from the table; beyond it floor_div divides.
     n_edges = g + int(p.fp[F.SENSOR] / cell) + 3
-    K = (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2  # observable grids at most: the sensor's box
     mem = Tables(F1=np.zeros((R, C)), F2=np.zeros((R, C)), seen=np.full((R, C), -1, np.int64),
                  G=f(C), stale=i(C), stale_list=index(C), n_stale=i(1),
                  obs_cells=index((R, K)), n_obs=i(), obs_x=f(), obs_y=f(), obs_r2=np.full(R, -1.0),
-                 looked=np.full((R, C), -1, np.int64), was_obs=index(K), score=f(C), visits=i(C),
-                 inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges))
+                 score=f(C), visits=i(C), inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges))
     out = Outputs(metrics=np.full(N_METRICS, np.nan), visits=i(C), memory=f(C),
                   traj_robots=np.zeros((nf, R, 3)), traj_targets=np.zeros((nf, T, 3)),
                   traj_memory=np.zeros((nf, C)), acc=i(N_ACC), speed=f(1), min_d2=np.full(1, np.inf))

@@ -116,7 +116,8 @@ def robots_of(n, b):
                   near_dx=b.near_dx[n], near_dy=b.near_dy[n], ax=b.ax[n], ay=b.ay[n], fx=b.fx[n], fy=b.fy[n],
                   due=b.due[n], th=b.th[n], hx=b.hx[n], hy=b.hy[n], fresh=b.fresh[n], phase=b.phase[n],
                   phase_start=b.phase_start[n], cause=b.cause[n], first_find=b.first_find[n],
-                  saw_step=b.saw_step[n], saw_phase=b.saw_phase[n], acting=b.acting[n], ux=b.ux[n], uy=b.uy[n])
+                  saw_step=b.saw_step[n], saw_phase=b.saw_phase[n], looked=b.looked[n], held=b.held[n],
+                  obs_gen=b.obs_gen[n], was_obs=b.was_obs[n], acting=b.acting[n], ux=b.ux[n], uy=b.uy[n])
 
 
 @stage
@@ -130,8 +131,7 @@ def targets_of(n, b):
 def tables_of(n, b):
     return Tables(F1=b.F1[n], F2=b.F2[n], seen=b.seen[n], G=b.G[n], stale=b.stale[n], stale_list=b.stale_list[n],
                   n_stale=b.n_stale[n], obs_cells=b.obs_cells[n], n_obs=b.n_obs[n], obs_x=b.obs_x[n],
-                  obs_y=b.obs_y[n], obs_r2=b.obs_r2[n], looked=b.looked[n], was_obs=b.was_obs[n],
-                  score=b.score[n], visits=b.visits[n],
+                  obs_y=b.obs_y[n], obs_r2=b.obs_r2[n], score=b.score[n], visits=b.visits[n],
                   inv_cell=b.inv_cell, edges=b.edges)
 
 
