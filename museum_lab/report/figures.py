@@ -29,7 +29,7 @@ import pandas as pd
 from ..jobs import forking, tree
 from . import aggregate, claims, page
 from . import verdicts as V
-from .plots import fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
+from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
                      fig6_differences, fig6_table, figure_md, markdown)
@@ -43,6 +43,7 @@ class Figure(NamedTuple):
     table: Callable[[pd.DataFrame], pd.DataFrame]
     plot: Callable[[pd.DataFrame, Selection, Path], List[Path]]
     differences: Optional[Callable[[pd.DataFrame, pd.DataFrame], pd.DataFrame]] = None  # (episodes, table)
+    companions: Tuple[str, ...] = ()  # stems of the further pictures its plot draws
 
 
 FIGURES = [
@@ -52,7 +53,13 @@ FIGURES = [
            "`censored` = searches still open at episode end (not in ss). ss_new = search steps of the searches "
            "that ended on a target the robot did not track in its previous track phase; drift_fraction = track "
            "losses with the target still inside (out of range) / all losses; reacquisitions = searches per "
-           "episode that ended on the target just lost.", fig3_table, fig3_plot, fig3_differences),
+           "episode that ended on the target just lost. Search diagnostics, over searching robot-steps: "
+           "fresh_rate = grids entering a searching robot's sensor range that it has not had in range for more "
+           "than `metrics.fresh_after` steps, per 100 search steps (the companion plot); trail_goal_share = memory "
+           "goal choices on a grid where the robot sensed a target in its last track phase (the departed target's "
+           "trail; – without memory); wall_time_share / door_time_share = within 0.5 m of a wall / 0.7 m of a "
+           "door centre; search_speed = mean speed / v_max.", fig3_table, fig3_plot, fig3_differences,
+           (FIG3_FRESH,)),
     Figure("fig4", "tracking_algorithms", "Fig. 4: P per tracking algorithm",
            "P = mean number of targets within sensor range of at least one robot; mean ± 95 % t-CI over "
            "episodes.", fig4_table, fig4_plot, fig4_differences),
@@ -238,7 +245,8 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         stem = out / f.key
         diffs_csv = stem.with_name(f"{f.key}_differences.csv")
         if t is None:
-            for old in (*(stem.with_suffix(e) for e in (".png", ".pdf", ".csv")), diffs_csv):
+            pictures = [stem.with_name(n).with_suffix(e) for n in (f.key, *f.companions) for e in (".png", ".pdf")]
+            for old in (*pictures, stem.with_suffix(".csv"), diffs_csv):
                 old.unlink(missing_ok=True)  # never leave an older run's figure looking current
         else:
             t.to_csv(stem.with_suffix(".csv"), index=False)

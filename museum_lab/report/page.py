@@ -14,7 +14,7 @@ import html
 import os
 import re
 from pathlib import Path
-from typing import Dict, List, Optional, Protocol, Sequence
+from typing import Dict, List, Optional, Protocol, Sequence, Tuple
 
 import pandas as pd
 
@@ -32,6 +32,7 @@ class Described(Protocol):
     key: str
     title: str
     caption: str
+    companions: Tuple[str, ...]
 
 
 # What each picture shows and how to read it, by file name; the figures' titles are FIGURES'.
@@ -41,6 +42,11 @@ READING = {
                 "The policies share each pf (their targets move alike) and are set slightly side by side so none "
                 "hides another. Lower is faster search; the dotted line at pf = 1 is no preference. The paper's "
                 "claims 1 and 2: the gap between no memory and memory grows with pf, shared below local below none.",
+    "fig3_fresh.png": "Fig. 3's episodes by the fresh ground their searches see: grids entering a searching robot's "
+                      "range that it has not had in range for long (`metrics.fresh_after` steps), per 100 search "
+                      "steps, one line per search policy against pf as in Fig. 3. Higher is more new ground per "
+                      "step; where a memory's line lies below none's, that memory walks back over ground it watched "
+                      "moments earlier (the departed target's trail: trail_goal_share in fig3.md).",
     "fig4.png": "P, the mean number of targets within range of at least one robot, per tracking algorithm. Dots are "
                 "single episodes, the red marker their mean ± 95 % interval; the dashed line is the paper's best "
                 "conditional P. Higher is better; claim 3 orders conditional > weighted > pure.",
@@ -112,10 +118,11 @@ def _scale_text(sels: Dict[str, Selection]) -> str:
 
 def _pictures(folder: Path, figures: Sequence[Described], sels: Dict[str, Selection]) -> List[str]:
     titles = {f"{f.key}.png": f.title for f in figures}
+    titles.update({f"{c}.png": f"{f.title}: companion ({c})" for f in figures for c in f.companions})
     titles.update({"robustness.png": "Robustness map (beyond the paper)", "search_memory_episode.gif": "An episode",
                    "search_memory_memory_vs_visits.png": "Memory against where the targets were",
                    "tracking_algorithms_paths.png": "Paths per tracker", "tune_goodrange.png": "Good-range tuning"})
-    sources = {f"{f.key}.png": sels[f.key].source() for f in figures if f.key in sels}
+    sources = {f"{name}.png": sels[f.key].source() for f in figures if f.key in sels for name in (f.key, *f.companions)}
     parts = []
     for name, reading in READING.items():
         if not (folder / name).is_file():

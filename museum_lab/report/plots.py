@@ -130,17 +130,32 @@ def _policy_lines(ax, t: pd.DataFrame, col: str, policies: List[str], palette: d
                     marker=marker, color=palette[p], label=POLICY_LABEL.get(p, p), **style)
 
 
-def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+def _policies_against_pf(t: pd.DataFrame, sel: Selection, stem: Path, col: str, ylabel: str, title: str
+                         ) -> List[Path]:
+    """Fig. 3's picture of `col`: a line per search policy against the measured pf."""
     policies = ordered(t["search_policy"], POLICY_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    _policy_lines(ax, t, "ss_mean", policies, palette, ms=6, capsize=3, lw=1.3, elinewidth=1)
+    _policy_lines(ax, t, col, policies, palette, ms=6, capsize=3, lw=1.3, elinewidth=1)
     ax.axvline(1.0, ls=":", color="0.5", lw=1)
     _legend(ax, title=f"search policy\n({_n_text(t['n_episodes'])} episodes/point)")
     ax.set_xlabel(PF_LABEL)
-    ax.set_ylabel("search steps ss (simulation steps)")
-    ax.set_title(f"Fig. 3: search steps vs preference level (mean ± 95 % CI)\n{_setting(sel)}", fontsize=11)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{title} (mean ± 95 % CI)\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
+
+
+FIG3_FRESH = "fig3_fresh"  # Fig. 3's companion: the fresh ground that ranks the policies
+
+
+def fig3_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+    """Fig. 3, and next to it FIG3_FRESH: the fresh-ground rate of the same episodes."""
+    after = sel.jobs["metrics.fresh_after"].iloc[0] if "metrics.fresh_after" in sel.jobs else "metrics.fresh_after"
+    return [*_policies_against_pf(t, sel, stem, "ss_mean", "search steps ss (simulation steps)",
+                                  "Fig. 3: search steps vs preference level"),
+            *_policies_against_pf(t, sel, stem.with_name(FIG3_FRESH), "fresh_rate_mean",
+                                  f"fresh ground: grids unseen > {after} steps\nentering range, per 100 search steps",
+                                  "Fig. 3, companion: fresh ground vs preference level")]
 
 
 def fig4_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:

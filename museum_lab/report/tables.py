@@ -33,7 +33,13 @@ def _sort(t: pd.DataFrame, orders: Dict[str, List[str]], then: Sequence[str]) ->
                          ignore_index=True)
 
 
+# per-episode search diagnostics Fig. 3's table gives the mean of (fresh_rate also its interval)
+DIAGNOSTICS = ("trail_goal_share", "wall_time_share", "door_time_share", "search_speed")
+
+
 def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
+    # results kept from before the diagnostics existed (reuse=any) lack their columns: NaN there
+    ep = ep.reindex(columns=ep.columns.union(["fresh_rate", *DIAGNOSTICS], sort=False))
     rows = []
     for (policy, pref), g in ep.groupby([POLICY, PREF]):
         done, open_ = float(g["n_searches"].sum()), float(g["n_censored"].sum())
@@ -42,6 +48,8 @@ def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
                      "n_ss_episodes": mean_ci(g["ss_mean"])[2], **_estimate(g, "ss_new", "ss_new_mean"),
                      "drift_fraction_mean": mean_ci(g["drift_fraction"])[0],
                      "reacquisitions_mean": mean_ci(g["reacquisitions"])[0],
+                     **_estimate(g, "fresh_rate", "fresh_rate_mean"),
+                     **{f"{d}_mean": mean_ci(g[d])[0] for d in DIAGNOSTICS},
                      "searches": int(done), "censored": int(open_),
                      "censored_fraction": open_ / (done + open_) if done + open_ else math.nan,
                      "censored_steps_mean": mean_ci(g["censored_steps_mean"])[0], "jobs": _jobs(g)})
@@ -152,6 +160,7 @@ def evaluate_differences(ep: pd.DataFrame, controllers: Sequence[str]) -> pd.Dat
 
 _FORMATS = {"preference": ".2f", "pf": ".3f", "pf_ci95": ".3f", "ss_mean": ".1f", "ss_ci95": ".1f",
             "ss_new_mean": ".1f", "ss_new_ci95": ".1f", "reacquisitions_mean": ".1f",
+            "fresh_rate_mean": ".2f", "fresh_rate_ci95": ".2f",
             "losses_exit_mean": ".1f", "losses_drift_mean": ".1f",
             "censored_fraction": ".3f", "censored_steps_mean": ".0f", "good_range": ".2f",
             "good_range_fraction": ".2f"}

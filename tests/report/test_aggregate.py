@@ -164,9 +164,11 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     fig = tree.figures_dir(tiny, EPISODES, STEPS)
     for key, ext in itertools.product(["fig3", "fig4", "fig5", "fig6"], [".png", ".pdf", ".csv", ".md"]):
         assert (fig / f"{key}{ext}").stat().st_size > 0, key + ext
+    assert all((fig / f"fig3_fresh{ext}").stat().st_size > 0 for ext in (".png", ".pdf"))  # Fig. 3's companion
     t3, t4, t5, t6 = (pd.read_csv(fig / f"fig{i}.csv") for i in (3, 4, 5, 6))
     need = {3: ["search_policy", "preference", "pf", "ss_mean", "ss_ci95", "n_episodes", "censored", "ss_new_mean",
-                "ss_new_ci95", "drift_fraction_mean", "reacquisitions_mean", "jobs"],
+                "ss_new_ci95", "drift_fraction_mean", "reacquisitions_mean", "fresh_rate_mean", "fresh_rate_ci95",
+                "trail_goal_share_mean", "wall_time_share_mean", "door_time_share_mean", "search_speed_mean", "jobs"],
             4: ["tracker", "P_mean", "P_ci95", "n_episodes", "jobs"],
             5: ["good_range", "P_mean", "P_ci95", "n_episodes", "jobs"],
             6: ["search_policy", "tracker", "preference", "pf", "P_mean", "P_ci95", "ss_new_mean", "ss_new_ci95",
@@ -262,7 +264,8 @@ def test_the_plots_are_drawn_beside_the_tables_as_the_tables_process_draws_them(
         written[where] = [p.relative_to(out).as_posix() for p in res["written"] if p.name.startswith(("fig", "claims"))]
     apart, here = ([int(pid) for pid in pids[w].read_text().split()] for w in ("apart", "here"))
     assert len(apart) == len(here) == 4 and os.getpid() not in apart and set(here) == {os.getpid()}
-    assert sorted(drawn["apart"]) == sorted(f"fig{i}.{e}" for i in (3, 4, 5, 6) for e in ("png", "pdf"))
+    assert sorted(drawn["apart"]) == sorted(f"{f}.{e}" for f in ("fig3", "fig3_fresh", "fig4", "fig5", "fig6")
+                                            for e in ("png", "pdf"))
     assert drawn["apart"] == drawn["here"]
     # Made last figure first (Fig. 6's plot is the largest), listed in the figures' order.
     assert made == ["fig6", "fig5", "fig4", "fig3"] * 2
@@ -281,13 +284,14 @@ def test_figures_report_missing_experiments_and_jobs_instead_of_drawing_them(tin
     out = copy_experiments(tiny, tmp_path, "tracking_goodrange")
     gone = job_dirs(out, "tracking_goodrange")[0]
     shutil.rmtree(gone)
-    stale = tree.figures_dir(out, EPISODES, STEPS) / "fig4.png"
+    stale, stale_companion = (tree.figures_dir(out, EPISODES, STEPS) / name for name in ("fig4.png", "fig3_fresh.png"))
     stale.parent.mkdir()
     stale.write_bytes(b"an older run's figure")
+    stale_companion.write_bytes(b"an older run's figure")
 
     figures.build(out, EPISODES, STEPS)
     fig = tree.figures_dir(out, EPISODES, STEPS)
-    assert not (fig / "fig3.png").exists() and not stale.exists()
+    assert not (fig / "fig3.png").exists() and not stale.exists() and not stale_companion.exists()
     assert (fig / "fig5.png").exists() and len(pd.read_csv(fig / "fig5.csv")) == n_jobs("tracking_goodrange") - 1
     assert "No complete jobs" in (fig / "fig4.md").read_text()
     label = gone.name.split("tracker.good_range=")[1]

@@ -21,8 +21,8 @@ from museum_lab.report.select import Selection
 from museum_lab.report.stats import Diff
 
 # A picture per file the page may show, each one flat colour: the browser test finds each in the screenshot.
-COLOURS = {"fig3.png": (230, 25, 75), "fig4.png": (60, 180, 75), "fig5.png": (0, 130, 200), "fig6.png": (245, 130, 48),
-           "robustness.png": (145, 30, 180), "search_memory_episode.gif": (70, 240, 240)}
+COLOURS = {"fig3.png": (230, 25, 75), "fig3_fresh.png": (255, 225, 25), "fig4.png": (60, 180, 75),
+           "fig5.png": (0, 130, 200), "fig6.png": (245, 130, 48), "robustness.png": (145, 30, 180), "search_memory_episode.gif": (70, 240, 240)}
 TABLES = ["claims.md", "fig3.csv", "fig3.md", "fig3_differences.csv", "fig4.csv"]
 MAP_TABLES = ["robustness.csv", "robustness.md"]
 VERDICTS = {"1": V.HOLDS, "2": V.FAILS, "3": V.UNCLEAR, "4a": V.HOLDS, "4b": V.UNTESTED}
