@@ -9,7 +9,7 @@ import math
 from .params import A, I, Loss, M, Mode, Where
 
 # m: a searching robot this close to a wall, to a door's centre, counts towards wall_time_share,
-# door_time_share (the distances the trail diagnosis of issue 31 measured at)
+# door_time_share: where a robot parked on the departed target's door grid stands (docs/model.md)
 NEAR_WALL, NEAR_DOOR = 0.5, 0.7
 
 
