@@ -43,7 +43,7 @@ class Figure(NamedTuple):
     table: Callable[[pd.DataFrame], pd.DataFrame]
     plot: Callable[[pd.DataFrame, Selection, Path], List[Path]]
     differences: Optional[Callable[[pd.DataFrame, pd.DataFrame], pd.DataFrame]] = None  # (episodes, table)
-    companions: Tuple[str, ...] = ()  # stems of the further pictures its plot draws
+    companions: Tuple[Tuple[str, str], ...] = ()  # (stem, title) of the further pictures its plot draws
 
 
 FIGURES = [
@@ -59,7 +59,7 @@ FIGURES = [
            "goal choices on a grid where the robot sensed a target in its last track phase (the departed target's "
            "trail; – without memory); wall_time_share / door_time_share = within 0.5 m of a wall / 0.7 m of a "
            "door centre; search_speed = mean speed / v_max.", fig3_table, fig3_plot, fig3_differences,
-           (FIG3_FRESH,)),
+           ((FIG3_FRESH, "Fig. 3, companion: fresh ground against measured preference level"),)),
     Figure("fig4", "tracking_algorithms", "Fig. 4: P per tracking algorithm",
            "P = mean number of targets within sensor range of at least one robot; mean ± 95 % t-CI over "
            "episodes.", fig4_table, fig4_plot, fig4_differences),
@@ -245,7 +245,8 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         stem = out / f.key
         diffs_csv = stem.with_name(f"{f.key}_differences.csv")
         if t is None:
-            pictures = [stem.with_name(n).with_suffix(e) for n in (f.key, *f.companions) for e in (".png", ".pdf")]
+            stems = [f.key, *(name for name, _ in f.companions)]
+            pictures = [stem.with_name(n).with_suffix(e) for n in stems for e in (".png", ".pdf")]
             for old in (*pictures, stem.with_suffix(".csv"), diffs_csv):
                 old.unlink(missing_ok=True)  # never leave an older run's figure looking current
         else:

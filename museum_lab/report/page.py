@@ -32,7 +32,7 @@ class Described(Protocol):
     key: str
     title: str
     caption: str
-    companions: Tuple[str, ...]
+    companions: Tuple[Tuple[str, str], ...]  # (stem, title) of its further pictures
 
 
 # What each picture shows and how to read it, by file name; the figures' titles are FIGURES'.
@@ -118,11 +118,12 @@ def _scale_text(sels: Dict[str, Selection]) -> str:
 
 def _pictures(folder: Path, figures: Sequence[Described], sels: Dict[str, Selection]) -> List[str]:
     titles = {f"{f.key}.png": f.title for f in figures}
-    titles.update({f"{c}.png": f"{f.title}: companion ({c})" for f in figures for c in f.companions})
+    titles.update({f"{name}.png": title for f in figures for name, title in f.companions})
     titles.update({"robustness.png": "Robustness map (beyond the paper)", "search_memory_episode.gif": "An episode",
                    "search_memory_memory_vs_visits.png": "Memory against where the targets were",
                    "tracking_algorithms_paths.png": "Paths per tracker", "tune_goodrange.png": "Good-range tuning"})
-    sources = {f"{name}.png": sels[f.key].source() for f in figures if f.key in sels for name in (f.key, *f.companions)}
+    sources = {f"{name}.png": sels[f.key].source() for f in figures if f.key in sels
+               for name in (f.key, *(stem for stem, _ in f.companions))}
     parts = []
     for name, reading in READING.items():
         if not (folder / name).is_file():

@@ -96,7 +96,7 @@ def test_the_page_links_only_existing_files_and_shows_each_picture_verdict_and_d
     linked = {Path(ref).name for tag, ref in el.refs if tag == "a"}
     assert set(TABLES) | set(MAP_TABLES) | {"model.md"} <= linked
     for f in figures.FIGURES:
-        assert f.title in text
+        assert f.title in text and all(title in text for _, title in f.companions)
         assert page._inline(f.caption) in text  # the definitions atop fig*.md, as they are
     for claim, verdict in VERDICTS.items():
         row = next(r for r in el.rows if r.startswith(f"{claim}|"))
