@@ -116,7 +116,8 @@ def robots_of(n, b):
                   near_dx=b.near_dx[n], near_dy=b.near_dy[n], ax=b.ax[n], ay=b.ay[n], fx=b.fx[n], fy=b.fy[n],
                   due=b.due[n], th=b.th[n], hx=b.hx[n], hy=b.hy[n], fresh=b.fresh[n], phase=b.phase[n],
                   phase_start=b.phase_start[n], cause=b.cause[n], first_find=b.first_find[n],
-                  saw_step=b.saw_step[n], saw_phase=b.saw_phase[n], acting=b.acting[n], ux=b.ux[n], uy=b.uy[n])
+                  saw_step=b.saw_step[n], saw_phase=b.saw_phase[n], looked=b.looked[n], held=b.held[n],
+                  obs_gen=b.obs_gen[n], was_obs=b.was_obs[n], acting=b.acting[n], ux=b.ux[n], uy=b.uy[n])
 
 
 @stage
@@ -142,7 +143,8 @@ def neighbours_of(n, b):
 @stage
 def outputs_of(n, b):
     return Outputs(metrics=b.metrics[n], visits=b.visits[n], memory=b.memory[n], traj_robots=b.traj_robots[n],
-                   traj_targets=b.traj_targets[n], traj_memory=b.traj_memory[n], acc=b.acc[n], min_d2=b.min_d2[n])
+                   traj_targets=b.traj_targets[n], traj_memory=b.traj_memory[n], acc=b.acc[n], speed=b.speed[n],
+                   min_d2=b.min_d2[n])
 
 
 @stage
