@@ -101,7 +101,24 @@ def memory_sections(sel: Selection, t: Optional[pd.DataFrame], rmap: Optional[pd
         per = t.groupby("search_policy")[col].mean()
         body1.append(f"- {what}, mean fraction per policy: " + ", ".join(
             f"{p} {per[p]:.1%}" if math.isfinite(per[p]) else f"{p} –" for p in ordered(per.index, POLICY_ORDER)) + ".")
+    body1.append(_mechanism(t, lo, max(t["preference"])))
     return [_section(v1, body1, rmap), _section(v2, [], rmap)]
+
+
+def _mechanism(t: pd.DataFrame, lo: float, hi: float) -> str:
+    """The search diagnostics that explain claim 1's verdict, per policy at the lowest and highest
+    preference (docs/model.md, "the departed target's trail")."""
+    at = t.set_index(["search_policy", "preference"])
+
+    def per_policy(col: str, fmt: str) -> str:
+        return ", ".join(f"{p} " + " / ".join(fmt.format(at.at[(p, x), col]) for x in (lo, hi))
+                         for p in ordered(t["search_policy"].unique(), POLICY_ORDER)
+                         if all(math.isfinite(at.at[(p, x), col]) for x in (lo, hi)))
+
+    return (f"- Why (docs/model.md, \"the departed target's trail\"), at preference {lo:g} / {hi:g}: memory goals on "
+            f"the last track phase's trail: {per_policy('trail_goal_share_mean', '{:.0%}')}; fresh ground (grids "
+            f"unseen for long entering range, per 100 search steps): {per_policy('fresh_rate_mean', '{:.2f}')}; "
+            f"search time within 0.5 m of a wall: {per_policy('wall_time_share_mean', '{:.0%}')}.")
 
 
 def tracker_section(sel: Selection, t: Optional[pd.DataFrame], rmap: Optional[pd.DataFrame]) -> Section:

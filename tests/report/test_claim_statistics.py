@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from museum_lab.report import commands
+from museum_lab.report import claims, commands
 from museum_lab.report import robustness
 from museum_lab.report import verdicts as V
 from museum_lab.report.stats import (Diff, contrast, equivalence_interval, holm, inside, lincomb, p_differs,
@@ -259,3 +259,14 @@ def test_the_report_commands_refuse_a_margin_outside_0_1_before_any_work(tmp_pat
             command(["--outputs", str(tmp_path), "--equivalence-margin", "0"])
         assert e.value.code == 2
         assert "--equivalence-margin must be > 0 and < 1" in capsys.readouterr().err
+
+
+def test_claim_1_states_the_trail_mechanism_from_the_jobs_diagnostics():
+    """claims.md's "why" line is read off Fig. 3's table, per policy at the lowest and highest
+    preference; a policy without a diagnostic (none: no goals chosen by memory) is left out of it."""
+    t = pd.DataFrame({"search_policy": ["none", "none", "local", "local"], "preference": [0.0, 0.7] * 2,
+                      "trail_goal_share_mean": [np.nan, np.nan, 0.86, 0.5],
+                      "fresh_rate_mean": [3.59, 3.46, 2.79, 2.28], "wall_time_share_mean": [0.1, 0.12, 0.34, 0.24]})
+    line = claims._mechanism(t, 0.0, 0.7)
+    assert "trail: local 86% / 50%; fresh ground" in line
+    assert "none 3.59 / 3.46, local 2.79 / 2.28" in line and "wall: none 10% / 12%, local 34% / 24%." in line
