@@ -6,6 +6,7 @@ defaults:
   - world: tracking
   - targets: random
   - search_policy: none
+  - memory_reading: paper  # after search_policy: a reading of the memory rule sets its keys (docs/model.md)
   - tracker: conditional
   - metrics: default
   - policy: rules

@@ -5,7 +5,6 @@
 # sweep of its own, not robustness_search's grid, so each reading runs once and not per edge pull.
 # found/update/credit leave the baselines as they are (no memory); on_arrival changes them too.
 defaults:
-  - /memory_reading: paper
   - override /world: search
   - override /targets: doors
   - override /search_policy: none
