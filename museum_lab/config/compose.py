@@ -76,13 +76,16 @@ def compose(overrides: Sequence[str] = (), hydra_config: bool = False) -> DictCo
 
 
 def error_message(e: Exception) -> str:
-    """What composing a command line raised, for its user: an unknown key with the nearest known
-    one (in an override, or in a config file named with its line), else Hydra's message (names
-    the override, lists group options) without its search path, plus its OmegaConf cause (the type)."""
+    """What composing a command line raised, for its user: an unknown key or group option with the
+    nearest known one (a key in an override, or in a config file named with its line), else Hydra's
+    message (names the override) without its search path, plus its OmegaConf cause (the type)."""
     cause = e.__cause__
     if isinstance(cause, (ConfigAttributeError, ConfigKeyError)) and isinstance(cause.parent_node, DictConfig):
         # An override of a key the struct lacks: Hydra's hint (`+key=`) would only move the error.
         return unknown_key(str(cause.full_key), list(cause.parent_node.keys()), "." not in str(cause.full_key))
+    missing, options = getattr(e, "missing_cfg_file", None), getattr(e, "options", None)
+    if missing and options is not None:  # Hydra's MissingConfigException: a group option not in conf/
+        return unknown_option(missing, options)
     in_file = _IN_FILE.match(str(e))
     if in_file is not None:
         return _in_file(*in_file.groups())
@@ -107,6 +110,17 @@ def unknown_key(full_key: str, known: Sequence[str], top_level: bool) -> str:
     if near:
         return f"unknown key {full_key}; did you mean {spelled[near[0]]}?"
     return f"unknown key {full_key}; {parent or 'the config'} has {', '.join(known)}"
+
+
+def unknown_option(missing: str, options: Sequence[str]) -> str:
+    """`unknown option tracker/conditionl; did you mean tracker/conditional?` (difflib's nearest),
+    else the group's options; its schema base (`base_<group>`, schema.register) is none of them."""
+    group, _, name = missing.rpartition("/")
+    real = [o for o in options if o != f"base_{group.rpartition('/')[2]}"]
+    near = difflib.get_close_matches(name, real, n=1)
+    if near:
+        return f"unknown option {missing}; did you mean {group}/{near[0]}?"
+    return f"unknown option {missing}; {group} has {', '.join(real)}"
 
 
 def _groups() -> List[str]:

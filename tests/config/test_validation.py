@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from hydra.errors import HydraException
 
-from museum_lab.config import schema
+from museum_lab.config import compose, schema
 from museum_lab.config.validate import FIGURES_DIR, QUICK_PREFIX, ConfigError, memory_bytes, to_schema, validate
 from museum_lab.engine import kernel
 from museum_lab.jobs import records, tree
@@ -60,6 +60,7 @@ BAD = {
     "unknown search_policy option": (["search_policy=bogus"], ["search_policy/bogus", "shared"]),
     "unknown metrics option": (["metrics=bogus"], ["metrics/bogus", "trajectory"]),
     "unknown experiment": (["+experiment=bogus"], ["experiment/bogus", "tracking_goodrange"]),
+    "typo'd group option": (["tracker=conditionl"], ["tracker/conditionl", "conditional"]),
     # non-positive sizes, rates and counts
     "zero sensor range": (["world.sensor_range=0"], ["world.sensor_range", "> 0"]),
     "negative sensor range": (["world.sensor_range=-0.5"], ["world.sensor_range", "> 0"]),
@@ -287,6 +288,19 @@ def test_bad_input_is_rejected_naming_the_key_and_range(rejection, case):
     message = rejection(overrides)
     for part in expected:
         assert part in message, message
+
+
+def test_an_unknown_group_option_is_one_line_with_the_nearest_option_or_the_options(compose_cfg):
+    """What the command line prints (compose.error_message): the group's options, not its schema base."""
+    def said(override: str) -> str:
+        with pytest.raises(HydraException) as info:
+            compose_cfg(override)
+        return compose.error_message(info.value)
+
+    assert said("tracker=conditionl") == "unknown option tracker/conditionl; did you mean tracker/conditional?"
+    listed = said("tracker=bogus")
+    assert listed.startswith("unknown option tracker/bogus; tracker has conditional, ") and "base_tracker" not in listed
+    assert "\n" not in listed
 
 
 def test_the_table_rows_are_bad_only_in_the_named_way(compose_cfg):

@@ -45,7 +45,7 @@ def plugin(tmp_path, monkeypatch):
 
 BAD = {  # id -> (setting, overrides, the message's start)
     "unknown setting": ("search", {}, "unknown setting 'search'; the settings are ['tracking', 'doors']"),
-    "unknown group option": ("doors", {"search_policy": "bogus"}, "In 'config': Could not find 'search_policy/bogus'"),
+    "unknown group option": ("doors", {"search_policy": "bogus"}, "unknown option search_policy/bogus; search_policy has"),
     "not a number": ("doors", {"steps": "many"}, "Error merging override steps=many"),
     "out of range": ("doors", {"env.max_targets": -1}, "env.max_targets: must be >= 0"),
     "trajectory": ("tracking", {"metrics": "trajectory"}, "metrics.trajectory_every: the environments record no "
