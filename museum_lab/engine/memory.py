@@ -75,10 +75,10 @@ def look(t, fp, ip, rob, mem, acc):
 
 @stage
 def update_memory(t, fp, ip, rob, mem):
-    """Section 1.2.1 on each robot's observable grids only (kept from step to step while the
-    robot cannot have changed them). With shared memory the grids whose F changed are marked:
-    G, a function of F alone, is brought up to date when it is read. The reading of the rule
-    (memory_reading) is decided per robot, so the grid loop only applies it."""
+    """Section 1.2.1 on each robot's observable grids only (`look` has brought them up to date
+    this step). With shared memory the grids whose F changed are marked: G, a function of F
+    alone, is brought up to date when it is read. The reading of the rule (memory_reading) is
+    decided per robot, so the grid loop only applies it."""
     tau = float(t + 1)
     add, sub = fp[F.ADD], fp[F.SUB]
     shared = ip[I.MEMORY] == Memory.shared
@@ -88,10 +88,6 @@ def update_memory(t, fp, ip, rob, mem):
                                  ip[I.CREDIT])
         if reading == Reading.SKIP:
             continue
-        x, y = rob.x[i], rob.y[i]
-        dx, dy = x - mem.obs_x[i], y - mem.obs_y[i]
-        if not dx * dx + dy * dy < mem.obs_r2[i]:
-            observe(i, x, y, fp, ip, mem)
         for k in range(mem.n_obs[i]):
             c = mem.obs_cells[i, k]
             f1, f2 = F1[i, c], F2[i, c]
