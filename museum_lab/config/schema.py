@@ -162,6 +162,21 @@ class SearchPolicyConfig:
     impl: Optional[str] = None  # "module:function": a user's local selection score (plugins.py)
 
 
+@dataclass
+class CommConfig:
+    """Beyond the paper: the intercommunication shared memory relies on (docs/model.md,
+    "Communication"). Every step each robot sends its table F, position, mode and whether it is
+    due for a goal to each teammate; the defaults are the paper's perfect communication."""
+    name: str = "perfect"
+    range: Optional[float] = None  # m; only teammates this close to the sender receive (null = unlimited)
+    loss: float = 0.0  # probability that one message to one teammate is lost
+    delay: int = 0  # steps a message takes to arrive
+
+    def imperfect(self) -> bool:
+        """Whether this differs from the paper's perfect communication (then the engine sends messages)."""
+        return self.range is not None or self.loss > 0.0 or self.delay > 0
+
+
 METRIC_NAMES = (
     "P",  # mean number of targets within sensor range of at least one robot
     "A",  # Parker's normalised observation, P / targets
@@ -236,6 +251,7 @@ class MuseumConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     targets: TargetsConfig = field(default_factory=TargetsConfig)
     search_policy: SearchPolicyConfig = field(default_factory=SearchPolicyConfig)
+    comm: CommConfig = field(default_factory=CommConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -252,7 +268,7 @@ class MuseumConfig:
     max_memory_gb: float = 4.0  # refuse a job whose arrays would take more (validate.memory_bytes)
 
 
-GROUPS = {"world": WorldConfig, "targets": TargetsConfig, "search_policy": SearchPolicyConfig,
+GROUPS = {"world": WorldConfig, "targets": TargetsConfig, "search_policy": SearchPolicyConfig, "comm": CommConfig,
           "tracker": TrackerConfig, "metrics": MetricsConfig, "policy": PolicyConfig}
 
 

@@ -293,6 +293,9 @@ def validate(c: MuseumConfig) -> None:
     if e.memory is ObservedMemory.team and not (s.memory is Memory.shared and s.communication):
         _fail("env.memory", "team observes the team table G: needs search_policy.memory=shared with "
               f"search_policy.communication=true, got memory={s.memory.name}, communication={s.communication}")
+    if e.memory is ObservedMemory.team and c.comm.imperfect():
+        _fail("env.memory", "team observes the team table G over every robot's F, which imperfect communication "
+              "(comm) leaves no robot holding: use own, or comm=perfect")
     if e.action_limit is not None:
         _positive("env.action_limit", e.action_limit)
 
@@ -304,6 +307,7 @@ def validate(c: MuseumConfig) -> None:
         _fail("episode_offset", f"must be >= 0, got {c.episode_offset}")
     if c.seed < 0:
         _fail("seed", f"must be >= 0, got {c.seed}")
+    _check_comm(c)
     for key, value in (("steps", c.steps), ("episodes", c.episodes), ("episode_offset", c.episode_offset),
                        ("search_policy.reselect_every", s.reselect_every),
                        ("metrics.trajectory_every", m.trajectory_every), ("metrics.fresh_after", m.fresh_after)):
@@ -320,6 +324,19 @@ def validate(c: MuseumConfig) -> None:
         part = max(need, key=need.get)
         _fail("max_memory_gb", f"the job needs about {total / 1e9:.3g} GB of arrays, above max_memory_gb="
               f"{c.max_memory_gb:g} ({part}: {need[part] / 1e9:.3g} GB); reduce them or raise max_memory_gb")
+
+
+def _check_comm(c: MuseumConfig) -> None:
+    """comm's ranges, and that an imperfect setting has a shared memory to act on."""
+    k, s = c.comm, c.search_policy
+    if k.range is not None and not k.range >= 0.0:
+        _fail("comm.range", f"must be >= 0 m or null (unlimited), got {k.range}")
+    _unit("comm.loss", k.loss)
+    if not 0 <= k.delay < c.steps:
+        _fail("comm.delay", f"must be >= 0 steps and below steps={c.steps}, got {k.delay}")
+    if k.imperfect() and not (s.memory is Memory.shared and s.communication):
+        _fail("comm", f"range, loss and delay act on the messages of shared memory: need search_policy.memory=shared "
+              f"with communication=true, got memory={s.memory.name}, communication={str(s.communication).lower()}")
 
 
 def _check_policy(c: MuseumConfig) -> None:
@@ -362,6 +379,9 @@ def memory_bytes(c: MuseumConfig) -> Dict[str, int]:
         "memory grids (world.robots x world.grid^2)": grids,
         # robot cells a reach wide: a list, then an array (counted also where small swarms skip it)
         "robot neighbour grid ((world.size / sensor or repulsion reach)^2)": 16 * int(w.size / reach) ** 2,
+        # each robot's copies of the tables, and the tables sent in the last comm.delay + 1 steps
+        "messages (comm: world.robots^2 x world.grid^2, comm.delay)":
+            16 * w.robots * C * (w.robots + c.comm.delay + 1) if c.comm.imperfect() else 0,
         # positions of robots and targets, and the memory grid, per frame: being filled and kept
         "trajectory (steps / metrics.trajectory_every frames)":
             16 * frames * (3 * (w.robots + c.targets.count) + C),

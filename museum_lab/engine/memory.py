@@ -1,5 +1,6 @@
 """Memory search: each robot's observable grids (kept while it cannot have changed them), the
-Section 1.2.1 update, Eq. 1 brought up to date only where F changed, and the goal choice.
+Section 1.2.1 update, Eq. 1 brought up to date only where F changed, and the goal choice (over
+imperfect communication: `converse`).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from ..config.schema import Baseline, Memory, TieBreak
 from ..model.params import F, I, Mode, Reading
 from .jit import leaf, stage
 from .rules import (argmax_cell, chose_goal, entered, eq1, grid_found, local_score, memory_reading,
-                    memory_update, u01, walk)
+                    memory_update, message_arrives, u01, walk)
 from .space import cell_box
 
 
@@ -110,24 +111,52 @@ def refresh_shared(mem):
 
 
 @stage
-def select_goals(t, fp, ip, rng, rob, mem, acc):
-    memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], ip[I.GRID]
-    if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
-        for i in range(rob.x.shape[0]):
-            if rob.mode[i] == Mode.SEARCH:
-                walk(t, i, fp, rng, rob.x[i], rob.y[i], rob.hx, rob.hy, rob.next_select)
-                rob.gx[i], rob.gy[i] = rob.x[i] + rob.hx[i], rob.y[i] + rob.hy[i]
-        return
-    nearest = ip[I.TIE] == TieBreak.nearest
-    due = rob.due
+def own_goal(i, tau, fp, ip, rob, mem):
+    """Local memory's choice (Section 1.2.2): robot i's argmax p over its own F."""
+    for q in range(mem.score.shape[0]):
+        mem.score[q] = local_score(mem.F1[i, q], mem.F2[i, q], tau)
+    return argmax_cell(mem.score, rob.x[i], rob.y[i], fp[F.CELL], ip[I.GRID], ip[I.TIE] == TieBreak.nearest)
+
+
+@stage
+def set_goal(t, i, c, fp, ip, rob, mem, acc):
+    """Robot i's goal becomes grid c's centre until its next re-selection."""
+    cell, g = fp[F.CELL], ip[I.GRID]
+    rob.gx[i] = (c % g + 0.5) * cell
+    rob.gy[i] = (c // g + 0.5) * cell
+    # the last step it sensed a target in c falls in its last track phase: a trail grid
+    chose_goal(mem.seen[i, c] >= rob.phase_start[i], acc)
+    rob.next_select[i] = t + ip[I.RESELECT]
+
+
+@stage
+def mark_due(t, fp, rob):
+    """The searching robots due for a goal (re-selection time or arrival) into rob.due; how many."""
     n_due = 0
     for i in range(rob.x.shape[0]):
         if rob.mode[i] != Mode.SEARCH:
             continue
         dx, dy = rob.gx[i] - rob.x[i], rob.gy[i] - rob.y[i]
         if t >= rob.next_select[i] or dx * dx + dy * dy < fp[F.ARRIVE2]:
-            due[n_due] = i
+            rob.due[n_due] = i
             n_due += 1
+    return n_due
+
+
+@stage
+def select_goals(t, fp, ip, rng, rob, mem, acc):
+    memory, L = ip[I.MEMORY], fp[F.SIZE]
+    if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
+        for i in range(rob.x.shape[0]):
+            if rob.mode[i] == Mode.SEARCH:
+                walk(t, i, fp, rng, rob.x[i], rob.y[i], rob.hx, rob.hy, rob.next_select)
+                rob.gx[i], rob.gy[i] = rob.x[i] + rob.hx[i], rob.y[i] + rob.hy[i]
+        return
+    if ip[I.COMM] == 1:
+        converse(t, fp, ip, rng, rob, mem, acc)  # every step: messages travel with or without a goal due
+        return
+    due = rob.due
+    n_due = mark_due(t, fp, rob)
     if n_due == 0:
         return
     c = 0
@@ -141,23 +170,76 @@ def select_goals(t, fp, ip, rng, rob, mem, acc):
                 cx += rob.x[i]
                 cy += rob.y[i]
         refresh_shared(mem)
-        c = argmax_cell(mem.G, cx / n_due, cy / n_due, cell, g, nearest)
+        c = argmax_cell(mem.G, cx / n_due, cy / n_due, fp[F.CELL], ip[I.GRID], ip[I.TIE] == TieBreak.nearest)
     tau = float(t + 1)
     for k in range(n_due):
         i = due[k]
         if memory == Memory.none:
             rob.gx[i] = L * u01(rng)
             rob.gy[i] = L * u01(rng)
+            rob.next_select[i] = t + ip[I.RESELECT]
         else:
             if memory == Memory.local:
-                for q in range(mem.score.shape[0]):
-                    mem.score[q] = local_score(mem.F1[i, q], mem.F2[i, q], tau)
-                c = argmax_cell(mem.score, rob.x[i], rob.y[i], cell, g, nearest)
-            rob.gx[i] = (c % g + 0.5) * cell
-            rob.gy[i] = (c // g + 0.5) * cell
-            # the last step it sensed a target in c falls in its last track phase: a trail grid
-            chose_goal(mem.seen[i, c] >= rob.phase_start[i], acc)
-        rob.next_select[i] = t + ip[I.RESELECT]
+                c = own_goal(i, tau, fp, ip, rob, mem)
+            set_goal(t, i, c, fp, ip, rob, mem, acc)
+
+
+@leaf
+def converse(t, fp, ip, rng, rob, mem, acc):
+    """Shared memory over imperfect communication (comm). Every robot sends its F, position, mode
+    and whether it is due for a goal to each teammate; the messages sent delay steps ago
+    arrive, each to the teammates in comm.range of the sender then, unless lost. A searching robot
+    re-selects when due or called by a due searching teammate it hears, as shared memory's team
+    does; it goes to the argmax of Eq. 1 over the tables it holds (its own and the last of each
+    teammate), ties by the centroid of itself and the searching robots it heard. A robot that has
+    heard no teammate yet chooses as local memory does: "if intercommunication is not available,
+    they still function". With every message arriving at once this is shared memory exactly."""
+    R, C, S = rob.x.shape[0], mem.F1.shape[1], mem.sent_x.shape[0]
+    n_due = mark_due(t, fp, rob)
+    now = t % S
+    for j in range(R):
+        mem.sent_x[now, j], mem.sent_y[now, j] = rob.x[j], rob.y[j]
+        mem.sent_search[now, j] = 1 if rob.mode[j] == Mode.SEARCH else 0
+        mem.sent_due[now, j] = 0
+        for c in range(C):
+            mem.sent_F1[now, j, c], mem.sent_F2[now, j, c] = mem.F1[j, c], mem.F2[j, c]
+            mem.H1[j, j, c], mem.H2[j, j, c] = mem.F1[j, c], mem.F2[j, c]
+    for k in range(n_due):
+        mem.sent_due[now, rob.due[k]] = 1
+    for i in range(R):
+        for j in range(R):
+            mem.got[i, j] = 0
+    s = t - ip[I.DELAY]
+    m = s % S if s >= 0 else now  # the messages arriving: none before the first delay has passed
+    for j in range(R if s >= 0 else 0):
+        for i in range(R):
+            if i != j and message_arrives(mem.sent_x[m, i] - mem.sent_x[m, j], mem.sent_y[m, i] - mem.sent_y[m, j],
+                                          fp[F.COMM_RANGE2], fp[F.COMM_LOSS], rng):
+                mem.got[i, j], mem.heard[i] = 1, 1
+                for c in range(C):
+                    mem.H1[i, j, c], mem.H2[i, j, c] = mem.sent_F1[m, j, c], mem.sent_F2[m, j, c]
+    tau = float(t + 1)
+    for i in range(R):
+        if rob.mode[i] != Mode.SEARCH:
+            continue
+        called = mem.sent_due[now, i] == 1
+        for j in range(R):
+            called = called or (mem.got[i, j] == 1 and mem.sent_search[m, j] == 1 and mem.sent_due[m, j] == 1)
+        if not called:
+            continue
+        if mem.heard[i] == 0:
+            set_goal(t, i, own_goal(i, tau, fp, ip, rob, mem), fp, ip, rob, mem, acc)
+            continue
+        n, cx, cy = 0, 0.0, 0.0
+        for j in range(R):
+            if j == i or (mem.got[i, j] == 1 and mem.sent_search[m, j] == 1):
+                n += 1
+                cx += rob.x[i] if j == i else mem.sent_x[m, j]
+                cy += rob.y[i] if j == i else mem.sent_y[m, j]
+        for c in range(C):
+            mem.score[c] = eq1(mem.H1[i], mem.H2[i], np.uint64(c))  # as refresh_shared: one compiled eq1
+        c = argmax_cell(mem.score, cx / n, cy / n, fp[F.CELL], ip[I.GRID], ip[I.TIE] == TieBreak.nearest)
+        set_goal(t, i, c, fp, ip, rob, mem, acc)
 
 
 @leaf

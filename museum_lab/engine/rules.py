@@ -13,7 +13,7 @@ attraction, repulsion, weight = _rules.attraction, _rules.repulsion, _rules.weig
 local_score, memory_update, eq1, argmax_cell = _rules.local_score, _rules.memory_update, _rules.eq1, _rules.argmax_cell
 goal_pull, eq2_term, within_good_range, tracking_drive = (_rules.goal_pull, _rules.eq2_term,
                                                           _rules.within_good_range, _rules.tracking_drive)
-memory_reading, grid_found = _rules.memory_reading, _rules.grid_found
+memory_reading, grid_found, message_arrives = _rules.memory_reading, _rules.grid_found, _rules.message_arrives
 
 _motion = compile_rules(motion, stages=("move_targets",))
 place_robots, place_targets, move_targets = _motion.place_robots, _motion.place_targets, _motion.move_targets

@@ -90,6 +90,17 @@ class Tables(NamedTuple):
     visits: np.ndarray  # target-steps per grid
     inv_cell: float  # 1 / cell
     edges: np.ndarray  # edges[k] = smallest float v with v / cell >= k
+    # comm (engine/memory.py: converse), empty with perfect communication
+    H1: np.ndarray  # (R, R, C) robot i's copy of robot j's table: its own, and the last received
+    H2: np.ndarray
+    sent_F1: np.ndarray  # (S, R, C) what each robot sent in the last S = delay + 1 steps: its table,
+    sent_F2: np.ndarray
+    sent_x: np.ndarray  # (S, R) its position,
+    sent_y: np.ndarray
+    sent_search: np.ndarray  # (S, R) 1 if it was searching,
+    sent_due: np.ndarray  # (S, R) 1 if it was due for a goal
+    got: np.ndarray  # (R, R) 1 = robot i received robot j's message this step
+    heard: np.ndarray  # (R,) 1 = the robot has received a teammate's message
 
 
 class Neighbours(NamedTuple):
@@ -147,10 +158,15 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
                   y0=f(T), y1=f(T), paused=i(T), who=index(), wd=f(), wdx=f(), wdy=f())
     # Quotients up to the far side of a sensor box come from the table; beyond it floor_div divides.
     n_edges = g + int(p.fp[F.SENSOR] / cell) + 3
+    Rc, S = (R, int(p.ip[I.DELAY]) + 1) if p.ip[I.COMM] else (0, 0)  # Rc robots, S steps of messages
     mem = Tables(F1=np.zeros((R, C)), F2=np.zeros((R, C)), seen=np.full((R, C), -1, np.int64),
                  G=f(C), stale=i(C), stale_list=index(C), n_stale=i(1),
                  obs_cells=index((R, K)), n_obs=i(), obs_x=f(), obs_y=f(), obs_r2=np.full(R, -1.0),
-                 score=f(C), visits=i(C), inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges))
+                 score=f(C), visits=i(C), inv_cell=1.0 / cell, edges=grid_edges(cell, n_edges),
+                 H1=np.zeros((Rc, Rc, C)), H2=np.zeros((Rc, Rc, C)), sent_F1=np.zeros((S, Rc, C)),
+                 sent_F2=np.zeros((S, Rc, C)), sent_x=np.zeros((S, Rc)), sent_y=np.zeros((S, Rc)),
+                 sent_search=np.zeros((S, Rc), np.int64), sent_due=np.zeros((S, Rc), np.int64),
+                 got=np.zeros((Rc, Rc), np.int64), heard=i(Rc))
     out = Outputs(metrics=np.full(N_METRICS, np.nan), visits=i(C), memory=f(C),
                   traj_robots=np.zeros((nf, R, 3)), traj_targets=np.zeros((nf, T, 3)),
                   traj_memory=np.zeros((nf, C)), acc=i(N_ACC), speed=f(1), min_d2=np.full(1, np.inf))

@@ -132,7 +132,9 @@ def tables_of(n, b):
     return Tables(F1=b.F1[n], F2=b.F2[n], seen=b.seen[n], G=b.G[n], stale=b.stale[n], stale_list=b.stale_list[n],
                   n_stale=b.n_stale[n], obs_cells=b.obs_cells[n], n_obs=b.n_obs[n], obs_x=b.obs_x[n],
                   obs_y=b.obs_y[n], obs_r2=b.obs_r2[n], score=b.score[n], visits=b.visits[n],
-                  inv_cell=b.inv_cell, edges=b.edges)
+                  inv_cell=b.inv_cell, edges=b.edges, H1=b.H1[n], H2=b.H2[n], sent_F1=b.sent_F1[n],
+                  sent_F2=b.sent_F2[n], sent_x=b.sent_x[n], sent_y=b.sent_y[n], sent_search=b.sent_search[n],
+                  sent_due=b.sent_due[n], got=b.got[n], heard=b.heard[n])
 
 
 @stage

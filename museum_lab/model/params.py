@@ -6,6 +6,7 @@ enums below are the only contract between the model's rules, the reference and t
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -17,11 +18,11 @@ from ..config.schema import METRIC_NAMES, Memory, MuseumConfig
 # Slots of the arrays the engine and the reference share (IntEnum members compile to constants).
 F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY1 STAY ABSENCE SPREAD
                     RO1 RO2 RO3 SENSOR RR1 RR2 RATIO GOOD2 ADD SUB ARRIVE2
-                    EDGE PAUSE_PROB PAUSE_MEAN TURN_MAX WALK_TURN""", start=0)  # float parameters
+                    EDGE PAUSE_PROB PAUSE_MEAN TURN_MAX WALK_TURN COMM_RANGE2 COMM_LOSS""", start=0)  # float parameters
 # integer parameters; the codes stored in them are the config enums' values
 I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
                     TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE
-                    FOUND UPDATE CREDIT FRESH_AFTER""", start=0)  # noqa: E741
+                    FOUND UPDATE CREDIT FRESH_AFTER COMM DELAY""", start=0)  # noqa: E741
 M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
 # Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
 # robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
@@ -85,15 +86,15 @@ class KernelParams(NamedTuple):
 
 def pack(c: MuseumConfig) -> KernelParams:
     """The validated config as the engine's arrays."""
-    w, t, s, tr, m = c.world, c.targets, c.search_policy, c.tracker, c.metrics
+    w, t, s, tr, m, k = c.world, c.targets, c.search_policy, c.tracker, c.metrics, c.comm
     cell = w.size / w.grid
     r0, r1, c0, c1 = t.preferred_area
     memory = s.memory.value
     if memory == Memory.shared and not s.communication:
         memory = Memory.local  # shared memory needs communication; without it each robot keeps its own F
     arrive = s.arrive_radius if s.arrive_radius is not None else 0.5 * cell
-    k = 1.0 if tr.scale_to_sensor is None else w.sensor_range / tr.scale_to_sensor
-    good = None if tr.good_range is None else tr.good_range * k
+    scale = 1.0 if tr.scale_to_sensor is None else w.sensor_range / tr.scale_to_sensor
+    good = None if tr.good_range is None else tr.good_range * scale
     good2 = -1.0 if good is None else good * good
 
     fp = np.zeros(N_FP)
@@ -111,7 +112,7 @@ def pack(c: MuseumConfig) -> KernelParams:
     fp[F.STAY] = t.stay_mean
     fp[F.ABSENCE] = t.absence_mean
     fp[F.SPREAD] = t.time_spread
-    fp[F.RO1], fp[F.RO2], fp[F.RO3] = tr.ro1 * k, tr.ro2 * k, tr.ro3 * k
+    fp[F.RO1], fp[F.RO2], fp[F.RO3] = tr.ro1 * scale, tr.ro2 * scale, tr.ro3 * scale
     fp[F.RR1], fp[F.RR2] = tr.rr1, tr.rr2
     fp[F.RATIO] = tr.reduction_ratio
     fp[F.GOOD2] = good2
@@ -121,6 +122,8 @@ def pack(c: MuseumConfig) -> KernelParams:
     fp[F.PAUSE_PROB], fp[F.PAUSE_MEAN] = t.pause_prob, t.pause_mean
     fp[F.TURN_MAX] = w.turn_rate_max * w.dt  # rad per step
     fp[F.WALK_TURN] = s.walk_turn_rate * w.dt  # heading changes per step
+    fp[F.COMM_RANGE2] = math.inf if k.range is None else k.range * k.range
+    fp[F.COMM_LOSS] = k.loss
 
     ip = np.zeros(N_IP, dtype=np.int64)
     ip[I.ROBOTS] = w.robots
@@ -141,6 +144,8 @@ def pack(c: MuseumConfig) -> KernelParams:
     ip[I.LEGS], ip[I.BASELINE] = t.legs, s.baseline
     ip[I.FOUND], ip[I.UPDATE], ip[I.CREDIT] = s.found, s.update, s.credit
     ip[I.FRESH_AFTER] = m.fresh_after
+    ip[I.COMM] = int(k.imperfect())  # 0: G over every robot's current F, as the paper's shared memory
+    ip[I.DELAY] = k.delay
 
     return KernelParams(
         fp=fp,

@@ -22,7 +22,7 @@ from . import metrics, motion
 from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Reading, Where,
                      n_frames)
 from .rules import (argmax_cell, eq1, eq2_term, goal_pull, grid_found, local_score, memory_reading, memory_update,
-                    repulsion, tracking_drive, weight, within_good_range)
+                    message_arrives, repulsion, tracking_drive, weight, within_good_range)
 from .stream import MASK, u01
 
 
@@ -70,6 +70,10 @@ class Episode:
         self.F1, self.F2 = np.zeros((R, C)), np.zeros((R, C))  # each robot's table (Section 1.2.1)
         self.G = [0.0] * C  # shared table (Eq. 1), recomputed every step for the grids observed
         self.g_stamp = [-1] * C
+        # comm: each robot's copies of the tables (its own and the last received of each teammate),
+        # the messages still travelling by the step they were sent, who has heard a teammate
+        self.H1, self.H2 = np.zeros((R, R, C)), np.zeros((R, R, C))
+        self.sent, self.heard = {}, [False] * R
         self.visits = [0] * C
         self.acc = [0] * N_ACC
         self.min_d2 = math.inf
@@ -184,7 +188,7 @@ class Episode:
         """Searching robots due for a goal (re-selection time or arrival) choose one: a uniform
         random point (no memory), their own argmax p (local), or together the argmax g (shared)."""
         fp, ip = self.fp, self.ip
-        memory, L, cell, g = ip[I.MEMORY], fp[F.SIZE], fp[F.CELL], self.grid
+        memory, L = ip[I.MEMORY], fp[F.SIZE]
         if memory == Memory.none and ip[I.BASELINE] == Baseline.walk:
             for i in range(self.R):
                 if self.mode[i] == Mode.SEARCH:
@@ -198,6 +202,9 @@ class Episode:
             dx, dy = self.gx[i] - self.rx[i], self.gy[i] - self.ry[i]
             if t >= self.next_select[i] or dx * dx + dy * dy < fp[F.ARRIVE2]:
                 due.append(i)
+        if ip[I.COMM]:
+            self.converse(t, due)  # every step: messages travel with or without a goal due
+            return
         if not due:
             return
         c = 0
@@ -212,14 +219,51 @@ class Episode:
             if memory == Memory.none:
                 self.gx[i] = L * u01(self.rng)
                 self.gy[i] = L * u01(self.rng)
+                self.next_select[i] = t + ip[I.RESELECT]
             else:
-                if memory == Memory.local:
-                    score = [self.local_score(self.F1[i, q], self.F2[i, q], tau) for q in range(self.C)]
-                    c = self.argmax_cell(score, self.rx[i], self.ry[i])
-                self.gx[i] = (c % g + 0.5) * cell
-                self.gy[i] = (c // g + 0.5) * cell
-                metrics.chose_goal(c in self.trail[i], self.acc)
-            self.next_select[i] = t + ip[I.RESELECT]
+                self.set_goal(t, i, self.own_goal(i, tau) if memory == Memory.local else c)
+
+    def own_goal(self, i: int, tau: float) -> int:
+        """Local memory's choice (Section 1.2.2): robot i's argmax p over its own F."""
+        score = [self.local_score(self.F1[i, q], self.F2[i, q], tau) for q in range(self.C)]
+        return self.argmax_cell(score, self.rx[i], self.ry[i])
+
+    def set_goal(self, t: int, i: int, c: int) -> None:
+        g, cell = self.grid, self.fp[F.CELL]
+        self.gx[i] = (c % g + 0.5) * cell
+        self.gy[i] = (c // g + 0.5) * cell
+        metrics.chose_goal(c in self.trail[i], self.acc)
+        self.next_select[i] = t + self.ip[I.RESELECT]
+
+    def converse(self, t: int, due) -> None:
+        """Shared memory over imperfect communication (comm; the engine's `converse` says what it
+        models): this step's messages are sent, those of `delay` steps ago arrive, and the robots
+        due or called by a teammate they hear choose their goals from the tables they hold."""
+        fp, R = self.fp, self.R
+        self.sent[t] = SimpleNamespace(F1=self.F1.copy(), F2=self.F2.copy(), x=list(self.rx), y=list(self.ry),
+                                       search=[m == Mode.SEARCH for m in self.mode], due=[i in due for i in range(R)])
+        msg = self.sent.pop(t - self.ip[I.DELAY], None)  # the messages arriving now (none in the first steps)
+        for i in range(R):
+            self.H1[i, i], self.H2[i, i] = self.F1[i], self.F2[i]  # its own table, current
+        got = [[False] * R for _ in range(R)]
+        if msg is not None:
+            for j in range(R):
+                for i in range(R):
+                    if i != j and message_arrives(msg.x[i] - msg.x[j], msg.y[i] - msg.y[j], fp[F.COMM_RANGE2],
+                                                  fp[F.COMM_LOSS], self.rng):
+                        got[i][j] = self.heard[i] = True
+                        self.H1[i, j], self.H2[i, j] = msg.F1[j], msg.F2[j]
+        tau = float(t + 1)
+        for i in range(R):
+            team = [j for j in range(R) if j == i or (got[i][j] and msg.search[j])]  # itself, the searchers it heard
+            if self.mode[i] != Mode.SEARCH or not (i in due or any(msg.due[j] for j in team if j != i)):
+                continue
+            if not self.heard[i]:
+                self.set_goal(t, i, self.own_goal(i, tau))
+                continue
+            cx = sum(self.rx[i] if j == i else msg.x[j] for j in team) / len(team)
+            cy = sum(self.ry[i] if j == i else msg.y[j] for j in team) / len(team)
+            self.set_goal(t, i, self.argmax_cell([eq1(self.H1[i], self.H2[i], q) for q in range(self.C)], cx, cy))
 
     def drive_force(self, i: int, sensed, count, dmin):
         """The tracking drive (model/rules.py) from the Eq. 2 sum over the sensed targets (in target

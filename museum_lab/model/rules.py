@@ -1,6 +1,7 @@
 """The paper's rules as pure functions: Fig. 1 force magnitudes, the Eq. 2 weight and term, the
 conditional rule of Section 1.3, the memory update of Section 1.2.1 and its readings, the selection
-score of 1.2.2, Eq. 1 and the argmax with its tie rule.
+score of 1.2.2, Eq. 1 and the argmax with its tie rule; beyond the paper, whether a message
+between robots arrives (comm).
 
 Plain Python on purpose: the reference model calls them directly and the engine compiles the very
 same source (engine/jit.py), so each rule of the paper is written down exactly once.
@@ -12,6 +13,7 @@ import math
 
 from ..config.schema import Credit, Found, Update, Weighting
 from .params import Mode, Reading
+from .stream import u01
 
 
 def attraction(d: float, ro1: float, ro2: float, ro3: float, sensor: float, edge: float) -> float:
@@ -127,6 +129,18 @@ def eq1(F1, F2, c: int) -> float:
         num += F1[r, c] * F2[r, c]
         den += F2[r, c]
     return num / den if den > 0.0 else 0.0
+
+
+def message_arrives(dx: float, dy: float, range2: float, loss: float, rng) -> bool:
+    """Whether a message reaches a teammate at offset (dx, dy) from its sender when it was sent:
+    strictly within comm.range (range2: its square, inf = unlimited) and not lost. The loss draw
+    comes from the robots' stream only when 0 < loss < 1, so a link that always or never delivers
+    leaves the stream as it was."""
+    if not dx * dx + dy * dy < range2:
+        return False
+    if loss <= 0.0 or loss >= 1.0:
+        return loss <= 0.0
+    return u01(rng) >= loss
 
 
 def argmax_cell(score, refx: float, refy: float, cell: float, g: int, nearest: bool) -> int:

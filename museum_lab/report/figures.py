@@ -29,10 +29,10 @@ import pandas as pd
 from ..jobs import forking, tree
 from . import aggregate, claims, page
 from . import verdicts as V
-from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
+from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, fig7_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
-                     fig6_differences, fig6_table, figure_md, markdown)
+                     fig6_differences, fig6_table, fig7_differences, fig7_table, figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -77,6 +77,17 @@ FIGURES = [
            fig6_table, fig6_plot, fig6_differences),
 ]
 CLAIM_FIGURES = ("fig3", "fig4", "fig5")  # the paper's claims are checked on these
+# Beyond the paper, written by `make robustness` (report/robustness.py) so `make figures` stays the
+# paper's study and Fig. 6.
+BEYOND = [
+    Figure("fig7", "search_comm", "Fig. 7 (beyond the paper): shared memory over imperfect communication",
+           "Shared memory (Eq. 1) in the door world of Fig. 3, each robot holding its own table and the last one "
+           "received from each teammate: a message reaches only the teammates within `comm.range` of its sender "
+           "(0 m: nobody, which is local memory exactly; ∞: everyone) and is lost with probability `comm.loss` "
+           "(docs/model.md, \"Communication\"). ss_new as in Fig. 3, P as in Fig. 4; mean ± 95 % t-CI over episodes. "
+           "Differences: each setting against range 0 (local memory) and against perfect sharing, paired by seed.",
+           fig7_table, fig7_plot, fig7_differences),
+]
 
 
 def _selected(agg: aggregate.Aggregate, f: Figure, episodes: Optional[int], steps: Optional[int]
@@ -94,20 +105,36 @@ def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Option
 
 
 def write_page(out: Path, home: Path, sels: Dict[str, Selection], verdicts: List[V.Verdict]) -> Path:
-    """The report page in `out` from the files it holds (`home`: where it is read, page.write)."""
-    return page.write(out, home, FIGURES, sels, verdicts, claims.read_map(out))
+    """The report page in `out` from the files it holds (`home`: where it is read, page.write);
+    `sels` may lack the figures beyond the paper (`make robustness` draws them)."""
+    return page.write(out, home, [f for f in FIGURES + BEYOND if f.key in sels], sels, verdicts, claims.read_map(out))
+
+
+def beyond(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]
+           ) -> Tuple[Dict[str, Selection], List[Path]]:
+    """The figures beyond the paper (BEYOND) in `out`, as `make robustness` draws them: their
+    selections (those with jobs) and the files written."""
+    agg = aggregate.collect(outputs, [f.experiment for f in BEYOND])
+    sels, written = {}, []
+    for f in BEYOND:
+        sel, t = _selected(agg, f, episodes, steps)
+        written += [p for part in write_figure(f, sel, t, out) for p in part]
+        if t is not None:
+            sels[f.key] = sel
+    return sels, written
 
 
 def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
-            margin: float = V.MARGIN) -> Tuple[List[Path], List[str]]:
+            margin: float = V.MARGIN, drawn: Optional[Dict[str, Selection]] = None) -> Tuple[List[Path], List[str]]:
     """Rewrite only claims.md and the report page in `out` (e.g. after the robustness map
-    changed), figures untouched; return them and the verdicts' lines."""
+    changed), Fig. 3-6 untouched (`drawn`: the selections of the figures beyond the paper just
+    drawn); return them and the verdicts' lines."""
     agg = aggregate.collect(outputs, list(dict.fromkeys(f.experiment for f in FIGURES)))
     picked = {f.key: _selected(agg, f, episodes, steps) for f in FIGURES}
     sels = {k: sel for k, (sel, _) in picked.items()}
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES},
                                        margin)
-    return [claims_md, write_page(out, home, sels, verdicts)], [claims.line(v) for v in verdicts]
+    return [claims_md, write_page(out, home, {**sels, **(drawn or {})}, verdicts)], [claims.line(v) for v in verdicts]
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
@@ -244,24 +271,7 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
             aggs[f.experiment] = aggregate.collect(outputs, [f.experiment])
         sel, t = _selected(aggs[f.experiment], f, episodes, steps)
         sels[f.key], tables[f.key] = sel, t
-        stem = out / f.key
-        diffs_csv = stem.with_name(f"{f.key}_differences.csv")
-        if t is None:
-            stems = [f.key, *(name for name, _ in f.companions)]
-            pictures = [stem.with_name(n).with_suffix(e) for n in stems for e in (".png", ".pdf")]
-            for old in (*pictures, stem.with_suffix(".csv"), diffs_csv):
-                old.unlink(missing_ok=True)  # never leave an older run's figure looking current
-        else:
-            t.to_csv(stem.with_suffix(".csv"), index=False)
-            plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
-            written += [[stem.with_suffix(".csv")], plot]
-            drawing()
-        diffs = f.differences(sel.table, t) if t is not None and f.differences else None  # as the plot is drawn
-        if diffs is not None:
-            diffs.to_csv(diffs_csv, index=False)
-            written.append([diffs_csv])
-        stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
-        written.append([stem.with_suffix(".md")])
+        written += write_figure(f, sel, t, out, pool, drawing)
     drawing()
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES},
                                        margin)
@@ -270,6 +280,33 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
             "verdicts": [claims.line(v) for v in verdicts], "claims": verdicts, "written": written,
             "skipped": [skip for _, agg in sorted(aggs.items()) for skip in agg.skipped]}
+
+
+def write_figure(f: Figure, sel: Selection, t: Optional[pd.DataFrame], out: Path,
+                 pool: Optional[ProcessPoolExecutor] = None, drawing: Callable[[], None] = lambda: None
+                 ) -> List[Union[List[Path], Future]]:
+    """Figure f's files in `out` (its csv, differences, page and plot, drawn by `pool` if given,
+    `drawing` called as it starts), or without data only its page saying so."""
+    written: List[Union[List[Path], Future]] = []
+    stem = out / f.key
+    diffs_csv = stem.with_name(f"{f.key}_differences.csv")
+    if t is None:
+        stems = [f.key, *(name for name, _ in f.companions)]
+        pictures = [stem.with_name(n).with_suffix(e) for n in stems for e in (".png", ".pdf")]
+        for old in (*pictures, stem.with_suffix(".csv"), diffs_csv):
+            old.unlink(missing_ok=True)  # never leave an older run's figure looking current
+    else:
+        t.to_csv(stem.with_suffix(".csv"), index=False)
+        plot = f.plot(t, sel, stem) if pool is None else pool.submit(f.plot, t, sel, stem)
+        written += [[stem.with_suffix(".csv")], plot]
+        drawing()
+    diffs = f.differences(sel.table, t) if t is not None and f.differences else None  # as the plot is drawn
+    if diffs is not None:
+        diffs.to_csv(diffs_csv, index=False)
+        written.append([diffs_csv])
+    stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
+    written.append([stem.with_suffix(".md")])
+    return written
 
 
 def summary(res: Dict[str, object], folder: Path, verbose: bool = False) -> str:

@@ -61,6 +61,12 @@ READING = {
                 "slightly side by side as in Fig. 3; mean ± 95 % interval over episodes. Pure and conditional "
                 "trackers lose almost no target by drift: their three lines coincide at 0, as the panels say. "
                 "fig6.md gives each memory against none, paired by episode seed.",
+    "fig7.png": "Beyond the paper: shared memory when the robots' messages do not always arrive. A panel per "
+                "preference level, the search steps to a new target (ss_new) against how far from its sender a "
+                "message reaches (0: nobody, which is local memory), a line per probability of losing a message; "
+                "mean ± 95 % interval over episodes. The dashed line is local memory, the dotted one perfect "
+                "sharing: where a line rises above the dashed one, sharing no longer pays. fig7.md pairs each "
+                "setting with both, by episode seed.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "
                       "column per claim, green holds, red fails, grey not distinguishable. A cell names the part that "
                       "decides the verdict (its short names: robustness.md's header) and its effect ± its paired "

@@ -3,6 +3,8 @@ selected episodes."""
 
 from __future__ import annotations
 
+import math
+
 import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -224,6 +226,37 @@ def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     fig.legend(handles, names, title=f"search policy ({_n_text(t['n_episodes'])} episodes/point)", fontsize=9,
                loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=len(policies))
     fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
+    return _save(fig, stem)
+
+
+def fig7_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+    """Fig. 7: a panel per preference level, ss_new against the communication range (0 m: local
+    memory, nobody receiving), a line per loss; local memory and perfect sharing as reference lines."""
+    ranges = sorted(t["range"].unique())
+    losses = sorted(t["loss"].unique())
+    prefs = sorted(t["preference"].unique())
+    palette = dict(zip(losses, sns.color_palette("rocket_r", len(losses) + 1)[1:]))
+    fig, axes = plt.subplots(1, len(prefs), figsize=(5.2 * len(prefs), 4.6), sharey=True, squeeze=False)
+    for ax, pref in zip(axes[0], prefs):
+        g = t[t["preference"] == pref]
+        place = g["range"].map({r: i for i, r in enumerate(ranges)}).to_numpy(dtype=float)
+        for k, (loss, marker) in enumerate(zip(losses, POLICY_MARKERS * len(losses))):
+            at = (g["loss"] == loss).to_numpy()
+            ax.errorbar(place[at] + (k - (len(losses) - 1) / 2) * 0.08, g["ss_new_mean"][at], yerr=g["ss_new_ci95"][at],
+                        fmt="-", marker=marker, color=palette[loss], ms=6, capsize=3, lw=1.3, elinewidth=1,
+                        label=f"loss {loss:g}")
+        for r, name, ls in ((0.0, "local memory (range 0)", "--"), (math.inf, "perfect sharing", ":")):
+            ref = g[(g["range"] == r) & (g["loss"] == 0.0)]
+            if len(ref):
+                ax.axhline(ref["ss_new_mean"].iloc[0], ls=ls, color="0.4", lw=1, label=name)
+        ax.set_xticks(range(len(ranges)), ["0\n(local)" if r == 0 else "∞" if math.isinf(r) else f"{r:g}"
+                                           for r in ranges])
+        ax.set_xlabel("communication range (m from the sender)")
+        ax.set_title(f"preference {pref:g} (pf = {g['pf'].mean():.2f})", fontsize=11)
+    axes[0][0].set_ylabel("ss_new: search steps to a new target")
+    _legend(axes[0][-1], title=f"message loss\n({_n_text(t['n_episodes'])} episodes/point)")
+    fig.suptitle(f"Fig. 7 (beyond the paper): shared memory over imperfect communication (mean ± 95 % CI)\n"
+                 f"{_setting(sel)}", fontsize=11, y=1.06)  # above the panels' own titles
     return _save(fig, stem)
 
 

@@ -268,8 +268,9 @@ def heatmap(rmap: pd.DataFrame, stem: Path) -> List[Path]:
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
           margin: float = V.MARGIN) -> Dict[str, object]:
-    """Write robustness.{csv,md,png} (the png only with data) and refresh claims.md and the report
-    page; `margin`: the claims' equivalence margin (verdicts.MARGIN)."""
+    """Write robustness.{csv,md,png} (the png only with data) and the figures beyond the paper
+    (figures.BEYOND: Fig. 7), and refresh claims.md and the report page; `margin`: the claims'
+    equivalence margin (verdicts.MARGIN)."""
     outputs = Path(outputs)
     agg = aggregate.collect(outputs, [f.experiment for f in FAMILIES.values()])
     sels = {name: select(agg, f.experiment, episodes, steps) for name, f in FAMILIES.items()}
@@ -288,7 +289,9 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
         else:
             for ext in (".png", ".pdf"):  # never leave an older map looking current
                 stem.with_suffix(ext).unlink(missing_ok=True)
-        refreshed, verdicts = figures.refresh(outputs, out, folder, episodes, steps, margin)
+        drawn, beyond = figures.beyond(outputs, out, episodes, steps)
+        written += beyond
+        refreshed, verdicts = figures.refresh(outputs, out, folder, episodes, steps, margin, drawn)
         written = [folder / p.relative_to(out) for p in [*written, *refreshed]]
     return {"map": rmap, "selections": sels, "written": written, "verdicts": verdicts, "margin": margin}
 

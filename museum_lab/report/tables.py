@@ -132,6 +132,45 @@ def fig6_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
                             ["preference"]) for metric in ("P", "ss_new")], ignore_index=True)
 
 
+RANGE, LOSS = "comm.range", "comm.loss"
+
+
+def comm_range(ep: pd.DataFrame) -> pd.Series:
+    """comm.range with null (unlimited) as inf, so it groups, sorts and plots as a number."""
+    return pd.to_numeric(ep[RANGE], errors="coerce").fillna(math.inf)
+
+
+def fig7_table(ep: pd.DataFrame) -> pd.DataFrame:
+    """Shared memory over imperfect communication: a row per preference, range and loss."""
+    ep = ep.assign(**{RANGE: comm_range(ep)})
+    rows = []
+    for (pref, r, loss), g in ep.groupby([PREF, RANGE, LOSS]):
+        rows.append({"preference": pref, "range": r, "loss": loss, **_estimate(g, "pf", "pf"),
+                     **_estimate(g, "ss_new", "ss_new_mean"), **_estimate(g, "ss_mean", "ss_mean"),
+                     **_estimate(g, "P", "P_mean"), "n_episodes": len(g), "jobs": _jobs(g)})
+    return pd.DataFrame(rows).sort_values(["preference", "range", "loss"], ignore_index=True)
+
+
+def fig7_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    """ss_new of each range and loss against range 0 (nobody receives: local memory exactly, so
+    its losses are one setting) and against perfect communication (unlimited range, no loss),
+    per preference, paired by seed: where sharing stops paying."""
+    r = comm_range(ep)
+    keys = sorted(set(zip(r, ep[LOSS])))
+    nobody = [k for k in keys if k[0] == 0.0][:1]  # one of range 0's equal jobs
+    keep = (r > 0.0) | (ep[LOSS] == (nobody[0][1] if nobody else math.nan))
+    ep = ep[keep].assign(setting=[_comm_setting(a, b) for a, b in zip(r[keep], ep[LOSS][keep])])
+    sending = [k for k in keys if k[0] > 0.0]
+    perfect = [k for k in keys if k == (math.inf, 0.0)]
+    pairs = [(k, b) for b in nobody for k in sending] + [(k, b) for b in perfect for k in nobody + sending if k != b]
+    pairs = [(_comm_setting(*k), _comm_setting(*b)) for k, b in pairs]
+    return _sort(differences(ep, "setting", pairs, "ss_new", [PREF]), {}, ["preference"])
+
+
+def _comm_setting(r: float, loss: float) -> str:
+    return "range 0 m (= local)" if r == 0.0 else f"range {'unlimited' if math.isinf(r) else f'{r:g} m'}, loss {loss:g}"
+
+
 SEARCHING = "doors"  # targets.kind where targets come and go: search steps count there
 
 

@@ -27,14 +27,15 @@ def override_for(rel: Path) -> str:
 @pytest.mark.parametrize("rel", GROUP_FILES, ids=str)
 def test_every_group_option_composes_into_the_schema(compose_cfg, rel):
     try:
-        cfg = compose_cfg(override_for(rel))
+        # comm acts on shared memory's messages only (validate.py)
+        cfg = compose_cfg(override_for(rel), *(["search_policy=shared"] if rel.parts[0] == "comm" else []))
     except MissingConfigException as e:
         if not str(e.missing_cfg_file).startswith("hydra/"):
             raise
         pytest.skip(f"needs the Hydra plugin providing {e.missing_cfg_file} (an optional extra)")
     c = to_schema(cfg)
     group = rel.parent.as_posix()
-    if group in ("tracker", "search_policy", "policy"):
+    if group in ("tracker", "search_policy", "policy", "comm"):
         assert getattr(c, group).name == rel.stem  # the option's own values, not the default's
 
 

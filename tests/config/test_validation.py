@@ -131,6 +131,13 @@ BAD = {
     "zero memory increment": (["search_policy=local", "search_policy.preference_add=0"],
                               ["search_policy.preference_add", "> 0"]),
     "negative reselection period": (["search_policy.reselect_every=-1"], ["search_policy.reselect_every", ">= 0"]),
+    "negative comm range": (["search_policy=shared", "comm.range=-1"], ["comm.range", ">= 0"]),
+    "comm loss above 1": (["search_policy=shared", "comm.loss=1.5"], ["comm.loss", "[0, 1]"]),
+    "comm delay past the episode": (["search_policy=shared", "steps=100", "comm.delay=100"],
+                                    ["comm.delay", "below steps=100"]),
+    "comm without shared memory": (["search_policy=local", "comm=lossy"], ["comm", "search_policy.memory=shared"]),
+    "comm without communication": (["search_policy=shared_nocomm", "comm.range=1"],
+                                   ["comm", "communication=false"]),
     "zero arrive radius": (["search_policy.arrive_radius=0"], ["search_policy.arrive_radius", "> 0"]),
     # metrics
     "unknown recorded metric": (["metrics.record=[P,Q]"], ["metrics.record", "allowed:"]),
@@ -272,9 +279,10 @@ def test_extreme_numbers_anywhere_are_rejected_as_config_errors_or_pack():
     assert not escaped, "\n".join(escaped)
 
 
-def test_the_memory_estimate_covers_what_an_episode_allocates(compose_cfg):
+@pytest.mark.parametrize("comm", [(), ("search_policy=shared", "comm.delay=40")], ids=["perfect", "delayed"])
+def test_the_memory_estimate_covers_what_an_episode_allocates(compose_cfg, comm):
     """memory_bytes counts at least every array kernel.new_state allocates, and not wildly more."""
-    c = to_schema(compose_cfg("world.grid=71", "world.robots=20", "metrics.trajectory_every=10", "steps=1000"))
+    c = to_schema(compose_cfg("world.grid=71", "world.robots=20", "metrics.trajectory_every=10", "steps=1000", *comm))
     allocated = sum(a.nbytes for part in kernel.new_state(params.pack(c), 0)
                     for a in (part if isinstance(part, tuple) else (part,)) if isinstance(a, np.ndarray))
     kept = 16 * c.episodes * c.world.grid ** 2  # run.run keeps every episode's visits and memory

@@ -1,7 +1,7 @@
 """The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics (the
 search diagnostics among them), visits, memory and every recorded step of the trajectories, over
 2000+ steps, for the four trackers, the three search policies on door targets, each reading of the
-memory rule, and with obstacles."""
+memory rule, shared memory over imperfect communication, and with obstacles."""
 
 from __future__ import annotations
 
@@ -46,6 +46,11 @@ READINGS = {f"doors,{memory},{key}={value}": (*SEARCH, f"search_policy={memory}"
             for memory in ("local", "shared")
             for key, value in (("found", "any"), ("update", "searching"), ("credit", "search_find"))}
 CASES.update(READINGS)
+# shared memory over imperfect communication (comm), each setting alone and all together
+COMM = {f"doors,shared,comm {', '.join(keys)}": (*SEARCH, "search_policy=shared", *keys)
+        for keys in (("comm.range=1.6",), ("comm.loss=0.5",), ("comm.delay=7",),
+                     ("comm.range=2.4", "comm.loss=0.3", "comm.delay=3", "search_policy.reselect_every=0"))}
+CASES.update(COMM)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
