@@ -31,8 +31,8 @@ from . import aggregate, claims, page
 from . import verdicts as V
 from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, use_theme
 from .select import Selection, select
-from .tables import (fig3_differences, fig3_table, fig4_differences, fig4_table, fig5_differences, fig5_table,
-                     fig6_differences, fig6_table, figure_md, markdown)
+from .tables import (fig3_difference_tables, fig3_differences, fig3_table, fig4_differences, fig4_table,
+                     fig5_differences, fig5_table, fig6_differences, fig6_table, figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -44,6 +44,7 @@ class Figure(NamedTuple):
     plot: Callable[[pd.DataFrame, Selection, Path], List[Path]]
     differences: Optional[Callable[[pd.DataFrame, pd.DataFrame], pd.DataFrame]] = None  # (episodes, table)
     companions: Tuple[Tuple[str, str], ...] = ()  # (stem, title) of the further pictures its plot draws
+    layout: Callable[[pd.DataFrame], List[pd.DataFrame]] = lambda d: [d]  # its differences as fig*.md's tables
 
 
 FIGURES = [
@@ -59,7 +60,8 @@ FIGURES = [
            "goal choices on a grid where the robot sensed a target in its last track phase (the departed target's "
            "trail; – without memory); wall_time_share / door_time_share = within 0.5 m of a wall / 0.7 m of a "
            "door centre; search_speed = mean speed / v_max.", fig3_table, fig3_plot, fig3_differences,
-           ((FIG3_FRESH, "Fig. 3, companion: fresh ground against measured preference level"),)),
+           ((FIG3_FRESH, "Fig. 3, companion: fresh ground against measured preference level"),),
+           fig3_difference_tables),
     Figure("fig4", "tracking_algorithms", "Fig. 4: P per tracking algorithm",
            "P = mean number of targets within sensor range of at least one robot; mean ± 95 % t-CI over "
            "episodes.", fig4_table, fig4_plot, fig4_differences),
@@ -260,7 +262,7 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         if diffs is not None:
             diffs.to_csv(diffs_csv, index=False)
             written.append([diffs_csv])
-        stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs))
+        stem.with_suffix(".md").write_text(figure_md(f.title, f.caption, sel, t, diffs, f.layout))
         written.append([stem.with_suffix(".md")])
     drawing()
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES},

@@ -5,14 +5,14 @@ fig*.md and evaluate.md pages and the tables in claims.md."""
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
 
 from .paper import POLICY_ORDER, TRACKER_ORDER, ordered
 from .select import Selection, scale_line
-from .stats import mean_ci, paired
+from .stats import Diff, mean_ci, paired
 from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range, same_as
 
 
@@ -86,6 +86,11 @@ def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
     return _sort(pd.DataFrame(rows), {"search_policy": POLICY_ORDER, "tracker": TRACKER_ORDER}, ["preference"])
 
 
+def _named(metric: str, a: str, b: str) -> str:
+    """A difference's name in the tables: `ss_mean(local) − ss_mean(none)`."""
+    return f"{metric}({a}) − {metric}({b})"
+
+
 def differences(ep: pd.DataFrame, key: str, pairs: Sequence[Tuple[object, object]], metric: str,
                 within: Sequence[str] = (), label: str = "{}") -> pd.DataFrame:
     """One row per pair (a, b) (per combination of the `within` columns' values): mean(a) − mean(b)
@@ -100,13 +105,42 @@ def differences(ep: pd.DataFrame, key: str, pairs: Sequence[Tuple[object, object
             if len(ga) and len(gb):
                 d = paired(ga, gb, metric)
                 rows.append({**dict(zip(head, w)),
-                             "difference": f"{metric}({label.format(a)}) − {metric}({label.format(b)})",
+                             "difference": _named(metric, label.format(a), label.format(b)),
                              "estimate": d.est, "ci95": d.half, "n": d.n, "pairing": d.method})
     return pd.DataFrame(rows, columns=[*head, "difference", "estimate", "ci95", "n", "pairing"])
 
 
+FIG3_PAIRS = [("local", "none"), ("shared", "none"), ("shared", "local")]
+FIG3_DIAGNOSTICS = ("fresh_rate", *DIAGNOSTICS)
+
+
 def fig3_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
-    return differences(ep, POLICY, [("local", "none"), ("shared", "none"), ("shared", "local")], "ss_mean", [PREF])
+    """Each pair of policies per preference: ss, then each search diagnostic. A diagnostic absent
+    from the episodes (results kept from before it existed) is left out, and so is a pair no
+    episode has it for in both settings (trail_goal_share: no memory goals without memory)."""
+    diagnostics = [differences(ep, POLICY, FIG3_PAIRS, m, [PREF]) for m in FIG3_DIAGNOSTICS if m in ep]
+    return pd.concat([differences(ep, POLICY, FIG3_PAIRS, "ss_mean", [PREF]), *(d[d["n"] > 0] for d in diagnostics)],
+                     ignore_index=True)
+
+
+def fig3_difference_tables(d: pd.DataFrame) -> List[pd.DataFrame]:
+    """fig3.md's differences: ss as a row per pair, then the diagnostics a column each, a row per
+    preference and pair (`estimate ± ci95`, the pairing named where the seeds differ; n = the
+    pairs, a range where the diagnostics' differ)."""
+    pairs = [f"{a} − {b}" for a, b in FIG3_PAIRS]
+    named = {_named(m, a, b): (m, pair) for m in FIG3_DIAGNOSTICS for (a, b), pair in zip(FIG3_PAIRS, pairs)}
+    diag = d[d["difference"].isin(named)]
+    rows = []
+    pair_of = pd.Categorical(diag["difference"].map(lambda x: named[x][1]), categories=pairs)  # sorted as FIG3_PAIRS
+    for (pref, pair), g in diag.groupby([diag["preference"].to_numpy(), pair_of], observed=True):
+        cells = {named[r.difference][0]: Diff(r.estimate, r.ci95, r.n, r.pairing).estimate()
+                 + ("" if r.pairing == "paired" else f" ({r.pairing})") for r in g.itertuples()}
+        lo, hi = g["n"].min(), g["n"].max()
+        rows.append({"preference": pref, "pair": pair, **cells, "n": str(lo) if lo == hi else f"{lo}–{hi}"})
+    if not rows:
+        return [d]
+    present = [m for m in FIG3_DIAGNOSTICS if any(m in row for row in rows)]
+    return [d.drop(diag.index), pd.DataFrame(rows, columns=["preference", "pair", *present, "n"])]
 
 
 def fig4_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
@@ -178,9 +212,10 @@ def markdown(df: pd.DataFrame) -> str:
 
 
 def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame],
-              diffs: Optional[pd.DataFrame] = None) -> str:
+              diffs: Optional[pd.DataFrame] = None,
+              layout: Callable[[pd.DataFrame], List[pd.DataFrame]] = lambda d: [d]) -> str:
     """A figure's fig*.md: caption, where its jobs came from, its table (or why there is none) and
-    the paired differences between the settings it compares."""
+    the paired differences between the settings it compares, in the tables `layout` makes of them."""
     parts = [scale_line([sel]), "", f"# {title}", "", caption, "", f"Source: {sel.source()}."]
     if sel.missing:
         parts.append(f"Missing jobs (not in this table): {', '.join(sel.missing)}.")
@@ -194,7 +229,7 @@ def figure_md(title: str, caption: str, sel: Selection, t: Optional[pd.DataFrame
                       "seed): mean of the per-episode difference ± 95 % t-interval, n = pairs."
                   + (f" **{len(unpaired)} rows could not be paired** (the seeds differ): Welch interval of "
                      "independent samples, as `pairing` says." if len(unpaired) else ""),
-                  "", markdown(diffs)]
+                  *(part for table in layout(diffs) for part in ("", markdown(table)))]
     parts += ["", "Jobs (relative to outputs/):", ""]
     parts += [f"- `{j}`" for j in sorted(set(sel.jobs["job_dir"]))]
     return "\n".join(parts) + "\n"

@@ -192,11 +192,14 @@ def test_figures_write_every_file_with_the_required_columns(tiny):
     verbose = figures.summary(res, fig, verbose=True)
     assert "| tracker | weighting |" in verbose and said.splitlines()[-1] == verbose.splitlines()[-1]
 
-    # Compared settings as paired differences: Fig. 3 three per preference, Fig. 4 each tracker against each
-    # before it, Fig. 5 each good range against 0.45 and the best against each other (best − 0.45 once).
+    # Compared settings as paired differences: Fig. 3 three per preference, of ss and of each search
+    # diagnostic, Fig. 4 each tracker against each before it, Fig. 5 each good range against 0.45 and the
+    # best against each other (best − 0.45 once).
     d3, d4, d5 = (pd.read_csv(fig / f"fig{i}_differences.csv") for i in (3, 4, 5))
     trackers = len(sweep("tracking_algorithms")["tracker.name"])
-    assert len(d3) == 3 * len(sweep("search_memory")["targets.preference"]) and len(d4) == math.comb(trackers, 2)
+    metric = d3["difference"].str.split("(").str[0]
+    assert (metric.value_counts()[["ss_mean", "fresh_rate"]] == 3 * len(sweep("search_memory")["targets.preference"])).all()
+    assert len(d4) == math.comb(trackers, 2)
     assert len(d5) in (7, 8) and set(d3["pairing"]) == set(d4["pairing"]) == set(d5["pairing"]) == {"paired"}
     assert "Differences, paired by episode seed" in (fig / "fig4.md").read_text()
     a = pd.read_csv(tiny / t4.set_index("tracker").at["weighted", "jobs"] / "episodes.csv")["P"].to_numpy()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from museum_lab.report import figures, tables
 from museum_lab.report.select import Selection
@@ -62,3 +63,36 @@ def test_fig6_md_holds_each_memory_against_none_per_tracker_and_preference_paire
     sel = Selection("museum", 3, 300, False, {"h": "job"}, jobs, ep)
     md = tables.figure_md(fig6.title, fig6.caption, sel, t, d)
     assert "Differences, paired by episode seed" in md and "| pure | 0.00 | P(local) − P(none) |" in md
+
+
+def test_fig3_differences_pair_each_search_diagnostic_by_seed_with_its_sign():
+    ep = episodes(**{POLICY: ["none", "local", "shared"], PREF: [0.0, 0.5]})
+    # Per seed, far apart (10 × seed), so only pairing by seed gives the differences set here:
+    # local − none = 1, 2, 3 (mean 2, sd 1) and shared − none = −1 everywhere, at either preference.
+    offset = {"none": np.zeros(3), "local": np.array([1.0, 2.0, 3.0]), "shared": -np.ones(3)}
+    for m in ("ss_mean", *tables.FIG3_DIAGNOSTICS):
+        ep[m] = 10.0 * ep[SEED] + np.concatenate([offset[p] for p in ep[POLICY][::3]])
+    ep.loc[ep[POLICY] == "none", "trail_goal_share"] = np.nan  # no memory goals without memory
+    ep = ep.drop(columns="door_time_share").sample(frac=1, random_state=1)  # an older result's columns, any order
+    d = tables.fig3_differences(ep, None).set_index(["preference", "difference"])
+
+    half = stats.t.ppf(0.975, 2) / np.sqrt(3)  # the 95 % t half-width of 1, 2, 3
+    for pref in (0.0, 0.5):
+        local, shared, between = (d.loc[(pref, f"fresh_rate({a}) − fresh_rate({b})")] for a, b in tables.FIG3_PAIRS)
+        assert (local["estimate"], local["ci95"], local["n"], local["pairing"]) == (pytest.approx(2.0),
+                                                                                   pytest.approx(half), 3, "paired")
+        assert (shared["estimate"], shared["ci95"]) == (pytest.approx(-1.0), pytest.approx(0.0))
+        assert between["estimate"] == pytest.approx(-3.0)
+        assert d.loc[(pref, "search_speed(local) − search_speed(none)"), "estimate"] == pytest.approx(2.0)
+    names = set(d.index.get_level_values("difference"))
+    assert not any(n.startswith("door_time_share") for n in names)  # absent column: skipped
+    assert {n for n in names if n.startswith("trail_goal_share")} == {"trail_goal_share(shared) − trail_goal_share(local)"}
+    assert len(d) == 2 * 3 * 4 + 2 * 1  # ss and fresh_rate, wall_time_share, search_speed per pair; trail once
+
+    ss, wide = tables.fig3_difference_tables(d.reset_index())
+    assert list(ss["difference"]) == [f"ss_mean({a}) − ss_mean({b})" for a, b in tables.FIG3_PAIRS] * 2
+    assert list(wide.columns) == ["preference", "pair", "fresh_rate", "trail_goal_share", "wall_time_share",
+                                  "search_speed", "n"]
+    assert list(wide["pair"]) == ["local − none", "shared − none", "shared − local"] * 2
+    assert wide.iloc[0]["fresh_rate"] == f"+2.000 ± {half:.3f}" and wide.iloc[1]["fresh_rate"] == "-1.000 ± 0.000"
+    assert tables.markdown(wide).splitlines()[2].startswith(f"| 0.00 | local − none | +2.000 ± {half:.3f} | – |")
