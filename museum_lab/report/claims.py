@@ -165,9 +165,10 @@ def equivalence_rule(margin: float) -> str:
             f"baseline's mean, ss(baseline) at that preference; claim 4b by the upper one alone (non-inferiority: "
             f"P(best) − P(0.45 m) below +{V.percent(margin)} of P at the best; 0.45 m better than the best does not "
             f"contradict it); `--equivalence-margin {margin:g}`. Such a part **fails** when its 95 % interval "
-            "excludes 0 (4b: lies above 0), and is **not distinguishable** otherwise. Claim 4b's best "
-            "and worst good ranges are chosen on the even episodes and compared on the odd ones, paired by seed; a "
-            "good range reaching the sensor range is marked \"= weighted\" (it is that tracker).")
+            "excludes 0 (4b: lies above 0), and is **not distinguishable** otherwise. Claim 4's best good range "
+            "(and 4b's worst) is chosen on the even episodes and judged on the odd ones: 4a's P there, 4b's "
+            "differences paired by seed; a good range reaching the sensor range is marked \"= weighted\" (it is "
+            "that tracker).")
 
 
 def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],

@@ -225,7 +225,7 @@ def page(rmap: pd.DataFrame, sels: Dict[str, Selection], margin: float = V.MARGI
               "(its experiment's config composed without the sweep).", "",
               "Claims: " + "; ".join(f"**{c}** {V.CLAIMS[c]}" for c in CLAIMS) + ". Claim 2 is tested at every "
               "preference > 0; claim 3 uses the conditional field at 0.45 m (Fig. 4's setting); the best good range "
-              "is the one of the largest mean P (4b: on the even episodes).", "",
+              "is the one of the largest mean P on the even episodes, judged on the odd ones (4a and 4b).", "",
               equivalence_rule(margin), "", holm_line(rmap), "",
               "The parts, as the cells name them (ss: search steps, P: targets observed):", "",
               *[f"- claim {c}: " + "; ".join(f"**{name}**: {meaning}" for name, meaning in V.PART_NAMES[c])

@@ -7,9 +7,10 @@ or is not distinguishable at 95 %. A part claiming a difference of 0 holds only 
 within a margin is shown (TOST; claim 4b's "as good as the best": not worse by more than the
 margin), fails when its 95 % interval contradicts it. A claim holds when
 every part holds, fails when any part fails, and is otherwise not distinguishable. Claim 4 has two
-statements, kept apart: 4a the level P ≈ 4.36, 4b the best good range ≈ 90 % of the sensor range,
-that best chosen on the even episodes and compared on the odd ones (the in-sample best is biased
-up). Each decision carries its p-value, for the robustness map's Holm correction.
+statements, kept apart: 4a the level P ≈ 4.36 at the best good range, 4b that best ≈ 90 % of the
+sensor range; both choose the best on the even episodes and judge it on the odd ones (the
+in-sample best is biased up). Each decision carries its p-value, for the robustness map's Holm
+correction.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ BAND_TEXT = f"{PAPER_BEST_P} ± {LEVEL_TOLERANCE * 100:g} % = [{BAND[0]:.2f}, {B
 # A part claiming a difference of 0 holds when equivalence within ±MARGIN × the baseline's mean is
 # shown (claim 1: ss(baseline) at that preference, 4b: P at the best); `--equivalence-margin`.
 MARGIN = 0.05
-EPISODE = "episode"  # the episode's index in its job: claim 4b's best is chosen on the even ones
+EPISODE = "episode"  # the episode's index in its job: claim 4's best is chosen on the even ones
 
 
 def percent(x: float) -> str:
@@ -56,7 +57,8 @@ PART_NAMES = {
           ("gain at 0 (m)", "memory m's gain at preference 0, claimed 0: within ±margin × ss(baseline) there")],
     "2": [("a − b at x", "ss(a) − ss(b) at preference x, claimed > 0")],
     "3": [("a − b", "P(a) − P(b), claimed > 0")],
-    "4a": [("P at g", f"P itself at the best good range g (one sample), claimed inside {BAND_TEXT}")],
+    "4a": [("P at g", "P itself at the best good range g, chosen on the even episodes, on the odd ones (one "
+                      f"sample), claimed inside {BAND_TEXT}")],
     "4b": [("best − worst", "P at the best good range − P at the worst, both chosen on the even episodes and "
                             "compared on the odd ones, claimed > 0"),
            ("best − g", f"P at that best good range − P at g = {PAPER_BEST_GOOD_FRACTION:.0%} of the sensor range, "
@@ -226,23 +228,27 @@ def _range(good_range: float, sensor: float) -> str:
 
 
 def halves(ep: pd.DataFrame) -> Tuple[pd.DataFrame, pd.DataFrame]:
-    """The even episodes (where claim 4b's best is chosen) and the odd ones (where it is tested)."""
+    """The even episodes (where claim 4's best is chosen) and the odd ones (where it is tested)."""
     even = (ep[EPISODE] % 2 == 0).to_numpy()
     return ep[even], ep[~even]
 
 
 def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict, Verdict]:
-    """Claims 4a and 4b from conditional-tracker episodes at several good ranges. 4a: P at the
-    good range of the largest mean P over all episodes, against the paper's band. 4b: the best and
-    the worst good range by their mean P on the even episodes, compared on the odd ones (chosen and
-    compared on the same episodes, the best's lead would be biased up by the choice); the best
-    claimed no better there than 90 % of the sensor range by more than margin × P(best)."""
+    """Claims 4a and 4b from conditional-tracker episodes at several good ranges. The best and the
+    worst good range by their mean P on the even episodes, judged on the odd ones (chosen and judged
+    on the same episodes, the best's P and its lead would be biased up by the choice). 4a: P at the
+    best against the paper's band. 4b: the best ahead of the worst, and claimed no better than 90 %
+    of the sensor range by more than margin × P(best)."""
     if not len(ep) or ep[GOOD].isna().all():
         return untested("4a", "needs conditional episodes"), untested("4b", "needs conditional episodes")
     sensor = float(ep["world.sensor_range"].iloc[0])
-    top = ep.groupby(GOOD)["P"].mean().idxmax()
+    chosen, tested = halves(ep)
+    if not len(chosen):
+        return untested("4a", "needs even episodes"), untested("4b", "needs even episodes")
+    means = chosen.groupby(GOOD)["P"].mean()
+    best, worst = means.idxmax(), means.idxmin()
     # P itself, not P − 4.36: the verdict is where its interval lies against the band, not a sign.
-    level = one_sample(at(ep, tracker__good_range=top)["P"], "one sample: against the paper's band, no pairing",
+    level = one_sample(at(tested, tracker__good_range=best)["P"], "one sample: against the paper's band, no pairing",
                        signed=False)
     lo, hi = BAND
     m, half = level.est, level.half
@@ -250,16 +256,15 @@ def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict,
     placed = placed if np.isfinite(half) else UNCLEAR
     # Its 95 % interval inside (outside) the band is two one-sided tests at ALPHA / 2 each: p doubled.
     p = {HOLDS: 2 * p_inside(level, lo, hi), FAILS: 2 * p_outside(level, lo, hi)}.get(placed, math.nan)
-    v4a = _verdict("4a", [Part(f"P at the best good range {_range(top, sensor)}", level, placed,
-                               f"P at {top:.2f} m", min(p, 1.0))],
-                   f"holds when the whole 95 % interval of P lies in {BAND_TEXT}")
-    chosen, tested = halves(ep)
-    means = chosen.groupby(GOOD)["P"].mean()
+    even, odd = f"the {len(set(chosen[EPISODE]))} even episodes", f"the {len(set(tested[EPISODE]))} odd ones"
+    v4a = _verdict("4a", [Part(f"P at the best good range {_range(best, sensor)}", level, placed,
+                               f"P at {best:.2f} m", min(p, 1.0))],
+                   f"best good range {best:.2f} m chosen on {even}, its P estimated on {odd}; holds when the whole "
+                   f"95 % interval of P lies in {BAND_TEXT}")
     paper = paper_good_range(list(means.index), sensor)
     if paper is None or len(means) < 2:
         return v4a, untested("4b", f"needs good ranges including {PAPER_BEST_GOOD_FRACTION:g} × the sensor range "
                                    "on the even episodes")
-    best, worst = means.idxmax(), means.idxmin()
     arm = {g: at(tested, tracker__good_range=g) for g in (best, worst, paper)}
     bound = margin * mean_ci(arm[best]["P"])[0]
     v4b = _verdict("4b", [greater(f"P(best {_range(best, sensor)}) − P(worst {_range(worst, sensor)})",
@@ -268,8 +273,7 @@ def goodrange_claims(ep: pd.DataFrame, margin: float = MARGIN) -> Tuple[Verdict,
                                f"+{percent(margin)} of P(best))", paired(arm[best], arm[paper], "P"),
                                f"best − {paper:.2f} m", bound, either_way=False)],
                    f"best good range {best:.2f} m = {best / sensor:.0%} of the {sensor:g} m sensor range, chosen "
-                   f"with the worst on the {len(set(chosen[EPISODE]))} even episodes and compared on the "
-                   f"{len(set(tested[EPISODE]))} odd ones, paired by seed"
+                   f"with the worst on {even} and compared on {odd}, paired by seed"
                    + ("; the best is the paper's good range itself: its second part is 0 by construction"
                       if best == paper else ""))
     return v4a, v4b

@@ -1,7 +1,7 @@
 """Paired statistics and the claims' rules (report/stats.py, report/verdicts.py) on hand-built
 episode tables: a hand-computed paired interval and TOST interval, pairing by seed rather than by
 row, the Welch fallback, Holm's step-down, a claimed null holding only when equivalence is shown,
-claim 4b's best chosen on other episodes than it is tested on, and each claim holding, failing or
+claim 4's best chosen on other episodes than it is tested on, and each claim holding, failing or
 undecided where it should."""
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from scipy import stats
 from museum_lab.report import claims, commands
 from museum_lab.report import robustness
 from museum_lab.report import verdicts as V
-from museum_lab.report.stats import (Diff, contrast, equivalence_interval, holm, inside, lincomb, p_differs,
-                                     p_inside, paired)
+from museum_lab.report.stats import (Diff, contrast, equivalence_interval, holm, inside, lincomb, one_sample,
+                                     p_differs, p_inside, paired)
 
 
 def table(values, seeds=None, **config) -> pd.DataFrame:
@@ -212,6 +212,27 @@ def test_claim_4b_chooses_the_best_on_the_even_episodes_and_tests_it_on_the_odd(
         held_out.append(V.goodrange_claims(ep)[1].parts[0].diff.est)
     assert np.mean(in_sample) > 0.015  # a range of 10 means, each of sd 0.05 / sqrt(40) = 0.008: ≈ 0.024
     assert abs(np.mean(held_out)) < 3 * np.std(held_out) / np.sqrt(len(held_out))
+
+
+def test_claim_4a_judges_p_on_the_odd_episodes_at_the_best_of_the_even_ones():
+    # 0.30 m is lucky on the even episodes (4.6) and poor on the odd (3.5); 0.45 m is 4.3 on all.
+    # In-sample 0.45 m is the best (4.40 against 4.15) and its P lies in the band: 4a would hold.
+    # Held out, 0.30 m wins the even episodes and its odd ones lie below the band: 4a fails.
+    def p(g, e):
+        lucky = {0.30: 4.6 if e % 2 == 0 else 3.5, 0.45: 4.3}
+        return lucky.get(g, 4.0) + 0.01 * e
+
+    ep = goodrange_table(p)
+    means = ep.groupby("tracker.good_range")["P"].mean()
+    in_sample = one_sample(ep[ep["tracker.good_range"] == means.idxmax()]["P"], "all episodes")
+    assert means.idxmax() == 0.45 and V.BAND[0] < in_sample.est - in_sample.half < in_sample.est + in_sample.half < V.BAND[1]
+
+    v4a = V.goodrange_claims(ep)[0]
+    (level,) = v4a.parts
+    assert level.what == "P at the best good range 0.30 m" and level.short == "P at 0.30 m"
+    assert (level.diff.n, level.diff.est) == (10, pytest.approx(3.6))  # 3.5 + 0.01 × the odd episodes' mean, 10
+    assert (level.verdict, v4a.verdict) == (V.FAILS, V.FAILS)
+    assert "chosen on the 10 even episodes, its P estimated on the 10 odd ones" in v4a.note
 
 
 def test_a_good_range_reaching_the_sensor_range_is_marked_as_the_weighted_tracker():

@@ -326,8 +326,8 @@ def test_map_of_hand_built_tables_has_the_known_verdicts(hand_built_map, tmp_pat
         for c in claims_:
             for suffix in ("", "_effect", "_ci95", "_n", "_pairing", "_part", "_estimate", "_parts"):
                 assert f"claim_{c}{suffix}" in rmap.columns
-            # claim 4b is tested on the odd episodes, its best chosen on the even ones
-            assert (rows[f"claim_{c}_n"] == len(SEEDS) // (2 if c == "4b" else 1)).all(), (family, c)
+            # claim 4 is tested on the odd episodes, its best chosen on the even ones
+            assert (rows[f"claim_{c}_n"] == len(SEEDS) // (2 if c in ("4a", "4b") else 1)).all(), (family, c)
         others = [c for c in robustness.CLAIMS if c not in claims_]
         assert rows[[f"claim_{c}" for c in others]].isna().all().all()
     verdict = rmap.set_index("interpretation")
