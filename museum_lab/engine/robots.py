@@ -41,13 +41,14 @@ def sense_pair(i, x, y, n, dmin, sensor2, rob, tgt):
 @stage
 def sense(t, fp, ip, nb, rob, tgt, mem, acc):
     """Which robots sense which targets, target by target in index order; each target's Eq. 2
-    terms go to its robots once dmin_j and n_j are known. The step sums over targets (P, inside,
-    sensed pairs, visits) are taken in the same pass; the robot-pair ones in `robot_pairs`."""
+    terms go to its robots once dmin_j and n_j are known, and a target with n_j = 1 to its robot's
+    `sole` count. The step sums over targets (P, inside, sensed pairs, visits) are taken in the
+    same pass; the robot-pair ones in `robot_pairs`."""
     sensor2, cell, g = fp[F.SENSOR2], fp[F.CELL], ip[I.GRID]
     n_obs, n_in, n_sensed = 0, 0, 0
     stamp = ip[I.MEMORY] != Memory.none
     for i in range(rob.x.shape[0]):
-        rob.nsensed[i], rob.good[i], rob.fresh[i] = 0, 0, 0
+        rob.nsensed[i], rob.sole[i], rob.good[i], rob.fresh[i] = 0, 0, 0, 0
         rob.near_d[i], rob.ax[i], rob.ay[i] = np.inf, 0.0, 0.0
     for j in range(tgt.x.shape[0]):
         if tgt.state[j] == Where.OUTSIDE:
@@ -71,6 +72,8 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
             note_sensed(i, j, t, rob.mode, rob.phase, rob.saw_step, rob.saw_phase, rob.fresh)
             if stamp:
                 mem.seen[i, c] = t
+        if n == 1:
+            rob.sole[tgt.who[0]] += 1
         n_in += 1
         mem.visits[c] += 1
         if n > 0:

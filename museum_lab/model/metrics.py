@@ -26,12 +26,14 @@ def note_sensed(i, j, t, mode, phase, saw_step, saw_phase, fresh) -> None:
     saw_step[i, j] = t
 
 
-def switch_modes(t, nsensed, fresh, mode, search_start, next_select, phase, phase_start, cause,
+def switch_modes(t, nsensed, sole, fresh, mode, search_start, next_select, phase, phase_start, cause,
                  first_find, saw_step, state, acc) -> None:
     """A searching robot that senses a target tracks it, ending a search of t - start steps
     (counted as a new find or a re-acquisition, and apart if it began with an exit); a tracking
     robot that senses none searches again from step t (choosing a goal at once). The loss is an
-    exit when a target it sensed in its last tracking step has left the museum, else a drift."""
+    exit when a target it sensed in its last tracking step has left the museum, else a drift.
+    `sole[i]`: how many of its targets robot i alone senses; none (0) makes a find, and a
+    tracking step, redundant."""
     for i in range(len(mode)):
         if nsensed[i] > 0:
             if mode[i] == Mode.SEARCH:
@@ -46,6 +48,8 @@ def switch_modes(t, nsensed, fresh, mode, search_start, next_select, phase, phas
                 if cause[i] == Loss.EXIT:
                     acc[A.EXIT_STEPS] += steps
                     acc[A.EXIT_SEARCHES] += 1
+                if sole[i] == 0:
+                    acc[A.REDUNDANT_FINDS] += 1
                 if first_find[i] < 0:
                     first_find[i] = t
                 mode[i] = Mode.TRACK
@@ -64,6 +68,8 @@ def switch_modes(t, nsensed, fresh, mode, search_start, next_select, phase, phas
             next_select[i] = t
         if mode[i] == Mode.TRACK:
             acc[A.TRACKING] += 1
+            if sole[i] == 0:
+                acc[A.REDUNDANT_TRACKING] += 1
 
 
 def entered(t, last, searching, after, acc) -> None:
@@ -140,6 +146,8 @@ def finish(ip, acc, min_d2, speed, mode, search_start, first_find, visits, m) ->
     m[M.WALL_TIME_SHARE] = _ratio(acc[A.NEAR_WALL], searching)
     m[M.DOOR_TIME_SHARE] = _ratio(acc[A.NEAR_DOOR], searching)
     m[M.SEARCH_SPEED] = speed[0] / searching if searching > 0 else math.nan  # a float: not _ratio's types
+    m[M.FINDS_REDUNDANT] = _ratio(acc[A.REDUNDANT_FINDS], acc[A.SEARCHES])
+    m[M.REDUNDANT_SHARE] = _ratio(acc[A.REDUNDANT_TRACKING], acc[A.TRACKING])
     # pf: visit frequency of the preferred grids over their uniform expectation (paper 3.2).
     total = 0
     for c in range(g * g):

@@ -28,10 +28,11 @@ M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episod
 # diameter, steps and count of the completed searches, of those ending on a new target, of those
 # begun by an exit; re-acquisitions; losses by cause; steps and count of completed track phases;
 # fresh grids entering searching robots' ranges, memory goal selections and those on the last
-# track phase's trail, searching robot-steps near a wall and near a door.
+# track phase's trail, searching robot-steps near a wall and near a door; completed searches and
+# tracking robot-steps whose every sensed target another robot senses too (redundant).
 A = IntEnum("A", """OBSERVED INSIDE SENSED TRACKING CLOSE SEARCH_STEPS SEARCHES NEW_STEPS NEW_SEARCHES
                     EXIT_STEPS EXIT_SEARCHES REACQUISITIONS LOSSES_EXIT LOSSES_DRIFT PHASE_STEPS PHASES
-                    FRESH GOALS TRAIL_GOALS NEAR_WALL NEAR_DOOR""", start=0)
+                    FRESH GOALS TRAIL_GOALS NEAR_WALL NEAR_DOOR REDUNDANT_FINDS REDUNDANT_TRACKING""", start=0)
 N_FP, N_IP, N_METRICS, N_ACC = len(F), len(I), len(M), len(A)
 
 

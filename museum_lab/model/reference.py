@@ -13,6 +13,7 @@ for bit (tests/engine/test_kernel_vs_reference.py).
 from __future__ import annotations
 
 import math
+from collections import Counter
 from types import SimpleNamespace
 
 import numpy as np
@@ -110,9 +111,11 @@ class Episode:
         return sensed, count, dmin
 
     def switch_modes(self, t: int, sensed) -> None:
-        """The mode switch (model/metrics.py); a tracking robot's trail gains its targets' grids,
-        a new track phase starts a new trail."""
-        metrics.switch_modes(t, [len(s) for s in sensed], self.fresh, self.mode, self.search_start,
+        """The mode switch (model/metrics.py), with each robot's targets no other robot senses; a
+        tracking robot's trail gains its targets' grids, a new track phase starts a new trail."""
+        robots_of = Counter(j for mine in sensed for j, _, _, _ in mine)
+        sole = [sum(1 for j, _, _, _ in mine if robots_of[j] == 1) for mine in sensed]
+        metrics.switch_modes(t, [len(s) for s in sensed], sole, self.fresh, self.mode, self.search_start,
                              self.next_select, self.phase, self.phase_start, self.cause, self.first_find,
                              self.saw_step, self.tgt.state, self.acc)
         for i in range(self.R):

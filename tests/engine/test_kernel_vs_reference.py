@@ -1,7 +1,7 @@
 """The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics (the
-search diagnostics among them), visits, memory and every recorded step of the trajectories, over
-2000+ steps, for the four trackers, the three search policies on door targets, each reading of the
-memory rule, and with obstacles."""
+search diagnostics and the redundancy counts among them), visits, memory and every recorded step
+of the trajectories, over 2000+ steps, for the four trackers, the three search policies on door
+targets, each reading of the memory rule, and with obstacles."""
 
 from __future__ import annotations
 
@@ -65,6 +65,8 @@ def test_kernel_matches_reference_bit_for_bit(make_params, case):
         assert set(np.unique(states)) == {params.Where.OUTSIDE, params.Where.INSIDE, params.Where.EXITING}
         assert ker["metrics"][params.M.N_SEARCHES] > 3
         assert ker["metrics"][params.M.FRESH_RATE] > 0 and ker["metrics"][params.M.DOOR_TIME_SHARE] > 0
+        # finds and tracking steps both redundant and not: equality covers either count
+        assert 0 < ker["metrics"][params.M.FINDS_REDUNDANT] < 1 and 0 < ker["metrics"][params.M.REDUNDANT_SHARE] < 1
     if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10
         # defined wherever memory chooses goals (on the trail or not: a seed may give none on it;

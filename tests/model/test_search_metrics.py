@@ -1,6 +1,6 @@
 """What the search metrics count (beyond the paper's ss): new finds against re-acquisitions of
 the target just lost, searches begun by an exit, losses by cause, track phases, first finds,
-on a hand-built episode whose every event is known."""
+redundant finds and tracking, on hand-built episodes whose every event is known."""
 
 from __future__ import annotations
 
@@ -67,12 +67,45 @@ def test_a_target_sensed_in_the_last_track_phase_but_not_nearest_still_counts_as
     assert ep.acc[A.REACQUISITIONS] == 1 and ep.acc[A.NEW_SEARCHES] == 1
 
 
+def test_a_find_of_a_target_a_teammate_tracks_is_redundant_one_of_an_unwatched_target_is_not(hand_episode):
+    # sensor 0.8 m: robot 0 tracks target 0; robot 1 (1 m to its right) and robot 2 (far) search
+    ep = hand_episode(*DOORS, robots=[(1.0, 1.0), (2.0, 1.0), (4.0, 4.0)],
+                      targets=[(1.0, 1.2, Where.INSIDE), (2.5, 4.0, Where.INSIDE)])
+    step(ep, 0)  # robot 0 finds target 0, sensed by no one else: not redundant
+    assert ep.mode == [Mode.TRACK, Mode.SEARCH, Mode.SEARCH]
+    at(ep, 0, (1.5, 1.0))  # between robots 0 and 1: both sense it
+    at(ep, 1, (4.0, 3.8))  # beside robot 2 only
+    step(ep, 5)  # robot 1 finds the target robot 0 tracks (redundant); robot 2 an unwatched one (not)
+    assert ep.mode == [Mode.TRACK] * 3
+    assert (ep.acc[A.SEARCHES], ep.acc[A.REDUNDANT_FINDS]) == (3, 1)
+    # tracking robot-steps: robot 0 at step 0 alone; at step 5 robots 0 and 1 share their target
+    assert (ep.acc[A.TRACKING], ep.acc[A.REDUNDANT_TRACKING]) == (4, 2)
+    m = ep.finish()
+    assert (m[M.FINDS_REDUNDANT], m[M.REDUNDANT_SHARE]) == (1 / 3, 2 / 4)
+
+
+def test_a_find_is_redundant_only_when_every_target_it_senses_is_sensed_by_another_robot(hand_episode):
+    """A finder with one target of its own adds to P; two searchers finding one target at the same
+    step are both redundant (each could be removed with P unchanged)."""
+    ep = hand_episode(*DOORS, robots=[(1.0, 1.0), (2.0, 1.0), (4.0, 4.0), (4.6, 4.0)],
+                      targets=[(1.0, 1.2, Where.INSIDE), (2.5, 4.0, Where.INSIDE), (2.2, 1.0, Where.OUTSIDE)])
+    step(ep, 0)  # robot 0 tracks target 0
+    at(ep, 0, (1.5, 1.0))
+    at(ep, 2, (2.2, 1.0))  # robot 1's own
+    at(ep, 1, (4.3, 4.0))  # robots 2 and 3 find it together
+    step(ep, 1)
+    assert ep.mode == [Mode.TRACK] * 4
+    assert (ep.acc[A.SEARCHES], ep.acc[A.REDUNDANT_FINDS]) == (4, 2)
+    assert ep.finish()[M.FINDS_REDUNDANT] == 2 / 4
+
+
 def test_no_search_metric_is_invented_when_nothing_happens(hand_episode):
     ep = hand_episode(*DOORS, robots=[(0.3, 1.7)], targets=[(*FAR, Where.OUTSIDE)])
     for t in range(5):
         step(ep, t)
     m = ep.finish()
-    assert all(math.isnan(m[k]) for k in (M.SS_NEW, M.SS_EXIT, M.DRIFT_FRACTION, M.TRACK_PHASE_MEAN, M.FIRST_FIND_MEAN))
+    assert all(math.isnan(m[k]) for k in (M.SS_NEW, M.SS_EXIT, M.DRIFT_FRACTION, M.TRACK_PHASE_MEAN, M.FIRST_FIND_MEAN,
+                                          M.FINDS_REDUNDANT, M.REDUNDANT_SHARE))
     assert m[M.N_NEW] == 0 and m[M.REACQUISITIONS] == 0
 
 
