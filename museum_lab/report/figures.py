@@ -72,8 +72,11 @@ FIGURES = [
     Figure("fig6", "museum", "Fig. 6 (beyond the paper): search and tracking together",
            "The door world of Fig. 3 (4 robots, 8 targets through 8 doors, sensor 0.8 m) with memory search and "
            "each tracker: P as in Fig. 4, ss_new and drift_fraction as in Fig. 3, pf (measured preference level) as "
-           "in Fig. 3; mean ± 95 % t-CI over episodes. Differences: each memory against none, per tracker and "
-           "preference, of P and of ss_new.",
+           "in Fig. 3; finds_redundant = share of the completed searches ending on targets another robot senses "
+           "too at that step (every target the finder senses), redundant_share = share of the tracking "
+           "robot-steps whose every sensed target another robot senses too: neither adds to P; mean ± 95 % t-CI "
+           "over episodes. Differences: each memory against none, per tracker and preference, of P, ss_new, "
+           "finds_redundant and redundant_share.",
            fig6_table, fig6_plot, fig6_differences),
 ]
 CLAIM_FIGURES = ("fig3", "fig4", "fig5")  # the paper's claims are checked on these

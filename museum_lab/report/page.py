@@ -56,9 +56,10 @@ READING = {
                 "A good range marked \"= weighted\" reaches the sensor range: every sensed target is inside it, so "
                 "that point is the weighted tracker of Fig. 4, episode for episode.",
     "fig6.png": "Beyond the paper: search and tracking together in the door world. A column per tracker, a row per "
-                "metric (P, ss_new, drift losses / all losses), a line per search policy against the measured "
-                "preference level pf (preferred-area visits / uniform expectation, 1 = none), the policies set "
-                "slightly side by side as in Fig. 3; mean ± 95 % interval over episodes. Pure and conditional "
+                "metric (P, ss_new, drift losses / all losses, finds of a target another robot already senses / "
+                "all finds), a line per search policy against the measured preference level pf (preferred-area "
+                "visits / uniform expectation, 1 = none), the policies set slightly side by side as in Fig. 3; "
+                "mean ± 95 % interval over episodes. Pure and conditional "
                 "trackers lose almost no target by drift: their three lines coincide at 0, as the panels say. "
                 "fig6.md gives each memory against none, paired by episode seed.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "

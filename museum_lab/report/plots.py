@@ -194,14 +194,15 @@ def fig5_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
 
 
 FIG6_PANELS = [("P_mean", "P: targets tracked"), ("ss_new_mean", "ss_new: steps to a new target"),
-               ("drift_fraction_mean", "drift losses / all losses")]
+               ("drift_fraction_mean", "drift losses / all losses"),
+               ("finds_redundant_mean", "finds of a target a\nteammate senses / all finds")]
 NEAR_ZERO = 0.02  # a panel's values below this share of its row's largest are one line at 0 on its scale
 
 
 def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
-    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers), 8.5),
+    fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers), 2.85 * len(FIG6_PANELS)),
                              sharex=True, sharey="row", squeeze=False)
     # Kept although pure's and conditional's drift fractions lie at 0: weighted's are the row's
     # finding. Dodged and with a marker each, the policies at 0 stay apart, and the panel says

@@ -33,13 +33,18 @@ def _sort(t: pd.DataFrame, orders: Dict[str, List[str]], then: Sequence[str]) ->
                          ignore_index=True)
 
 
+def _with(ep: pd.DataFrame, metrics: Sequence[str]) -> pd.DataFrame:
+    """`ep` with a NaN column for each of `metrics` it lacks: results kept from before a metric
+    existed (reuse=any)."""
+    return ep.reindex(columns=ep.columns.union(metrics, sort=False))
+
+
 # per-episode search diagnostics Fig. 3's table gives the mean of (fresh_rate also its interval)
 DIAGNOSTICS = ("trail_goal_share", "wall_time_share", "door_time_share", "search_speed")
 
 
 def fig3_table(ep: pd.DataFrame) -> pd.DataFrame:
-    # results kept from before the diagnostics existed (reuse=any) lack their columns: NaN there
-    ep = ep.reindex(columns=ep.columns.union(["fresh_rate", *DIAGNOSTICS], sort=False))
+    ep = _with(ep, ["fresh_rate", *DIAGNOSTICS])
     rows = []
     for (policy, pref), g in ep.groupby([POLICY, PREF]):
         done, open_ = float(g["n_searches"].sum()), float(g["n_censored"].sum())
@@ -75,14 +80,22 @@ def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values("good_range", ignore_index=True)
 
 
+# the redundancy metrics: shares of the finds and of the tracking that add nothing to P (model/metrics.py)
+REDUNDANCY = ("finds_redundant", "redundant_share")
+
+
 def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
+    ep = _with(ep, REDUNDANCY)
     rows = []
     for (policy, tracker, pref), g in ep.groupby([POLICY, TRACKER, PREF]):
         rows.append({"search_policy": policy, "tracker": tracker, "preference": pref, **_estimate(g, "pf", "pf"),
                      **_estimate(g, "P", "P_mean"), **_estimate(g, "ss_new", "ss_new_mean"),
                      **_estimate(g, "drift_fraction", "drift_fraction_mean"),
                      "losses_exit_mean": mean_ci(g["losses_exit"])[0],
-                     "losses_drift_mean": mean_ci(g["losses_drift"])[0], "n_episodes": len(g), "jobs": _jobs(g)})
+                     "losses_drift_mean": mean_ci(g["losses_drift"])[0],
+                     **_estimate(g, "finds_redundant", "finds_redundant_mean"),
+                     **_estimate(g, "redundant_share", "redundant_share_mean"),
+                     "n_episodes": len(g), "jobs": _jobs(g)})
     return _sort(pd.DataFrame(rows), {"search_policy": POLICY_ORDER, "tracker": TRACKER_ORDER}, ["preference"])
 
 
@@ -125,11 +138,12 @@ def fig5_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
 
 
 def fig6_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
-    """Each memory against none, per tracker and preference: P, then ss_new (the search a tracker
-    leads to)."""
+    """Each memory against none, per tracker and preference: P, ss_new (the search a tracker leads
+    to), then the redundancy shares (what the finds and the tracking add to P)."""
     pairs = [(p, "none") for p in ordered(ep[POLICY], POLICY_ORDER) if p != "none"]
+    ep = _with(ep, REDUNDANCY)
     return pd.concat([_sort(differences(ep, POLICY, pairs, metric, [TRACKER, PREF]), {"tracker": TRACKER_ORDER},
-                            ["preference"]) for metric in ("P", "ss_new")], ignore_index=True)
+                            ["preference"]) for metric in ("P", "ss_new", *REDUNDANCY)], ignore_index=True)
 
 
 SEARCHING = "doors"  # targets.kind where targets come and go: search steps count there

@@ -21,7 +21,8 @@ def episodes(**swept) -> pd.DataFrame:
     index = pd.MultiIndex.from_product([*swept.values(), SEEDS], names=[*swept, SEED])
     ep = index.to_frame(index=False)
     ep["job_dir"] = "job"
-    for metric in ("P", "ss_new", "drift_fraction", "pf", "losses_exit", "losses_drift"):
+    for metric in ("P", "ss_new", "drift_fraction", "pf", "losses_exit", "losses_drift", "finds_redundant",
+                   "redundant_share"):
         ep[metric] = rng.random(len(ep))
     return ep
 
@@ -50,15 +51,29 @@ def test_fig6_md_holds_each_memory_against_none_per_tracker_and_preference_paire
     t = fig6.table(ep)
     d = fig6.differences(ep, t)
     assert list(d.columns[:3]) == ["tracker", "preference", "difference"]
-    assert list(d["difference"]) == ["P(local) − P(none)", "P(shared) − P(none)"] * 4 + \
-        ["ss_new(local) − ss_new(none)", "ss_new(shared) − ss_new(none)"] * 4
+    # each metric's rows per tracker and preference (4 cells), the redundancy shares after P and ss_new
+    metrics = ("P", "ss_new", "finds_redundant", "redundant_share")
+    assert list(d["difference"]) == [f"{m}({p}) − {m}(none)" for m in metrics for _ in range(4)
+                                     for p in ("local", "shared")]
     assert list(d["tracker"][:8]) == ["pure"] * 4 + ["weighted"] * 4  # Fig. 4's order
     assert list(d["preference"][:4]) == [0.0, 0.0, 0.7, 0.7] and set(d["pairing"]) == {"paired"}
     at = (ep[TRACKER] == "pure") & (ep[PREF] == 0.0)
     shared, none = (ep[at & (ep[POLICY] == p)].set_index(SEED)["P"] for p in ("shared", "none"))
     assert d.at[1, "estimate"] == pytest.approx((shared - none).mean())
+    shared, none = (ep[at & (ep[POLICY] == p)].set_index(SEED)["finds_redundant"] for p in ("shared", "none"))
+    assert d.at[17, "estimate"] == pytest.approx((shared - none).mean())  # finds_redundant's first shared row
+    row = t[(t["search_policy"] == "shared") & (t["tracker"] == "pure") & (t["preference"] == 0.0)].iloc[0]
+    assert row["finds_redundant_mean"] == pytest.approx(shared.mean()) and row["redundant_share_ci95"] > 0
 
     jobs = pd.DataFrame({"config_hash": ["h"], "job_dir": ["museum/job"], "code_current": [True]})
     sel = Selection("museum", 3, 300, False, {"h": "job"}, jobs, ep)
     md = tables.figure_md(fig6.title, fig6.caption, sel, t, d)
     assert "Differences, paired by episode seed" in md and "| pure | 0.00 | P(local) − P(none) |" in md
+
+
+def test_fig6_of_results_from_before_the_redundancy_metrics_leaves_them_blank():
+    ep = episodes(**{POLICY: ["shared", "none"], TRACKER: ["pure"], PREF: [0.0]}).drop(columns=list(tables.REDUNDANCY))
+    t = tables.fig6_table(ep)
+    assert t["finds_redundant_mean"].isna().all() and t["P_mean"].notna().all()
+    d = tables.fig6_differences(ep, t)
+    assert d.loc[d["difference"].str.startswith("redundant_share"), "estimate"].isna().all()
