@@ -191,8 +191,8 @@ METRIC_NAMES = (
     "door_time_share",  # share of searching robot-steps within 0.7 m of a door centre
     "search_speed",  # mean speed of searching robots / v_max
     # redundancy: a robot whose every sensed target another robot senses too adds nothing to P that step
-    "finds_redundant",  # share of completed searches ending so (every target the finder senses, a teammate senses)
-    "redundant_share",  # share of tracking robot-steps spent so
+    "finds_redundant",  # share of completed searches whose every found target another robot senses at that step
+    "redundant_share",  # share of tracking robot-steps whose every sensed target another robot senses too
 )
 
 
