@@ -71,8 +71,10 @@ def test_kernel_matches_reference_bit_for_bit(make_params, case):
         assert set(np.unique(states)) == {params.Where.OUTSIDE, params.Where.INSIDE, params.Where.EXITING}
         assert ker["metrics"][params.M.N_SEARCHES] > 3
         assert ker["metrics"][params.M.FRESH_RATE] > 0 and ker["metrics"][params.M.DOOR_TIME_SHARE] > 0
-        # finds and tracking steps both redundant and not: equality covers either count
-        assert 0 < ker["metrics"][params.M.FINDS_REDUNDANT] < 1 and 0 < ker["metrics"][params.M.REDUNDANT_SHARE] < 1
+        # with memory (which brings robots together), finds and tracking steps both redundant and
+        # not: equality covers either count; without, a seed may give none in 2000 steps
+        finds, share = ker["metrics"][params.M.FINDS_REDUNDANT], ker["metrics"][params.M.REDUNDANT_SHARE]
+        assert (0 < finds < 1 and 0 < share < 1) if p.ip[params.I.MEMORY] > 0 else (0 <= finds <= 1 and 0 <= share <= 1)
     if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10
         # defined wherever memory chooses goals (on the trail or not: a seed may give none on it;
