@@ -248,14 +248,16 @@ _FORMATS = {"preference": ".2f", "pf": ".3f", "pf_ci95": ".3f", "ss_mean": ".1f"
             "fresh_rate_mean": ".2f", "fresh_rate_ci95": ".2f",
             "losses_exit_mean": ".1f", "losses_drift_mean": ".1f",
             "censored_fraction": ".3f", "censored_steps_mean": ".0f", "good_range": ".2f",
-            "good_range_fraction": ".2f"}
+            "good_range_fraction": ".2f", "range": ".1f", "loss": ".1f"}
 
 
 def markdown(df: pd.DataFrame) -> str:
-    """A pipe table, numbers formatted per column, "–" for a missing value."""
+    """A pipe table, numbers formatted per column, "–" for a missing value, "∞" for an unlimited one."""
     def cell(col: str, v) -> str:
         if isinstance(v, (float, np.floating)):
-            return "–" if not math.isfinite(v) else format(v, _FORMATS.get(col, ".3f"))
+            if math.isinf(v):
+                return "∞" if v > 0 else "−∞"
+            return "–" if math.isnan(v) else format(v, _FORMATS.get(col, ".3f"))
         return "–" if v is None else str(v)
 
     lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]

@@ -48,6 +48,7 @@ def test_make_robustness_draws_fig7_and_the_page_shows_it(tiny):
     assert 'src="fig7.png"' in (fig / "index.html").read_text()
     t = pd.read_csv(fig / "fig7.csv")
     assert len(t) == 2 * 3 * 2 and (t["n_episodes"] == EPISODES).all()
+    assert "| 0.00 | ∞ | 0.5 |" in (fig / "fig7.md").read_text()  # unlimited range, in the csv as inf
     nobody = t[t["range"] == 0.0]  # nobody receives: the loss cannot matter
     assert nobody.groupby("preference")["P_mean"].nunique().eq(1).all()
 
