@@ -113,34 +113,34 @@ def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Option
 def write_page(out: Path, home: Path, sels: Dict[str, Selection], verdicts: List[V.Verdict]) -> Path:
     """The report page in `out` from the files it holds (`home`: where it is read, page.write);
     `sels` may lack the figures beyond the paper (`make robustness` draws them)."""
-    return page.write(out, home, [f for f in FIGURES + BEYOND if f.key in sels], sels, verdicts, claims.read_map(out))
+    return page.write(out, home, FIGURES + BEYOND, sels, verdicts, claims.read_map(out))
 
 
-def beyond(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]
-           ) -> Tuple[Dict[str, Selection], List[Path]]:
-    """The figures beyond the paper (BEYOND) in `out`, as `make robustness` draws them: their
-    selections (those with jobs) and the files written."""
+def beyond_selections(outputs: Path, episodes: Optional[int], steps: Optional[int]) -> Dict[str, Selection]:
+    """The selections of the figures beyond the paper (BEYOND) that have jobs at this scale."""
     agg = aggregate.collect(outputs, [f.experiment for f in BEYOND])
-    sels, written = {}, []
-    for f in BEYOND:
-        sel, t = _selected(agg, f, episodes, steps)
-        written += [p for part in write_figure(f, sel, t, out) for p in part]
-        if t is not None:
-            sels[f.key] = sel
-    return sels, written
+    picked = {f.key: _selected(agg, f, episodes, steps) for f in BEYOND}
+    return {k: sel for k, (sel, t) in picked.items() if t is not None}
+
+
+def beyond(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]) -> List[Path]:
+    """The figures beyond the paper in `out`, as `make robustness` draws them (one without jobs:
+    its page saying so, no older picture left): the files written."""
+    agg = aggregate.collect(outputs, [f.experiment for f in BEYOND])
+    return [p for f in BEYOND for part in write_figure(f, *_selected(agg, f, episodes, steps), out) for p in part]
 
 
 def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
-            margin: float = V.MARGIN, drawn: Optional[Dict[str, Selection]] = None) -> Tuple[List[Path], List[str]]:
+            margin: float = V.MARGIN) -> Tuple[List[Path], List[str]]:
     """Rewrite only claims.md and the report page in `out` (e.g. after the robustness map
-    changed), Fig. 3-6 untouched (`drawn`: the selections of the figures beyond the paper just
-    drawn); return them and the verdicts' lines."""
+    changed), figures untouched; return them and the verdicts' lines."""
     agg = aggregate.collect(outputs, list(dict.fromkeys(f.experiment for f in FIGURES)))
     picked = {f.key: _selected(agg, f, episodes, steps) for f in FIGURES}
     sels = {k: sel for k, (sel, _) in picked.items()}
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES},
                                        margin)
-    return [claims_md, write_page(out, home, {**sels, **(drawn or {})}, verdicts)], [claims.line(v) for v in verdicts]
+    sels.update(beyond_selections(outputs, episodes, steps))
+    return [claims_md, write_page(out, home, sels, verdicts)], [claims.line(v) for v in verdicts]
 
 
 def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = None,
@@ -155,7 +155,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     figures = tree.figures_dir(outputs, episodes, steps)
     with staged(figures) as stage:
         res = _render(Path(outputs), stage, episodes, steps, pictures, margin)
-        res["written"].append(write_page(stage, figures, res["selections"], res.pop("claims")))  # pictures drawn
+        shown = {**res["selections"], **beyond_selections(Path(outputs), episodes, steps)}  # Fig. 7 kept on the page
+        res["written"].append(write_page(stage, figures, shown, res.pop("claims")))  # pictures drawn
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
     return res
 

@@ -172,7 +172,8 @@ def write(folder: Path, home: Path, figures: Sequence[Described], sels: Dict[str
     scale = (f'<p class="scale">Paper scale: {_scale_text(sels)} per point.</p>' if paper else
              f'<p class="scale quick">Quick run, NOT the paper\'s scale ({_scale_text(sels)} per point): '
              "the numbers are indicative only.</p>")
-    definitions = [f"<dt>{html.escape(f.title)}</dt><dd>{_inline(f.caption)}</dd>" for f in figures]
+    definitions = [f"<dt>{html.escape(f.title)}</dt><dd>{_inline(f.caption)}</dd>" for f in figures
+                   if f.key in sels or (folder / f"{f.key}.png").is_file()]
     body = ["<h1>museum_lab: the reproduction's results</h1>", scale,
             "<p>Intervals are 95 % t-intervals over episodes; settings compared at one setting of everything else "
             "are paired by episode seed. A claim <strong>holds</strong> when every part's interval supports it, "

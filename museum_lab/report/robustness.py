@@ -289,9 +289,8 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
         else:
             for ext in (".png", ".pdf"):  # never leave an older map looking current
                 stem.with_suffix(ext).unlink(missing_ok=True)
-        drawn, beyond = figures.beyond(outputs, out, episodes, steps)
-        written += beyond
-        refreshed, verdicts = figures.refresh(outputs, out, folder, episodes, steps, margin, drawn)
+        written += figures.beyond(outputs, out, episodes, steps)
+        refreshed, verdicts = figures.refresh(outputs, out, folder, episodes, steps, margin)
         written = [folder / p.relative_to(out) for p in [*written, *refreshed]]
     return {"map": rmap, "selections": sels, "written": written, "verdicts": verdicts, "margin": margin}
 

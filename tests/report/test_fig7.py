@@ -11,7 +11,7 @@ from museum_lab.config import compose
 from museum_lab.config.schema import Memory
 from museum_lab.config.validate import to_schema
 from museum_lab.jobs import tree
-from museum_lab.report import robustness
+from museum_lab.report import figures, robustness
 
 pytestmark = pytest.mark.xdist_group("test_fig7")  # one worker: `tiny` (module scope) is made once
 
@@ -63,3 +63,11 @@ def test_fig7_differences_pair_each_setting_with_local_and_perfect_sharing(tiny)
     # 1.6 m and unlimited, each at loss 0 and 0.5, against local; local and the three others against perfect
     assert len(against_local) == 4 and len(against_perfect) == 4
     assert "ss_new(range 0 m (= local)) − ss_new(range unlimited, loss 0)" in against_perfect
+
+
+def test_make_figures_after_make_robustness_keeps_fig7_on_the_page(tiny):
+    """`make figures` redraws the page without drawing Fig. 7: it keeps it, with its source."""
+    out, _ = tiny
+    figures.build(out, EPISODES, STEPS, pictures=False)
+    page = (tree.figures_dir(out, EPISODES, STEPS) / "index.html").read_text()
+    assert 'src="fig7.png"' in page and "experiment <code>search_comm</code>" in page
