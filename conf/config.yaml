@@ -7,6 +7,7 @@ defaults:
   - targets: random
   - search_policy: none
   - memory_reading: paper  # after search_policy: a reading of the memory rule sets its keys (docs/model.md)
+  - memory_design: paper   # beyond the paper: designs of the shared memory for the whole museum problem
   - comm: perfect          # the intercommunication shared memory uses (beyond the paper: range, loss, delay)
   - tracker: conditional
   - metrics: default

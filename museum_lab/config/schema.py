@@ -53,6 +53,17 @@ class Credit(IntEnum):
     search_find = 1  # only the step a search ends on a target credits; other sightings count as none found
 
 
+# Designs of the shared memory beyond the paper (docs/model.md, "Memory in the whole museum problem").
+class Goals(IntEnum):
+    team = 0  # paper: every searching robot goes to the one most promising grid
+    spread = 1  # each to the most promising grid no other searcher's new goal holds (robot index order)
+
+
+class Occupied(IntEnum):
+    ignore = 0  # paper: every grid may be the goal
+    avoid = 1  # a grid a tracking teammate observes is occupied: never a shared-memory goal
+
+
 class SpeedLaw(IntEnum):
     proportional = 0  # v_max * min(1, |F|) along F: slows down as the forces balance
     constant = 1  # v_max whenever |F| > 0
@@ -155,6 +166,8 @@ class SearchPolicyConfig:
     found: Found = Found.cell  # which observable grids a sensed target credits
     update: Update = Update.always  # which robots update F
     credit: Credit = Credit.observed  # which sightings credit F
+    goals: Goals = Goals.team  # shared memory: one team goal or spread over the most promising grids
+    occupied: Occupied = Occupied.ignore  # shared memory: whether grids tracking teammates observe may be goals
     reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
     baseline: Baseline = Baseline.waypoint  # what memory=none searches by

@@ -19,7 +19,7 @@ from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from .plugins import HOOKS, check as check_plugin, load_error
-from .schema import METRIC_NAMES, Memory, MuseumConfig, ObservedMemory, TargetKind
+from .schema import METRIC_NAMES, Goals, Memory, MuseumConfig, ObservedMemory, Occupied, TargetKind
 
 
 # Bounds that keep every check's arithmetic finite: Preflight stops a job only on a ConfigError, and
@@ -334,6 +334,9 @@ def _check_comm(c: MuseumConfig) -> None:
     _unit("comm.loss", k.loss)
     if not 0 <= k.delay < c.steps:
         _fail("comm.delay", f"must be >= 0 steps and below steps={c.steps}, got {k.delay}")
+    if k.imperfect() and (s.goals is not Goals.team or s.occupied is not Occupied.ignore):
+        _fail("comm", f"imperfect communication leaves each robot its own G, for the paper's one team goal: not "
+              f"combinable with search_policy.goals={s.goals.name}, occupied={s.occupied.name}")
     if k.imperfect() and not (s.memory is Memory.shared and s.communication):
         _fail("comm", f"range, loss and delay act on the messages of shared memory: need search_policy.memory=shared "
               f"with communication=true, got memory={s.memory.name}, communication={str(s.communication).lower()}")

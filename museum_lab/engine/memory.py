@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..config.schema import Baseline, Memory, TieBreak
+from ..config.schema import Baseline, Goals, Memory, Occupied, TieBreak
 from ..model.params import F, I, Mode, Reading
 from .jit import leaf, stage
 from .rules import (argmax_cell, chose_goal, entered, eq1, grid_found, local_score, memory_reading,
@@ -170,6 +170,9 @@ def select_goals(t, fp, ip, rng, rob, mem, acc):
                 cx += rob.x[i]
                 cy += rob.y[i]
         refresh_shared(mem)
+        if ip[I.SHARED_GOALS] != Goals.team or ip[I.OCCUPIED] != Occupied.ignore:
+            designed_goals(t, fp, ip, rob, mem, acc, cx / n_due, cy / n_due)
+            return
         c = argmax_cell(mem.G, cx / n_due, cy / n_due, fp[F.CELL], ip[I.GRID], ip[I.TIE] == TieBreak.nearest)
     tau = float(t + 1)
     for k in range(n_due):
@@ -182,6 +185,31 @@ def select_goals(t, fp, ip, rng, rob, mem, acc):
             if memory == Memory.local:
                 c = own_goal(i, tau, fp, ip, rob, mem)
             set_goal(t, i, c, fp, ip, rob, mem, acc)
+
+
+@leaf
+def designed_goals(t, fp, ip, rob, mem, acc, cx, cy):
+    """Shared memory's goals under the designs beyond the paper, for every searching robot (as
+    the team re-selects): with occupied=avoid no grid a tracking robot observes is a goal; with
+    goals=spread each robot, in index order, takes the most promising grid no earlier one took
+    (ties by its own position), else all take the one most promising (ties by the centroid
+    (cx, cy), as the paper's team)."""
+    nearest = ip[I.TIE] == TieBreak.nearest
+    for c in range(mem.G.shape[0]):
+        mem.score[c] = mem.G[c]
+    if ip[I.OCCUPIED] == Occupied.avoid:
+        for i in range(rob.x.shape[0]):
+            if rob.mode[i] == Mode.TRACK:
+                for k in range(mem.n_obs[i]):
+                    mem.score[mem.obs_cells[i, k]] = -math.inf
+    c = argmax_cell(mem.score, cx, cy, fp[F.CELL], ip[I.GRID], nearest)
+    for i in range(rob.x.shape[0]):
+        if rob.mode[i] != Mode.SEARCH:
+            continue
+        if ip[I.SHARED_GOALS] == Goals.spread:
+            c = argmax_cell(mem.score, rob.x[i], rob.y[i], fp[F.CELL], ip[I.GRID], nearest)
+            mem.score[c] = -math.inf
+        set_goal(t, i, c, fp, ip, rob, mem, acc)
 
 
 @leaf

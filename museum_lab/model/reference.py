@@ -18,7 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..config.schema import Baseline, Memory, TieBreak
+from ..config.schema import Baseline, Goals, Memory, Occupied, TieBreak
 from . import metrics, motion
 from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Reading, Where,
                      n_frames)
@@ -216,6 +216,9 @@ class Episode:
             due = [i for i in range(self.R) if self.mode[i] == Mode.SEARCH]
             cx = sum(self.rx[i] for i in due) / len(due)
             cy = sum(self.ry[i] for i in due) / len(due)
+            if ip[I.SHARED_GOALS] != Goals.team or ip[I.OCCUPIED] != Occupied.ignore:
+                self.designed_goals(t, due, cx, cy)
+                return
             c = self.argmax_cell(self.G, cx, cy)
         tau = float(t + 1)
         for i in due:
@@ -225,6 +228,23 @@ class Episode:
                 self.next_select[i] = t + ip[I.RESELECT]
             else:
                 self.set_goal(t, i, self.own_goal(i, tau) if memory == Memory.local else c)
+
+    def designed_goals(self, t: int, searching, cx: float, cy: float) -> None:
+        """Shared memory's goals under the designs beyond the paper (the engine's `designed_goals`):
+        grids tracking robots observe taken out (occupied=avoid); one goal for all, or each robot
+        the best grid left (goals=spread)."""
+        score = list(self.G)
+        if self.ip[I.OCCUPIED] == Occupied.avoid:
+            for i in range(self.R):
+                if self.mode[i] == Mode.TRACK:
+                    for c in self.observable_cells(i):
+                        score[c] = -math.inf
+        c = self.argmax_cell(score, cx, cy)
+        for i in searching:
+            if self.ip[I.SHARED_GOALS] == Goals.spread:
+                c = self.argmax_cell(score, self.rx[i], self.ry[i])
+                score[c] = -math.inf
+            self.set_goal(t, i, c)
 
     def own_goal(self, i: int, tau: float) -> int:
         """Local memory's choice (Section 1.2.2): robot i's argmax p over its own F."""

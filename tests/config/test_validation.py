@@ -135,6 +135,8 @@ BAD = {
     "comm loss above 1": (["search_policy=shared", "comm.loss=1.5"], ["comm.loss", "[0, 1]"]),
     "comm delay past the episode": (["search_policy=shared", "steps=100", "comm.delay=100"],
                                     ["comm.delay", "below steps=100"]),
+    "comm with a memory design": (["search_policy=shared", "memory_design=spread", "comm.loss=0.5"],
+                                  ["comm", "goals=spread"]),
     "comm without shared memory": (["search_policy=local", "comm=lossy"], ["comm", "search_policy.memory=shared"]),
     "comm without communication": (["search_policy=shared_nocomm", "comm.range=1"],
                                    ["comm", "communication=false"]),

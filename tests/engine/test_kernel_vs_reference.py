@@ -1,8 +1,8 @@
 """The numba kernel equals the plain-Python reference bit for bit (NaN included): metrics (the
 search diagnostics and the redundancy counts among them), visits, memory and every recorded step
 of the trajectories, over 2000+ steps, for the four trackers, the three search policies on door
-targets, each reading of the memory rule, shared memory over imperfect communication, and with
-obstacles."""
+targets, each reading of the memory rule, shared memory over imperfect communication and under
+each design, and with obstacles."""
 
 from __future__ import annotations
 
@@ -52,6 +52,11 @@ COMM = {f"doors,shared,comm {', '.join(keys)}": (*SEARCH, "search_policy=shared"
         for keys in (("comm.range=1.6",), ("comm.loss=0.5",), ("comm.delay=7",),
                      ("comm.range=2.4", "comm.loss=0.3", "comm.delay=3", "search_policy.reselect_every=0"))}
 CASES.update(COMM)
+# the designs of the shared memory beyond the paper (conf/memory_design/)
+DESIGNS = {f"doors,shared,{', '.join(keys)}": (*SEARCH, "search_policy=shared", *keys)
+           for keys in (("search_policy.goals=spread",), ("search_policy.occupied=avoid",),
+                        ("search_policy.goals=spread", "search_policy.occupied=avoid", "search_policy.tie_break=index"))}
+CASES.update(DESIGNS)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
