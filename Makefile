@@ -16,7 +16,7 @@ FORCE    ?=
 VERBOSE  ?=
 MARGIN   ?=
 SMALL := $(if $(EPISODES),episodes=$(EPISODES)) $(if $(STEPS),steps=$(STEPS))
-ROBUSTNESS  := robustness_search robustness_readings robustness_tracking search_comm
+ROBUSTNESS  := robustness_search robustness_readings robustness_tracking search_comm museum_memory_designs
 
 .PHONY: help venv test test-full test-cluster figures robustness bench clean-cache clean-outputs clean
 

@@ -15,10 +15,10 @@ from typing import Dict, List, Optional, Tuple
 import pandas as pd
 
 from . import verdicts as V
-from .paper import PAPER_BEST_P, POLICY_ORDER, ordered
+from .paper import DESIGN_ORDER, PAPER_BEST_P, POLICY_ORDER, ordered
 from .select import Selection, scale_line
 from .stats import mean_ci, paired
-from .tables import markdown
+from .tables import fig8_differences, markdown
 
 MAP_FILE = "robustness.csv"
 
@@ -171,10 +171,56 @@ def equivalence_rule(margin: float) -> str:
             "that tracker).")
 
 
+def museum_section(sel: Selection, t: pd.DataFrame) -> str:
+    """claims.md's section beyond the paper: whether shared memory raises P in the whole museum
+    problem under the paper's rule and each design (Fig. 8), with the redundancy that explains it."""
+    all_d = fig8_differences(sel.table, t)
+    all_d = all_d.assign(design=all_d["difference"].str.extract(r"^P\((.*)\) − ")[0])
+    d = all_d[all_d["difference"].str.endswith("− P(none)") & all_d["design"].notna()]
+    over_paper = all_d[all_d["difference"].str.endswith("− P(paper)")].groupby("design")["estimate"].mean()
+    designs = ordered(d["design"], DESIGN_ORDER)
+    word = {1: "raises", -1: "lowers", 0: "n.d."}
+
+    def cell(r) -> str:
+        side = 1 if r["estimate"] - r["ci95"] > 0 else -1 if r["estimate"] + r["ci95"] < 0 else 0
+        return f"{r['estimate']:+.3f} ± {r['ci95']:.3f} ({word[side]})", side
+
+    rows, sides = [], {k: [] for k in designs}
+    for (tracker, pref), g in d.groupby(["tracker", "preference"], sort=False):
+        row = {"tracker": tracker, "preference": f"{pref:.2f}"}
+        for _, r in g.iterrows():
+            row[r["design"]], side = cell(r)
+            sides[r["design"]].append(side)
+        rows.append(row)
+    table = pd.DataFrame(rows, columns=["tracker", "preference", *designs])
+    share = t.groupby("search_policy")["finds_redundant_mean"].mean()
+    serving = [k for k in designs if 1 in sides[k] and -1 not in sides[k]]
+    counts = "; ".join(f"{k}: raises in {sides[k].count(1)}, lowers in {sides[k].count(-1)} of {len(sides[k])}"
+                       for k in designs)
+    verdict = (f"**{' and '.join(serving)}** raise{'s' if len(serving) == 1 else ''} P above no memory somewhere and "
+               "lower it nowhere." if serving else "**No design raises P above no memory without lowering it "
+               "elsewhere.**")
+    return "\n".join([
+        "## Beyond the paper: memory in the whole museum problem", "",
+        f"Fig. 8 ({sel.source()}): search and tracking together in the door world, shared memory under the paper's "
+        "rule and each design of conf/memory_design/ (docs/model.md, \"Memory in the whole museum problem\"), "
+        "against no memory. P(design) − P(none), paired by episode seed, 95 % intervals:", "",
+        markdown(table), "",
+        f"- Per design: {counts}. {verdict}",
+        "- Why: under the paper's rule every searcher goes to the one team goal, and a find of a target that "
+        "another robot already senses adds nothing to P. Finds whose every sensed target another robot senses "
+        "too (finds_redundant, mean over the cells): "
+        + ", ".join(f"{k} {share[k]:.2f}" for k in DESIGN_ORDER if k in share)
+        + ". Sending the searchers elsewhere raises P over the paper's rule (P(design) − P(paper), mean over the "
+        "cells: " + ", ".join(f"{k} {over_paper[k]:+.3f}" for k in designs if k in over_paper) + ").", ""])
+
+
 def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],
-             rmap: Optional[pd.DataFrame] = None, margin: float = V.MARGIN) -> Tuple[str, List[V.Verdict]]:
+             rmap: Optional[pd.DataFrame] = None, margin: float = V.MARGIN,
+             museum: Optional[Tuple[Selection, pd.DataFrame]] = None) -> Tuple[str, List[V.Verdict]]:
     """claims.md and its verdicts, from the fig3-5 selections and tables (keyed by figure), the
-    robustness map's table (None when it was not built) and the equivalence margin."""
+    robustness map's table (None when it was not built), the equivalence margin and, when
+    `make robustness` ran it, Fig. 8's selection and table (the section beyond the paper)."""
     sections = [*memory_sections(sels["fig3"], tables["fig3"], rmap, margin),
                 tracker_section(sels["fig4"], tables["fig4"], rmap),
                 *goodrange_sections(sels["fig5"], tables["fig5"], tables["fig4"], rmap, margin)]
@@ -193,5 +239,6 @@ def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame
         sel = sels[key]
         header.append(f"- {key}: {sel.source()}." + (f" Missing: {', '.join(sel.missing)}." if sel.missing else "")
                       + ("" if len(sel.jobs) else " **No data: figure not drawn.**"))
-    return ("\n".join(header) + "\n\n" + "\n\n".join(text for text, _ in sections) + "\n",
+    beyond = [museum_section(*museum)] if museum is not None else []
+    return ("\n".join(header) + "\n\n" + "\n\n".join([*(text for text, _ in sections), *beyond]) + "\n",
             [v for _, v in sections])

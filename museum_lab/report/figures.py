@@ -29,11 +29,11 @@ import pandas as pd
 from ..jobs import forking, tree
 from . import aggregate, claims, page
 from . import verdicts as V
-from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, fig7_plot, use_theme
+from .plots import FIG3_FRESH, fig3_plot, fig4_plot, fig5_plot, fig6_plot, fig7_plot, fig8_plot, use_theme
 from .select import Selection, select
 from .tables import (fig3_difference_tables, fig3_differences, fig3_table, fig4_differences, fig4_table,
                      fig5_differences, fig5_table, fig6_differences, fig6_table, fig7_differences, fig7_table,
-                     figure_md, markdown)
+                     fig8_differences, fig8_table, figure_md, markdown)
 
 
 class Figure(NamedTuple):
@@ -93,6 +93,14 @@ BEYOND = [
            "(docs/model.md, \"Communication\"). ss_new as in Fig. 3, P as in Fig. 4; mean ± 95 % t-CI over episodes. "
            "Differences: each setting against range 0 (local memory) and against perfect sharing, paired by seed.",
            fig7_table, fig7_plot, fig7_differences),
+    Figure("fig8", "museum_memory_designs", "Fig. 8 (beyond the paper): designs of the shared memory in the whole museum problem",
+           "Fig. 6's door world, search and tracking together, with shared memory under each design of "
+           "conf/memory_design/ (docs/model.md, \"Memory in the whole museum problem\"): none = no memory, paper = the "
+           "paper's G and one team goal, searchers = G from searching robots' observations only, avoid = no grid a "
+           "tracking robot observes is a goal, spread = each searcher the most promising grid no other searcher took. "
+           "P, ss_new, drift_fraction as in Fig. 6; finds_redundant = finds whose every sensed target another robot "
+           "also senses / all finds. Differences: P of each design against none and against paper, paired by seed.",
+           fig8_table, fig8_plot, fig8_differences),
 ]
 
 
@@ -103,9 +111,11 @@ def _selected(agg: aggregate.Aggregate, f: Figure, episodes: Optional[int], step
 
 
 def write_claims(out: Path, sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],
-                 margin: float = V.MARGIN) -> Tuple[Path, List[V.Verdict]]:
-    """claims.md from the claim figures and, when `make robustness` wrote it, the robustness map."""
-    text, verdicts = claims.document(sels, tables, claims.read_map(out), margin)
+                 margin: float = V.MARGIN, beyond: Optional[Dict[str, Tuple[Selection, pd.DataFrame]]] = None
+                 ) -> Tuple[Path, List[V.Verdict]]:
+    """claims.md from the claim figures and, when `make robustness` made them, the robustness map
+    and Fig. 8 (`beyond`: beyond_selections)."""
+    text, verdicts = claims.document(sels, tables, claims.read_map(out), margin, (beyond or {}).get("fig8"))
     (out / "claims.md").write_text(text)
     return out / "claims.md", verdicts
 
@@ -116,11 +126,12 @@ def write_page(out: Path, home: Path, sels: Dict[str, Selection], verdicts: List
     return page.write(out, home, FIGURES + BEYOND, sels, verdicts, claims.read_map(out))
 
 
-def beyond_selections(outputs: Path, episodes: Optional[int], steps: Optional[int]) -> Dict[str, Selection]:
-    """The selections of the figures beyond the paper (BEYOND) that have jobs at this scale."""
+def beyond_selections(outputs: Path, episodes: Optional[int], steps: Optional[int]
+                      ) -> Dict[str, Tuple[Selection, pd.DataFrame]]:
+    """The figures beyond the paper (BEYOND) that have jobs at this scale: selection and table."""
     agg = aggregate.collect(outputs, [f.experiment for f in BEYOND])
     picked = {f.key: _selected(agg, f, episodes, steps) for f in BEYOND}
-    return {k: sel for k, (sel, t) in picked.items() if t is not None}
+    return {k: (sel, t) for k, (sel, t) in picked.items() if t is not None}
 
 
 def beyond(outputs: Path, out: Path, episodes: Optional[int], steps: Optional[int]) -> List[Path]:
@@ -137,9 +148,10 @@ def refresh(outputs: Path, out: Path, home: Path, episodes: Optional[int] = None
     agg = aggregate.collect(outputs, list(dict.fromkeys(f.experiment for f in FIGURES)))
     picked = {f.key: _selected(agg, f, episodes, steps) for f in FIGURES}
     sels = {k: sel for k, (sel, _) in picked.items()}
+    beyond = beyond_selections(outputs, episodes, steps)
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: picked[k][1] for k in CLAIM_FIGURES},
-                                       margin)
-    sels.update(beyond_selections(outputs, episodes, steps))
+                                       margin, beyond)
+    sels.update({k: sel for k, (sel, _) in beyond.items()})
     return [claims_md, write_page(out, home, sels, verdicts)], [claims.line(v) for v in verdicts]
 
 
@@ -155,7 +167,7 @@ def build(outputs: Path, episodes: Optional[int] = None, steps: Optional[int] = 
     figures = tree.figures_dir(outputs, episodes, steps)
     with staged(figures) as stage:
         res = _render(Path(outputs), stage, episodes, steps, pictures, margin)
-        shown = {**res["selections"], **beyond_selections(Path(outputs), episodes, steps)}  # Fig. 7 kept on the page
+        shown = {**res["selections"], **{k: sel for k, (sel, _) in res.pop("beyond").items()}}  # kept on the page
         res["written"].append(write_page(stage, figures, shown, res.pop("claims")))  # pictures drawn
         res["written"] = [figures / Path(p).relative_to(stage) for p in res["written"]]
     return res
@@ -280,12 +292,13 @@ def _tables_and_plots(outputs: Path, out: Path, episodes: Optional[int], steps: 
         sels[f.key], tables[f.key] = sel, t
         written += write_figure(f, sel, t, out, pool, drawing)
     drawing()
+    beyond = beyond_selections(outputs, episodes, steps)  # drawn by `make robustness`, in claims.md and the page
     claims_md, verdicts = write_claims(out, {k: sels[k] for k in CLAIM_FIGURES}, {k: tables[k] for k in CLAIM_FIGURES},
-                                       margin)
+                                       margin, beyond)
     parts = [part for f in FIGURES for part in files[f.key]] + [[claims_md]]
     written = [p for part in parts for p in (part.result() if isinstance(part, Future) else part)]
     return {"tables": {f.key: tables[f.key] for f in FIGURES}, "selections": {f.key: sels[f.key] for f in FIGURES},
-            "verdicts": [claims.line(v) for v in verdicts], "claims": verdicts, "written": written,
+            "verdicts": [claims.line(v) for v in verdicts], "claims": verdicts, "written": written, "beyond": beyond,
             "skipped": [skip for _, agg in sorted(aggs.items()) for skip in agg.skipped]}
 
 

@@ -10,6 +10,8 @@ PAPER_BEST_GOOD_FRACTION = 0.9  # paper 3.3: best good range is about 90 % of th
 POLICY_ORDER = ["none", "local", "shared"]
 POLICY_LABEL = {"none": "no memory", "local": "local memory (F)", "shared": "shared memory (G)"}
 TRACKER_ORDER = ["pure", "weighted", "conditional", "parker"]
+# beyond the paper, Fig. 8: no memory, the paper's shared memory, then the designs (conf/memory_design/)
+DESIGN_ORDER = ["none", "paper", "searchers", "avoid", "spread", "spread+avoid"]
 
 
 def ordered(values: Iterable[str], order: List[str]) -> List[str]:

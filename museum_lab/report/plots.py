@@ -60,8 +60,8 @@ def _import_seaborn():
 
 sns = _import_seaborn()
 
-from .paper import (PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER, TRACKER_ORDER,  # noqa: E402
-                    ordered)
+from .paper import (DESIGN_ORDER, PAPER_BEST_GOOD_FRACTION, PAPER_BEST_P, POLICY_LABEL, POLICY_ORDER,  # noqa: E402
+                    TRACKER_ORDER, ordered)
 from .select import Selection  # noqa: E402
 from .verdicts import FAILS, HOLDS, UNCLEAR  # noqa: E402
 
@@ -202,7 +202,19 @@ NEAR_ZERO = 0.02  # a panel's values below this share of its row's largest are o
 
 
 def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
-    policies, trackers = ordered(t["search_policy"], POLICY_ORDER), ordered(t["tracker"], TRACKER_ORDER)
+    return _museum_panels(t, sel, stem, POLICY_ORDER, "search policy", "Fig. 6: search and tracking together")
+
+
+def fig8_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
+    return _museum_panels(t, sel, stem, DESIGN_ORDER, "memory design",
+                          "Fig. 8 (beyond the paper): designs of the shared memory, search and tracking together")
+
+
+def _museum_panels(t: pd.DataFrame, sel: Selection, stem: Path, order: List[str], what: str, title: str
+                   ) -> List[Path]:
+    """A row per FIG6_PANELS metric, a column per tracker, a line per search policy (a memory
+    design in Fig. 8: t's search_policy column names it) against pf."""
+    policies, trackers = ordered(t["search_policy"], order), ordered(t["tracker"], TRACKER_ORDER)
     palette = dict(zip(policies, sns.color_palette("colorblind", len(policies))))
     fig, axes = plt.subplots(len(FIG6_PANELS), len(trackers), figsize=(3.4 * len(trackers), 2.85 * len(FIG6_PANELS)),
                              sharex=True, sharey="row", squeeze=False)
@@ -216,7 +228,7 @@ def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
             _policy_lines(ax, g, col, policies, palette, ms=5, capsize=3, lw=1.3, elinewidth=1)
             low = g[col].abs().max()
             if top > 0 and low < NEAR_ZERO * top:
-                ax.text(0.5, 0.12, f"all policies ≤ {low:.1g}: lines coincide", transform=ax.transAxes,
+                ax.text(0.5, 0.12, f"all lines ≤ {low:.1g}: they coincide", transform=ax.transAxes,
                         ha="center", fontsize=9, color="0.3")
         row[0].set_ylabel(label)
     for ax, tracker in zip(axes[0], trackers):
@@ -224,9 +236,9 @@ def fig6_plot(t: pd.DataFrame, sel: Selection, stem: Path) -> List[Path]:
     fig.supxlabel(PF_LABEL, fontsize=10, y=0.04)
     # Below the panels, not beside them: the tight box then stays centred under the title.
     handles, names = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, names, title=f"search policy ({_n_text(t['n_episodes'])} episodes/point)", fontsize=9,
+    fig.legend(handles, names, title=f"{what} ({_n_text(t['n_episodes'])} episodes/point)", fontsize=9,
                loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=len(policies))
-    fig.suptitle(f"Fig. 6: search and tracking together, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
+    fig.suptitle(f"{title}, mean ± 95 % CI\n{_setting(sel)}", fontsize=11)
     return _save(fig, stem)
 
 

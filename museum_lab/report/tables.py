@@ -10,7 +10,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .paper import POLICY_ORDER, TRACKER_ORDER, ordered
+from .paper import DESIGN_ORDER, POLICY_ORDER, TRACKER_ORDER, ordered
 from .select import Selection, scale_line
 from .stats import Diff, mean_ci, paired
 from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range, same_as
@@ -84,7 +84,8 @@ def fig5_table(ep: pd.DataFrame) -> pd.DataFrame:
 REDUNDANCY = ("finds_redundant", "redundant_share")
 
 
-def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
+def fig6_table(ep: pd.DataFrame, order: Sequence[str] = POLICY_ORDER) -> pd.DataFrame:
+    """Fig. 6's rows: a search policy (named by POLICY, in `order`), tracker and preference each."""
     ep = _with(ep, REDUNDANCY)
     rows = []
     for (policy, tracker, pref), g in ep.groupby([POLICY, TRACKER, PREF]):
@@ -96,7 +97,7 @@ def fig6_table(ep: pd.DataFrame) -> pd.DataFrame:
                      **_estimate(g, "finds_redundant", "finds_redundant_mean"),
                      **_estimate(g, "redundant_share", "redundant_share_mean"),
                      "n_episodes": len(g), "jobs": _jobs(g)})
-    return _sort(pd.DataFrame(rows), {"search_policy": POLICY_ORDER, "tracker": TRACKER_ORDER}, ["preference"])
+    return _sort(pd.DataFrame(rows), {"search_policy": list(order), "tracker": TRACKER_ORDER}, ["preference"])
 
 
 def _named(metric: str, a: str, b: str) -> str:
@@ -178,6 +179,36 @@ def fig6_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
     ep = _with(ep, REDUNDANCY)
     return pd.concat([_sort(differences(ep, POLICY, pairs, metric, [TRACKER, PREF]), {"tracker": TRACKER_ORDER},
                             ["preference"]) for metric in ("P", "ss_new", *REDUNDANCY)], ignore_index=True)
+
+
+# Fig. 8: the memory designs (conf/memory_design/), named from the keys each sets
+_DESIGN_KEYS = (("search_policy.update", "searching", "searchers"), ("search_policy.goals", "spread", "spread"),
+                ("search_policy.occupied", "avoid", "avoid"))
+
+
+def designed(ep: pd.DataFrame) -> pd.DataFrame:
+    """The episodes with POLICY naming their memory design: none, paper, or the designs' keys set."""
+    def name(row) -> str:
+        if row["search_policy.memory"] == "none":
+            return "none"
+        return "+".join(label for key, value, label in _DESIGN_KEYS if row[key] == value) or "paper"
+
+    return ep.assign(**{POLICY: ep.apply(name, axis=1)})
+
+
+def fig8_table(ep: pd.DataFrame) -> pd.DataFrame:
+    return fig6_table(designed(ep), DESIGN_ORDER)
+
+
+def fig8_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
+    """P of each design against no memory and against the paper's rule, per tracker and
+    preference, then finds_redundant against no memory: which design makes shared memory raise P."""
+    ep = _with(designed(ep), REDUNDANCY)
+    present = ordered(ep[POLICY], DESIGN_ORDER)
+    parts = [(b, metric) for b, metric in (("none", "P"), ("paper", "P"), ("none", "finds_redundant")) if b in present]
+    return pd.concat([_sort(differences(ep, POLICY, [(d, b) for d in present if d not in ("none", b)], metric,
+                                        [TRACKER, PREF]), {"tracker": TRACKER_ORDER}, ["preference"])
+                      for b, metric in parts], ignore_index=True)
 
 
 RANGE, LOSS = "comm.range", "comm.loss"
