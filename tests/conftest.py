@@ -61,6 +61,14 @@ def hand_episode(*overrides: str, robots: Sequence[Tuple[float, float]],
     return ep
 
 
+def experiment_configs(experiment: str) -> list:
+    """The validated config of every job `python -m museum_lab +experiment=<experiment> -m` runs."""
+    jobs = compose.sweep_jobs([f"+experiment={experiment}"])
+    with compose.session():
+        sweep = compose.Sweep(compose.multirun_config([f"+experiment={experiment}"]))
+        return [to_schema(sweep.config(job)) for job in jobs]
+
+
 def forces_now(ep: reference.Episode):
     """Every robot's total force (Eq. 2, robots, walls, obstacles) in the episode's current state."""
     return ep.forces(*ep.sense(0))
@@ -165,6 +173,6 @@ def _as_fixture(helper):
     return fixture
 
 
-for _helper in (compose_cfg, make_params, hand_episode, forces_now, run_kernel, episode_metrics, start_cli, finish_cli,
+for _helper in (compose_cfg, make_params, hand_episode, experiment_configs, forces_now, run_kernel, episode_metrics, start_cli, finish_cli,
                 sweep_in_process, InlineExecutor):
     globals()[f"_{_helper.__name__}_fixture"] = _as_fixture(_helper)

@@ -7,9 +7,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from museum_lab.config import compose
 from museum_lab.config.schema import Memory
-from museum_lab.config.validate import to_schema
 from museum_lab.jobs import tree
 from museum_lab.report import figures, robustness
 
@@ -18,12 +16,9 @@ pytestmark = pytest.mark.xdist_group("test_fig7")  # one worker: `tiny` (module 
 EPISODES, STEPS = 2, 5000
 
 
-def test_search_comm_sweeps_shared_memory_over_range_loss_and_preference():
-    jobs = compose.sweep_jobs(["+experiment=search_comm"])
-    assert len(jobs) == 5 * 3 * 2
-    with compose.session():
-        sweep = compose.Sweep(compose.multirun_config(["+experiment=search_comm"]))
-        configs = [to_schema(sweep.config(job)) for job in jobs]
+def test_search_comm_sweeps_shared_memory_over_range_loss_and_preference(experiment_configs):
+    configs = experiment_configs("search_comm")
+    assert len(configs) == 5 * 3 * 2
     assert {c.search_policy.memory for c in configs} == {Memory.shared}
     assert {(c.comm.range, c.comm.loss) for c in configs} == {(r, loss) for r in (0.0, 0.8, 1.6, 3.2, None)
                                                                for loss in (0.0, 0.5, 0.9)}

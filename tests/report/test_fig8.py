@@ -10,9 +10,7 @@ import re
 import pandas as pd
 import pytest
 
-from museum_lab.config import compose
 from museum_lab.config.schema import Goals, Memory, Occupied, Update
-from museum_lab.config.validate import to_schema
 from museum_lab.jobs import tree
 from museum_lab.report import robustness
 
@@ -21,12 +19,9 @@ pytestmark = pytest.mark.xdist_group("test_fig8")  # one worker: `tiny` (module 
 EPISODES, STEPS = 3, 4000
 
 
-def test_museum_memory_designs_sweeps_each_design_tracker_and_preference():
-    jobs = compose.sweep_jobs(["+experiment=museum_memory_designs"])
-    assert len(jobs) == 6 * 3 * 3
-    with compose.session():
-        sweep = compose.Sweep(compose.multirun_config(["+experiment=museum_memory_designs"]))
-        configs = [to_schema(sweep.config(job)) for job in jobs]
+def test_museum_memory_designs_sweeps_each_design_tracker_and_preference(experiment_configs):
+    configs = experiment_configs("museum_memory_designs")
+    assert len(configs) == 6 * 3 * 3
     designs = {(c.search_policy.memory, c.search_policy.update, c.search_policy.goals, c.search_policy.occupied)
                for c in configs}
     shared = (Memory.shared, Update.always)
