@@ -70,8 +70,11 @@ def experiment_configs(experiment: str) -> list:
 
 
 def forces_now(ep: reference.Episode):
-    """Every robot's total force (Eq. 2, robots, walls, obstacles) in the episode's current state."""
-    return ep.forces(*ep.sense(0))
+    """Every robot's total force (Eq. 2, robots, walls, obstacles) in the episode's current state,
+    after the mode switch as in a step (a robot that senses a target tracks it)."""
+    sensed, count, dmin = ep.sense(0)
+    ep.switch_modes(0, sensed)
+    return ep.forces(sensed, count, dmin)
 
 
 def run_kernel(p: params.KernelParams, seed: int = 0):

@@ -64,6 +64,11 @@ class Occupied(IntEnum):
     avoid = 1  # a grid a tracking teammate observes is occupied: never a shared-memory goal
 
 
+class EndsOn(IntEnum):
+    any = 0  # paper: a searching robot that senses a target tracks it
+    unwatched = 1  # only a target no tracking robot senses ends a search; the others are passed by
+
+
 class SpeedLaw(IntEnum):
     proportional = 0  # v_max * min(1, |F|) along F: slows down as the forces balance
     constant = 1  # v_max whenever |F| > 0
@@ -168,6 +173,7 @@ class SearchPolicyConfig:
     credit: Credit = Credit.observed  # which sightings credit F
     goals: Goals = Goals.team  # shared memory: one team goal or spread over the most promising grids
     occupied: Occupied = Occupied.ignore  # shared memory: whether grids tracking teammates observe may be goals
+    ends_on: EndsOn = EndsOn.any  # which sensed targets end a search
     reselect_every: int = 25  # steps between goal re-selections while searching; 0 = only on arrival
     arrive_radius: Optional[float] = None  # m; null = half a grid cell
     baseline: Baseline = Baseline.waypoint  # what memory=none searches by
@@ -214,7 +220,7 @@ METRIC_NAMES = (
     "first_find_mean",  # mean step of each robot's first sensed target (robots that found one)
     # search diagnostics, over searching robot-steps (model/metrics.py)
     "fresh_rate",  # grids entering a searching robot's range unseen by it > metrics.fresh_after steps, per 100
-    "trail_goal_share",  # memory goal choices on a grid where the robot sensed a target in its last track phase
+    "trail_goal_share",  # memory goal choices on a grid where the robot sensed a target in its last track phase (or since)
     "wall_time_share",  # share of searching robot-steps within 0.5 m of a wall
     "door_time_share",  # share of searching robot-steps within 0.7 m of a door centre
     "search_speed",  # mean speed of searching robots / v_max

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from ..config.schema import Memory
-from ..model.params import A, F, I, Where
+from ..config.schema import EndsOn, Memory
+from ..model.params import A, F, I, Mode, Where
 from .jit import leaf, stage
 from .rules import eq2_term, goal_pull, note_sensed, repulsion, tracking_drive, weight, within_good_range
 from .space import axis_cell, grid_cell
@@ -43,12 +43,13 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
     """Which robots sense which targets, target by target in index order; each target's Eq. 2
     terms go to its robots once dmin_j and n_j are known, and a target with n_j = 1 to its robot's
     `sole` count. The step sums over targets (P, inside, sensed pairs, visits) are taken in the
-    same pass; the robot-pair ones in `robot_pairs`."""
+    same pass; the robot-pair ones in `robot_pairs`. `ends` counts each robot's targets that may
+    end a search: all, or under `ends_on: unwatched` those no robot tracking before the switch senses."""
     sensor2, cell, g = fp[F.SENSOR2], fp[F.CELL], ip[I.GRID]
     n_obs, n_in, n_sensed = 0, 0, 0
     stamp = ip[I.MEMORY] != Memory.none
     for i in range(rob.x.shape[0]):
-        rob.nsensed[i], rob.sole[i], rob.good[i], rob.fresh[i] = 0, 0, 0, 0
+        rob.nsensed[i], rob.sole[i], rob.ends[i], rob.good[i], rob.fresh[i] = 0, 0, 0, 0, 0
         rob.near_d[i], rob.ax[i], rob.ay[i] = np.inf, 0.0, 0.0
     for j in range(tgt.x.shape[0]):
         if tgt.state[j] == Where.OUTSIDE:
@@ -74,6 +75,13 @@ def sense(t, fp, ip, nb, rob, tgt, mem, acc):
                 mem.seen[i, c] = t
         if n == 1:
             rob.sole[tgt.who[0]] += 1
+        watched = False
+        if ip[I.ENDS_ON] == EndsOn.unwatched:
+            for s in range(n):
+                watched = watched or rob.mode[tgt.who[s]] == Mode.TRACK
+        if not watched:
+            for s in range(n):
+                rob.ends[tgt.who[s]] += 1
         n_in += 1
         mem.visits[c] += 1
         if n > 0:
@@ -101,9 +109,9 @@ def attract(i, d, dx, dy, dmin, n_sensing, fp, ip, rob):
 
 @stage
 def drive_force(i, fp, ip, rob):
-    """The tracking drive (model/rules.py) from what `sense` gathered, or with nothing sensed the
-    unit pull towards the search goal."""
-    if rob.nsensed[i] > 0:
+    """The tracking drive (model/rules.py) from what `sense` gathered, or for a searching robot
+    (nothing sensed, or nothing that may end its search) the unit pull towards the search goal."""
+    if rob.mode[i] == Mode.TRACK:
         return tracking_drive(ip[I.CONDITIONAL], rob.good[i] == 1, rob.ax[i], rob.ay[i], rob.near_d[i],
                               rob.near_dx[i], rob.near_dy[i], fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR],
                               fp[F.EDGE])

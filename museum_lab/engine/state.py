@@ -25,6 +25,7 @@ class Robots(NamedTuple):
     next_select: np.ndarray
     nsensed: np.ndarray  # targets sensed this step
     sole: np.ndarray  # of them, those no other robot senses
+    ends: np.ndarray  # of them, those that may end a search (search_policy.ends_on)
     good: np.ndarray  # 1 if one of them is within good range (conditional rule)
     near_d: np.ndarray  # the nearest of them (the first of equals): distance and offset
     near_dx: np.ndarray
@@ -148,7 +149,7 @@ def new_state(p: KernelParams, seed: int, neighbours: int = NEIGHBOURS_AUTO):
                     cell=i())
     K = (2 * int(p.fp[F.SENSOR] / cell) + 3) ** 2  # observable grids at most: the sensor's box
     rob = Robots(x=f(), y=f(), gx=f(), gy=f(), mode=i(value=Mode.SEARCH), search_start=i(),
-                 next_select=i(), nsensed=i(), sole=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
+                 next_select=i(), nsensed=i(), sole=i(), ends=i(), good=i(), near_d=f(), near_dx=f(), near_dy=f(),
                  ax=f(), ay=f(), fx=f(), fy=f(), due=i(), th=f(), hx=f(), hy=f(), fresh=i(), phase=i(),
                  phase_start=i(), cause=i(value=Loss.START), first_find=i(value=-1),
                  saw_step=np.full((R, T), -1, np.int64), saw_phase=np.full((R, T), -1, np.int64),

@@ -26,17 +26,18 @@ def note_sensed(i, j, t, mode, phase, saw_step, saw_phase, fresh) -> None:
     saw_step[i, j] = t
 
 
-def switch_modes(t, nsensed, sole, fresh, mode, search_start, next_select, phase, phase_start, cause,
+def switch_modes(t, nsensed, sole, ends, fresh, mode, search_start, next_select, phase, phase_start, cause,
                  first_find, saw_step, state, acc) -> None:
-    """A searching robot that senses a target tracks it, ending a search of t - start steps
-    (counted as a new find or a re-acquisition, and apart if it began with an exit); a tracking
-    robot that senses none searches again from step t (choosing a goal at once). The loss is an
-    exit when a target it sensed in its last tracking step has left the museum, else a drift.
+    """A searching robot that senses a target that may end its search tracks it, ending a search of
+    t - start steps (counted as a new find or a re-acquisition, and apart if it began with an exit);
+    a tracking robot that senses none searches again from step t (choosing a goal at once). The loss
+    is an exit when a target it sensed in its last tracking step has left the museum, else a drift.
     `sole[i]`: how many of its targets robot i alone senses; none (0) makes a find, and a
-    tracking step, redundant."""
+    tracking step, redundant. `ends[i]`: how many of them may end its search (every one, or under
+    `search_policy.ends_on: unwatched` those no tracking robot senses)."""
     for i in range(len(mode)):
         if nsensed[i] > 0:
-            if mode[i] == Mode.SEARCH:
+            if mode[i] == Mode.SEARCH and ends[i] > 0:
                 steps = t - search_start[i]
                 acc[A.SEARCH_STEPS] += steps
                 acc[A.SEARCHES] += 1
@@ -81,7 +82,7 @@ def entered(t, last, searching, after, acc) -> None:
 
 def chose_goal(on_trail, acc) -> None:
     """A searching robot's memory goal choice; `on_trail`: the goal grid held a target it sensed
-    in its last track phase (the departed target's trail)."""
+    in its last track phase (the departed target's trail) or since (passing by, ends_on: unwatched)."""
     acc[A.GOALS] += 1
     if on_trail:
         acc[A.TRAIL_GOALS] += 1

@@ -22,7 +22,7 @@ F = IntEnum("F", """SIZE CELL SENSOR2 VMAX DIAM2 TSPEED TURN PREF PX0 PX1 PY0 PY
 # integer parameters; the codes stored in them are the config enums' values
 I = IntEnum("I", """ROBOTS TARGETS GRID DOORS_ON WEIGHTING CONDITIONAL MEMORY TIE RESELECT TIMEDIST STEPS
                     TRAJ_EVERY PR0 PR1 PC0 PC1 SPEED_LAW KINEMATICS LEGS BASELINE
-                    FOUND UPDATE CREDIT FRESH_AFTER COMM DELAY SHARED_GOALS OCCUPIED""", start=0)  # noqa: E741
+                    FOUND UPDATE CREDIT FRESH_AFTER COMM DELAY SHARED_GOALS OCCUPIED ENDS_ON""", start=0)  # noqa: E741
 M = IntEnum("M", [name.upper() for name in METRIC_NAMES], start=0)  # per-episode results
 # Step sums over an episode, turned into M by model.metrics.finish: targets sensed by at least one
 # robot (P), targets inside, robot-target sensing pairs, robots tracking, robot pairs closer than a
@@ -144,7 +144,7 @@ def pack(c: MuseumConfig) -> KernelParams:
     ip[I.SPEED_LAW], ip[I.KINEMATICS] = w.speed_law, w.kinematics
     ip[I.LEGS], ip[I.BASELINE] = t.legs, s.baseline
     ip[I.FOUND], ip[I.UPDATE], ip[I.CREDIT] = s.found, s.update, s.credit
-    ip[I.SHARED_GOALS], ip[I.OCCUPIED] = s.goals, s.occupied
+    ip[I.SHARED_GOALS], ip[I.OCCUPIED], ip[I.ENDS_ON] = s.goals, s.occupied, s.ends_on
     ip[I.FRESH_AFTER] = m.fresh_after
     ip[I.COMM] = int(k.imperfect())  # 0: G over every robot's current F, as the paper's shared memory
     ip[I.DELAY] = k.delay

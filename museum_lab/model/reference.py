@@ -18,7 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..config.schema import Baseline, Goals, Memory, Occupied, TieBreak
+from ..config.schema import Baseline, EndsOn, Goals, Memory, Occupied, TieBreak
 from . import metrics, motion
 from .params import (A, F, HOOKS, I, N_ACC, N_METRICS, TARGET_STREAM, KernelParams, Loss, Mode, Reading, Where,
                      n_frames)
@@ -60,7 +60,7 @@ class Episode:
         self.saw_step, self.saw_phase = np.full((R, T), -1, np.int64), np.full((R, T), -1, np.int64)
         self.in_range = [set() for _ in range(R)]  # each robot's observable grids at the last step
         self.looked = [[-1] * C for _ in range(R)]  # the last step a grid was in it before it left
-        self.trail = [set() for _ in range(R)]  # grids of the targets it sensed in its last track phase
+        self.trail = [set() for _ in range(R)]  # grids of the targets it sensed since its last track phase began
         self.speed = [0.0]  # searching robots' speeds / v_max, summed
 
         self.tgt = SimpleNamespace(x=[0.0] * T, y=[0.0] * T, vx=[0.0] * T, vy=[0.0] * T,
@@ -115,18 +115,21 @@ class Episode:
         return sensed, count, dmin
 
     def switch_modes(self, t: int, sensed) -> None:
-        """The mode switch (model/metrics.py), with each robot's targets no other robot senses; a
-        tracking robot's trail gains its targets' grids, a new track phase starts a new trail."""
+        """The mode switch (model/metrics.py), with each robot's targets no other robot senses and
+        those that may end its search; a robot's trail gains the grids of the targets it senses, a new
+        track phase starts a new trail."""
         robots_of = Counter(j for mine in sensed for j, _, _, _ in mine)
         sole = [sum(1 for j, _, _, _ in mine if robots_of[j] == 1) for mine in sensed]
-        metrics.switch_modes(t, [len(s) for s in sensed], sole, self.fresh, self.mode, self.search_start,
+        watched = {j for i, mine in enumerate(sensed) if self.mode[i] == Mode.TRACK for j, _, _, _ in mine}
+        ends = [sum(1 for j, _, _, _ in mine if self.ip[I.ENDS_ON] == EndsOn.any or j not in watched)
+                for mine in sensed]
+        metrics.switch_modes(t, [len(s) for s in sensed], sole, ends, self.fresh, self.mode, self.search_start,
                              self.next_select, self.phase, self.phase_start, self.cause, self.first_find,
                              self.saw_step, self.tgt.state, self.acc)
         for i in range(self.R):
-            if self.mode[i] == Mode.TRACK:
-                if self.phase_start[i] == t:
-                    self.trail[i] = set()
-                self.trail[i].update(self.locate(self.tgt.x[j], self.tgt.y[j]) for j, _, _, _ in sensed[i])
+            if self.mode[i] == Mode.TRACK and self.phase_start[i] == t:
+                self.trail[i] = set()
+            self.trail[i].update(self.locate(self.tgt.x[j], self.tgt.y[j]) for j, _, _, _ in sensed[i])
 
     def look(self, t: int) -> None:
         """The grids entering each robot's range this step (fresh ground: model/metrics.entered)
@@ -290,11 +293,11 @@ class Episode:
 
     def drive_force(self, i: int, sensed, count, dmin):
         """The tracking drive (model/rules.py) from the Eq. 2 sum over the sensed targets (in target
-        order), whether one is within good range, and the nearest; with nothing sensed the unit
-        pull towards the search goal."""
+        order), whether one is within good range, and the nearest; for a searching robot (nothing
+        sensed, or nothing that may end its search) the unit pull towards the search goal."""
         fp, ip = self.fp, self.ip
         mine = sensed[i]
-        if not mine:
+        if self.mode[i] == Mode.SEARCH:  # nothing sensed, or only targets that may not end its search
             return goal_pull(self.gx[i], self.gy[i], self.rx[i], self.ry[i])
         shape = (fp[F.RO1], fp[F.RO2], fp[F.RO3], fp[F.SENSOR], fp[F.EDGE])
         ax, ay = 0.0, 0.0

@@ -108,7 +108,8 @@ def memory_reading(mode: int, tracking_since: int, t: int, nsensed: int, found: 
                    credit: int) -> int:
     """How a robot updates F at step t (a params.Reading), under the readings search_policy.found,
     update and credit: `mode` and `tracking_since` are its state after this step's switch, so a
-    robot in search mode senses nothing and `tracking_since == t` is the step its search ended."""
+    robot in search mode senses nothing (under `ends_on: unwatched`, or only targets it passes by)
+    and `tracking_since == t` is the step its search ended."""
     if update == Update.searching and mode != Mode.SEARCH:
         return Reading.SKIP
     if nsensed == 0 or (credit == Credit.search_find and tracking_since != t):

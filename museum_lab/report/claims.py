@@ -15,7 +15,7 @@ from typing import Dict, List, Optional, Tuple
 import pandas as pd
 
 from . import verdicts as V
-from .paper import DESIGN_ORDER, PAPER_BEST_P, POLICY_ORDER, ordered
+from .paper import DESIGN_ORDER, PAPER_BEST_P, POLICY_ORDER, UNWATCHED, design_baseline, ordered
 from .select import Selection, scale_line
 from .stats import mean_ci, paired
 from .tables import fig8_differences, markdown
@@ -173,46 +173,58 @@ def equivalence_rule(margin: float) -> str:
 
 def museum_section(sel: Selection, t: pd.DataFrame) -> str:
     """claims.md's section beyond the paper: whether shared memory raises P in the whole museum
-    problem under the paper's rule and each design (Fig. 8), with the redundancy that explains it."""
-    all_d = fig8_differences(sel.table, t)
-    all_d = all_d.assign(design=all_d["difference"].str.extract(r"^P\((.*)\) − ")[0])
-    d = all_d[all_d["difference"].str.endswith("− P(none)") & all_d["design"].notna()]
-    over_paper = all_d[all_d["difference"].str.endswith("− P(paper)")].groupby("design")["estimate"].mean()
-    designs = ordered(d["design"], DESIGN_ORDER)
+    problem under the paper's rule and each design (Fig. 8), each against no memory with the same
+    end of a search (design_baseline), with the redundancy that explains it."""
+    d = fig8_differences(sel.table, t)
+    parts = d["difference"].str.extract(r"^P\((.*)\) − P\((.*)\)$")
+    d = d.assign(design=parts[0], base=parts[1]).dropna(subset=["design"])
+    over_paper = d[d["base"] == "paper"].groupby("design")["estimate"].mean()
     word = {1: "raises", -1: "lowers", 0: "n.d."}
 
-    def cell(r) -> str:
-        side = 1 if r["estimate"] - r["ci95"] > 0 else -1 if r["estimate"] + r["ci95"] < 0 else 0
-        return f"{r['estimate']:+.3f} ± {r['ci95']:.3f} ({word[side]})", side
+    def side(r) -> int:
+        return 1 if r["estimate"] - r["ci95"] > 0 else -1 if r["estimate"] + r["ci95"] < 0 else 0
 
-    rows, sides = [], {k: [] for k in designs}
-    for (tracker, pref), g in d.groupby(["tracker", "preference"], sort=False):
-        row = {"tracker": tracker, "preference": f"{pref:.2f}"}
-        for _, r in g.iterrows():
-            row[r["design"]], side = cell(r)
-            sides[r["design"]].append(side)
-        rows.append(row)
-    table = pd.DataFrame(rows, columns=["tracker", "preference", *designs])
-    share = t.groupby("search_policy")["finds_redundant_mean"].mean()
+    def table(rows: pd.DataFrame) -> str:
+        designs = ordered(rows["design"], DESIGN_ORDER)
+        cells = [{"tracker": tracker, "preference": f"{pref:.2f}",
+                  **{r["design"]: f"{r['estimate']:+.3f} ± {r['ci95']:.3f} ({word[side(r)]})" for _, r in g.iterrows()}}
+                 for (tracker, pref), g in rows.groupby(["tracker", "preference"], sort=False)]
+        return markdown(pd.DataFrame(cells, columns=["tracker", "preference", *designs]))
+
+    matched = d[d["base"] == d["design"].map(design_baseline)]
+    sides = {k: [side(r) for _, r in g.iterrows()] for k, g in matched.groupby("design")}
+    designs = [k for k in ordered(matched["design"], DESIGN_ORDER) if not k.startswith("none")]
+    counts = "; ".join(f"{k}{'' if design_baseline(k) == 'none' else f' (against {design_baseline(k)})'}: raises "
+                       f"in {sides[k].count(1)}, lowers in {sides[k].count(-1)} of {len(sides[k])}" for k in designs)
     serving = [k for k in designs if 1 in sides[k] and -1 not in sides[k]]
-    counts = "; ".join(f"{k}: raises in {sides[k].count(1)}, lowers in {sides[k].count(-1)} of {len(sides[k])}"
-                       for k in designs)
-    verdict = (f"**{' and '.join(serving)}** raise{'s' if len(serving) == 1 else ''} P above no memory somewhere and "
-               "lower it nowhere." if serving else "**No design raises P above no memory without lowering it "
-               "elsewhere.**")
-    return "\n".join([
+    verdict = (f"**{' and '.join(serving)}** raise{'s' if len(serving) == 1 else ''} P above no memory with the same "
+               "end of a search somewhere and lower it nowhere." if serving else "**No design raises P above no "
+               "memory with the same end of a search without lowering it elsewhere.**")
+    share = t.groupby("search_policy")["finds_redundant_mean"].mean()
+    lines = [
         "## Beyond the paper: memory in the whole museum problem", "",
         f"Fig. 8 ({sel.source()}): search and tracking together in the door world, shared memory under the paper's "
         "rule and each design of conf/memory_design/ (docs/model.md, \"Memory in the whole museum problem\"), "
         "against no memory. P(design) − P(none), paired by episode seed, 95 % intervals:", "",
-        markdown(table), "",
+        table(d[d["base"] == "none"]), ""]
+    alone = "none+" + UNWATCHED
+    if (d["base"] == alone).any():
+        lines += [f"A design that ends a search only on an unwatched target is measured against {alone}, no memory "
+                  f"with that end (its column above: what the end alone does). P(design) − P({alone}):", "",
+                  table(d[d["base"] == alone]), ""]
+    lines += [
         f"- Per design: {counts}. {verdict}",
         "- Why: under the paper's rule every searcher goes to the one team goal, and a find of a target that "
         "another robot already senses adds nothing to P. Finds whose every sensed target another robot senses "
         "too (finds_redundant, mean over the cells): "
         + ", ".join(f"{k} {share[k]:.2f}" for k in DESIGN_ORDER if k in share)
-        + ". Sending the searchers elsewhere raises P over the paper's rule (P(design) − P(paper), mean over the "
-        "cells: " + ", ".join(f"{k} {over_paper[k]:+.3f}" for k in designs if k in over_paper) + ").", ""])
+        + ". Against the paper's rule (P(design) − P(paper), mean over the cells): " + ", ".join(f"{k} {over_paper[k]:+.3f}" for k in designs if k in over_paper) + "."]
+    end = d[(d["design"] == alone) & (d["base"] == "none")]
+    if len(end):
+        ends = [side(r) for _, r in end.iterrows()]
+        lines.append(f"- The end of a search alone, without memory: P({alone}) − P(none) raises P in {ends.count(1)} "
+                     f"and lowers it in {ends.count(-1)} of {len(ends)} cells (mean {end['estimate'].mean():+.3f}).")
+    return "\n".join([*lines, ""])
 
 
 def document(sels: Dict[str, Selection], tables: Dict[str, Optional[pd.DataFrame]],

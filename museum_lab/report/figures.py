@@ -97,9 +97,11 @@ BEYOND = [
            "Fig. 6's door world, search and tracking together, with shared memory under each design of "
            "conf/memory_design/ (docs/model.md, \"Memory in the whole museum problem\"): none = no memory, paper = the "
            "paper's G and one team goal, searchers = G from searching robots' observations only, avoid = no grid a "
-           "tracking robot observes is a goal, spread = each searcher the most promising grid no other searcher took. "
+           "tracking robot observes is a goal, spread = each searcher the most promising grid no other searcher took, "
+           "unwatched = a search ends only on a target no tracking robot senses (none+unwatched: without memory). "
            "P, ss_new, drift_fraction as in Fig. 6; finds_redundant = finds whose every sensed target another robot "
-           "also senses / all finds. Differences: P of each design against none and against paper, paired by seed.",
+           "also senses / all finds. Differences: P of each design against none, against paper and (unwatched "
+           "designs) against none+unwatched, paired by seed.",
            fig8_table, fig8_plot, fig8_differences),
 ]
 

@@ -10,7 +10,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .paper import DESIGN_ORDER, POLICY_ORDER, TRACKER_ORDER, ordered
+from .paper import DESIGN_ORDER, POLICY_ORDER, TRACKER_ORDER, UNWATCHED, design_baseline, ordered
 from .select import Selection, scale_line
 from .stats import Diff, mean_ci, paired
 from .verdicts import GOOD, POLICY, PREF, TRACKER, paper_good_range, same_as
@@ -183,15 +183,16 @@ def fig6_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
 
 # Fig. 8: the memory designs (conf/memory_design/), named from the keys each sets
 _DESIGN_KEYS = (("search_policy.update", "searching", "searchers"), ("search_policy.goals", "spread", "spread"),
-                ("search_policy.occupied", "avoid", "avoid"))
+                ("search_policy.occupied", "avoid", "avoid"), ("search_policy.ends_on", "unwatched", "unwatched"))
 
 
 def designed(ep: pd.DataFrame) -> pd.DataFrame:
-    """The episodes with POLICY naming their memory design: none, paper, or the designs' keys set."""
+    """The episodes with POLICY naming their memory design: none, paper, or the designs' keys set
+    (without memory only the end of a search: none, none+unwatched)."""
     def name(row) -> str:
         if row["search_policy.memory"] == "none":
-            return "none"
-        return "+".join(label for key, value, label in _DESIGN_KEYS if row[key] == value) or "paper"
+            return "none+" + UNWATCHED if row.get("search_policy.ends_on") == UNWATCHED else "none"
+        return "+".join(label for key, value, label in _DESIGN_KEYS if row.get(key) == value) or "paper"
 
     return ep.assign(**{POLICY: ep.apply(name, axis=1)})
 
@@ -201,14 +202,19 @@ def fig8_table(ep: pd.DataFrame) -> pd.DataFrame:
 
 
 def fig8_differences(ep: pd.DataFrame, t: pd.DataFrame) -> pd.DataFrame:
-    """P of each design against no memory and against the paper's rule, per tracker and
-    preference, then finds_redundant against no memory: which design makes shared memory raise P."""
+    """P of each design against no memory, against the paper's rule and, for a design that changes
+    the end of a search, against no memory with that end (design_baseline); then finds_redundant
+    against no memory. Per tracker and preference: which design makes shared memory raise P."""
     ep = _with(designed(ep), REDUNDANCY)
     present = ordered(ep[POLICY], DESIGN_ORDER)
-    parts = [(b, metric) for b, metric in (("none", "P"), ("paper", "P"), ("none", "finds_redundant")) if b in present]
-    return pd.concat([_sort(differences(ep, POLICY, [(d, b) for d in present if d not in ("none", b)], metric,
-                                        [TRACKER, PREF]), {"tracker": TRACKER_ORDER}, ["preference"])
-                      for b, metric in parts], ignore_index=True)
+    memory = [d for d in present if not d.startswith("none")]
+    parts = [("none", "P", [d for d in present if d != "none"]),
+             ("paper", "P", [d for d in memory if d != "paper"]),
+             ("none+" + UNWATCHED, "P", [d for d in memory if design_baseline(d) != "none"]),
+             ("none", "finds_redundant", [d for d in present if d != "none"])]
+    return pd.concat([_sort(differences(ep, POLICY, [(d, b) for d in designs], metric, [TRACKER, PREF]),
+                            {"tracker": TRACKER_ORDER}, ["preference"])
+                      for b, metric, designs in parts if b in present and designs], ignore_index=True)
 
 
 RANGE, LOSS = "comm.range", "comm.loss"

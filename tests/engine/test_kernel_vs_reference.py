@@ -6,6 +6,8 @@ each design, and with obstacles."""
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -55,14 +57,18 @@ CASES.update(COMM)
 # the designs of the shared memory beyond the paper (conf/memory_design/)
 DESIGNS = {f"doors,shared,{', '.join(keys)}": (*SEARCH, "search_policy=shared", *keys)
            for keys in (("search_policy.goals=spread",), ("search_policy.occupied=avoid",),
-                        ("search_policy.goals=spread", "search_policy.occupied=avoid", "search_policy.tie_break=index"))}
+                        ("search_policy.goals=spread", "search_policy.occupied=avoid", "search_policy.tie_break=index"),
+                        ("search_policy.ends_on=unwatched",),
+                        ("search_policy.goals=spread", "search_policy.occupied=avoid", "search_policy.ends_on=unwatched"))}
+DESIGNS["doors,none,ends_on=unwatched"] = (*SEARCH, "search_policy=none", "search_policy.ends_on=unwatched")
+DESIGNS["tracker=weighted,ends_on=unwatched"] = (*TRACKING, "tracker=weighted", "search_policy.ends_on=unwatched")
 CASES.update(DESIGNS)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_kernel_matches_reference_bit_for_bit(make_params, case):
     p = make_params(*CASES[case])
-    seed = params.episode_seed(7, sorted(CASES).index(case))
+    seed = params.episode_seed(7, zlib.crc32(case.encode()))  # a case's own: adding one changes no other
     ker = dict(zip(OUTPUT_NAMES, kernel.run_episode(p, seed)))
     ref = dict(zip(OUTPUT_NAMES, reference.run_episode(p, seed)))
     for name in OUTPUT_NAMES:
@@ -76,10 +82,11 @@ def test_kernel_matches_reference_bit_for_bit(make_params, case):
         assert set(np.unique(states)) == {params.Where.OUTSIDE, params.Where.INSIDE, params.Where.EXITING}
         assert ker["metrics"][params.M.N_SEARCHES] > 3
         assert ker["metrics"][params.M.FRESH_RATE] > 0 and ker["metrics"][params.M.DOOR_TIME_SHARE] > 0
-        # with memory (which brings robots together), finds and tracking steps both redundant and
-        # not: equality covers either count; without, a seed may give none in 2000 steps
+        # with memory (which brings robots together), tracking steps both redundant and not, so
+        # equality covers that count; without, a seed may give none in 2000 steps. Finds are too few
+        # here (4-6) to be sure of both kinds: tests/model/test_search_metrics.py counts them by hand
         finds, share = ker["metrics"][params.M.FINDS_REDUNDANT], ker["metrics"][params.M.REDUNDANT_SHARE]
-        assert (0 < finds < 1 and 0 < share < 1) if p.ip[params.I.MEMORY] > 0 else (0 <= finds <= 1 and 0 <= share <= 1)
+        assert 0 <= finds <= 1 and ((0 < share < 1) if p.ip[params.I.MEMORY] > 0 else (0 <= share <= 1))
     if p.ip[params.I.MEMORY] > 0:
         assert np.count_nonzero(ker["memory"]) > 10
         # defined wherever memory chooses goals (on the trail or not: a seed may give none on it;

@@ -47,3 +47,43 @@ def test_none_design_is_the_no_memory_baseline_exactly(compose_cfg):
 
     design = to_schema(compose_cfg("search_policy=shared", "memory_design=none"))
     assert design.search_policy == to_schema(compose_cfg("search_policy=none")).search_policy
+
+
+def test_unwatched_design_passes_by_targets_a_tracking_teammate_senses(hand_episode):
+    """search_policy.ends_on=unwatched: a searcher that senses only a target a tracking robot senses
+    keeps searching, pulled to its goal; one with an unwatched target tracks it, and so do two
+    searchers that find one unwatched target together (no one tracked it before)."""
+    from museum_lab.model.params import A, Where
+    from museum_lab.model.rules import goal_pull
+
+    ep = hand_episode("world=search", "targets=doors", "search_policy.ends_on=unwatched",
+                      robots=[(1.0, 1.0), (2.0, 1.0), (4.0, 4.0), (4.6, 4.0)],
+                      targets=[(1.0, 1.2, Where.INSIDE), (4.3, 4.0, Where.OUTSIDE)])
+
+    def step(t):
+        sensed, count, dmin = ep.sense(t)
+        ep.switch_modes(t, sensed)
+        return sensed, count, dmin
+
+    step(0)  # robot 0 finds target 0, unwatched until now
+    assert ep.mode == [Mode.TRACK, Mode.SEARCH, Mode.SEARCH, Mode.SEARCH]
+    ep.tgt.x[0], ep.tgt.y[0] = 1.5, 1.0  # between robots 0 and 1: both sense it
+    ep.gx[1], ep.gy[1] = 2.0, 3.0
+    sensed, count, dmin = step(1)
+    assert [j for j, *_ in sensed[1]] == [0]
+    assert ep.mode[1] == Mode.SEARCH and ep.acc[A.SEARCHES] == 1  # passed by: no find
+    assert ep.drive_force(1, sensed, count, dmin) == goal_pull(2.0, 3.0, 2.0, 1.0)
+    ep.tgt.state[1] = Where.INSIDE  # between robots 2 and 3, watched by no tracking robot
+    step(2)
+    assert ep.mode == [Mode.TRACK, Mode.SEARCH, Mode.TRACK, Mode.TRACK] and ep.acc[A.SEARCHES] == 3
+
+
+def test_the_paper_ends_a_search_on_any_sensed_target(hand_episode):
+    from museum_lab.model.params import Where
+
+    ep = hand_episode("world=search", "targets=doors", robots=[(1.0, 1.0), (2.0, 1.0)],
+                      targets=[(1.0, 1.2, Where.INSIDE)])
+    ep.switch_modes(0, ep.sense(0)[0])
+    ep.tgt.x[0], ep.tgt.y[0] = 1.5, 1.0
+    ep.switch_modes(1, ep.sense(1)[0])
+    assert ep.mode == [Mode.TRACK, Mode.TRACK]
