@@ -220,7 +220,7 @@ METRIC_NAMES = (
     "first_find_mean",  # mean step of each robot's first sensed target (robots that found one)
     # search diagnostics, over searching robot-steps (model/metrics.py)
     "fresh_rate",  # grids entering a searching robot's range unseen by it > metrics.fresh_after steps, per 100
-    "trail_goal_share",  # memory goal choices on a grid where the robot sensed a target in its last track phase (or since)
+    "trail_goal_share",  # memory goal choices on a grid where the robot sensed a target since its last track phase began
     "wall_time_share",  # share of searching robot-steps within 0.5 m of a wall
     "door_time_share",  # share of searching robot-steps within 0.7 m of a door centre
     "search_speed",  # mean speed of searching robots / v_max

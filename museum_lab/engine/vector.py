@@ -113,7 +113,8 @@ def _no_trajectory(ip: np.ndarray) -> np.ndarray:
 def robots_of(n, b):
     return Robots(x=b.x[n], y=b.y[n], gx=b.gx[n], gy=b.gy[n], mode=b.mode[n], search_start=b.search_start[n],
                   next_select=b.next_select[n], nsensed=b.nsensed[n], sole=b.sole[n], ends=b.ends[n],
-                  good=b.good[n], near_d=b.near_d[n], near_dx=b.near_dx[n], near_dy=b.near_dy[n], ax=b.ax[n], ay=b.ay[n],
+                  good=b.good[n], near_d=b.near_d[n], near_dx=b.near_dx[n], near_dy=b.near_dy[n], ax=b.ax[n],
+                  ay=b.ay[n],
                   fx=b.fx[n], fy=b.fy[n], due=b.due[n], th=b.th[n], hx=b.hx[n], hy=b.hy[n], fresh=b.fresh[n],
                   phase=b.phase[n], phase_start=b.phase_start[n], cause=b.cause[n], first_find=b.first_find[n],
                   saw_step=b.saw_step[n], saw_phase=b.saw_phase[n], looked=b.looked[n], held=b.held[n],

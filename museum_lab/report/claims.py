@@ -187,7 +187,8 @@ def museum_section(sel: Selection, t: pd.DataFrame) -> str:
     def table(rows: pd.DataFrame) -> str:
         designs = ordered(rows["design"], DESIGN_ORDER)
         cells = [{"tracker": tracker, "preference": f"{pref:.2f}",
-                  **{r["design"]: f"{r['estimate']:+.3f} ± {r['ci95']:.3f} ({word[side(r)]})" for _, r in g.iterrows()}}
+                  **{r["design"]: f"{r['estimate']:+.3f} ± {r['ci95']:.3f} ({word[side(r)]})"
+                     for _, r in g.iterrows()}}
                  for (tracker, pref), g in rows.groupby(["tracker", "preference"], sort=False)]
         return markdown(pd.DataFrame(cells, columns=["tracker", "preference", *designs]))
 
@@ -218,7 +219,8 @@ def museum_section(sel: Selection, t: pd.DataFrame) -> str:
         "another robot already senses adds nothing to P. Finds whose every sensed target another robot senses "
         "too (finds_redundant, mean over the cells): "
         + ", ".join(f"{k} {share[k]:.2f}" for k in DESIGN_ORDER if k in share)
-        + ". Against the paper's rule (P(design) − P(paper), mean over the cells): " + ", ".join(f"{k} {over_paper[k]:+.3f}" for k in designs if k in over_paper) + "."]
+        + ". Against the paper's rule (P(design) − P(paper), mean over the cells): "
+        + ", ".join(f"{k} {over_paper[k]:+.3f}" for k in designs if k in over_paper) + "."]
     end = d[(d["design"] == alone) & (d["base"] == "none")]
     if len(end):
         ends = [side(r) for _, r in end.iterrows()]
