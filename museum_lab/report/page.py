@@ -70,9 +70,11 @@ READING = {
                 "setting with both, by episode seed.",
     "fig8.png": "Beyond the paper: which design of the shared memory serves the whole museum problem. As Fig. 6 (a "
                 "column per tracker, a row per metric against pf), a line per design: none is no memory, paper the "
-                "paper's shared memory, the others change where its searchers go (docs/model.md). Where a line lies "
-                "above none's in the P row, that memory raises P; the last row shows why the paper's does not: its "
-                "searchers find targets a teammate already senses. fig8.md pairs each design with none and with paper.",
+                "paper's shared memory, the others change where its searchers go or (unwatched) end their search "
+                "only on a target no teammate tracks; none+unwatched is that end without memory (docs/model.md). Where "
+                "a line lies above none's in the P row, that design raises P; the last row shows why the paper's does "
+                "not: its searchers find targets a teammate already senses. fig8.md pairs each design with none, with "
+                "paper and (unwatched designs) with none+unwatched.",
     "robustness.png": "The paper's claims under each reading of what it leaves unstated: a row per interpretation, a "
                       "column per claim, green holds, red fails, grey not distinguishable. A cell names the part that "
                       "decides the verdict (its short names: robustness.md's header) and its effect ± its paired "
