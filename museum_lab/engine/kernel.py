@@ -61,7 +61,8 @@ def perceive(t, fp, ip, rng, nb, rob, tgt, mem, out):
         bin_robots(rob, nb)
     sense(t, fp, ip, nb, rob, tgt, mem, out.acc)
     switch_modes(t, rob.nsensed, rob.sole, rob.ends, rob.fresh, rob.mode, rob.search_start, rob.next_select,
-                 rob.phase, rob.phase_start, rob.cause, rob.first_find, rob.saw_step, tgt.state, out.acc)
+                 rob.phase, rob.phase_start, rob.cause, rob.first_find, rob.saw_step, rob.saw_phase, tgt.state,
+                 out.acc)
     every = ip[I.TRAJ_EVERY]
     if every > 0 and t % every == 0:
         record(t // every, ip, rob, tgt, mem, out)

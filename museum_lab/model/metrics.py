@@ -16,18 +16,19 @@ NEAR_WALL, NEAR_DOOR = 0.5, 0.7
 def note_sensed(i, j, t, mode, phase, saw_step, saw_phase, fresh) -> None:
     """Robot i senses target j at step t. A searching robot that senses a target it did not track
     in its last track phase has found a new one; otherwise it re-acquires. `phase[i]` counts the
-    track phases the robot has begun; `saw_phase[i, j]` is the last one in which it sensed j."""
+    track phases the robot has begun; `saw_phase[i, j]` is the last one in which it sensed j (a
+    searching robot's sighting joins the phase it begins in switch_modes, so one it passes by under
+    `ends_on: unwatched` joins none)."""
     if mode[i] == Mode.SEARCH:
         if saw_phase[i, j] != phase[i]:
             fresh[i] = 1
-        saw_phase[i, j] = phase[i] + 1  # the phase this sensing begins
     else:
         saw_phase[i, j] = phase[i]
     saw_step[i, j] = t
 
 
 def switch_modes(t, nsensed, sole, ends, fresh, mode, search_start, next_select, phase, phase_start, cause,
-                 first_find, saw_step, state, acc) -> None:
+                 first_find, saw_step, saw_phase, state, acc) -> None:
     """A searching robot that senses a target that may end its search tracks it, ending a search of
     t - start steps (counted as a new find or a re-acquisition, and apart if it began with an exit);
     a tracking robot that senses none searches again from step t (choosing a goal at once). The loss
@@ -56,6 +57,9 @@ def switch_modes(t, nsensed, sole, ends, fresh, mode, search_start, next_select,
                 mode[i] = Mode.TRACK
                 phase[i] += 1
                 phase_start[i] = t
+                for j in range(len(state)):
+                    if saw_step[i, j] == t:  # the targets it senses now begin the phase
+                        saw_phase[i, j] = phase[i]
         elif mode[i] == Mode.TRACK:
             cause[i] = Loss.DRIFT
             for j in range(len(state)):

@@ -125,7 +125,7 @@ class Episode:
                 for mine in sensed]
         metrics.switch_modes(t, [len(s) for s in sensed], sole, ends, self.fresh, self.mode, self.search_start,
                              self.next_select, self.phase, self.phase_start, self.cause, self.first_find,
-                             self.saw_step, self.tgt.state, self.acc)
+                             self.saw_step, self.saw_phase, self.tgt.state, self.acc)
         for i in range(self.R):
             if self.mode[i] == Mode.TRACK and self.phase_start[i] == t:
                 self.trail[i] = set()

@@ -87,3 +87,27 @@ def test_the_paper_ends_a_search_on_any_sensed_target(hand_episode):
     ep.tgt.x[0], ep.tgt.y[0] = 1.5, 1.0
     ep.switch_modes(1, ep.sense(1)[0])
     assert ep.mode == [Mode.TRACK, Mode.TRACK]
+
+
+def test_a_target_only_passed_by_is_a_new_find_later_not_a_reacquisition(hand_episode):
+    """Under ends_on=unwatched a sighting that ends no search joins no track phase: robot 1 passes
+    by target 0 (robot 0 tracks it), then tracks and loses target 1; finding target 0 after that is
+    a new find (it never tracked it), as under the paper's switch."""
+    from museum_lab.model.params import A, Where
+
+    ep = hand_episode("world=search", "targets=doors", "search_policy.ends_on=unwatched",
+                      robots=[(1.0, 1.0), (2.0, 1.0)], targets=[(1.0, 1.2, Where.INSIDE), (2.0, 1.3, Where.OUTSIDE)])
+
+    def step(t, j=None, x=None, y=None, state=Where.INSIDE):
+        if j is not None:
+            ep.tgt.x[j], ep.tgt.y[j], ep.tgt.state[j] = x, y, state
+        ep.switch_modes(t, ep.sense(t)[0])
+
+    step(0)  # robot 0 finds target 0
+    step(1, 0, 1.5, 1.0)  # both sense it: robot 1 passes by
+    step(2, 0, 1.0, 1.2)
+    step(3, 1, 2.0, 1.3)  # robot 1 finds target 1
+    step(4, 1, 3.5, 3.5)  # and loses it
+    step(5, 0, 2.2, 1.0)  # robot 0 loses target 0, robot 1 finds it unwatched
+    assert ep.mode == [Mode.SEARCH, Mode.TRACK]
+    assert (ep.acc[A.SEARCHES], ep.acc[A.NEW_SEARCHES], ep.acc[A.REACQUISITIONS]) == (3, 3, 0)
